@@ -1,0 +1,13 @@
+"""totalcapture: whole-body (body, hands, face) capture on free MakeHuman-based models.
+
+Conventions (docs/DESIGN.md): metres; right-handed, +Z up, the character faces -Y, its left is
++X; rotations are angle-axis in radians, local to the parent joint.
+"""
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .io.model_file import ModelFileError, read_model_file, write_model_file
+from .model.part_model import PartModel
+
+__all__ = ["PartModel", "ModelFileError", "read_model_file", "write_model_file", "__version__"]

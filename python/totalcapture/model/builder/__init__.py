@@ -1,0 +1,1 @@
+"""Build the part models (body, face, hands) from the CC0 MakeHuman assets."""

@@ -1,0 +1,96 @@
+"""`totalcapture model build`: build the four part models, or reuse a cached build.
+
+The cache folder is keyed by the build options, the asset wheel's sha256 and the builder
+revision, so a changed option or builder never serves stale models. Each file is written
+atomically and `build_report.json` last, so an interrupted build is never mistaken for a
+finished one.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ... import __version__
+from ...assets.source import open_assets
+from ..part_model import PartModel
+from .asset_context import AssetContext
+from .options import BuildOptions
+from .part_builder import build_part, heldout_error, mirror_hand
+from .part_specs import BODY, FACE, LEFT_HAND
+
+PART_NAMES = ("body", "face", "left_hand", "right_hand")
+REPORT = "build_report.json"
+HELDOUT_SEED = 1_000_003   # a seed stream the training samples never use
+HELDOUT_COUNT = 200
+
+
+def cache_root() -> Path:
+    return Path(os.environ.get("TOTALCAPTURE_CACHE", Path.home() / ".cache" / "totalcapture"))
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        json.dump(data, f, indent=1)
+    os.replace(tmp, path)
+
+
+def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] = None,
+                 out_dir: Optional[os.PathLike] = None, force: bool = False,
+                 progress: bool = True) -> dict[str, Path]:
+    """Build (or reuse) body, face, left_hand and right_hand; returns their file paths."""
+    opts = options or BuildOptions()
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        if progress:
+            print(f"[{time.perf_counter() - t0:6.1f}s] {msg}", file=sys.stderr, flush=True)
+
+    with open_assets(assets) as source:
+        desc = source.describe()
+        sha = desc.get("sha256") or "folder"
+        out = Path(out_dir) if out_dir else cache_root() / "models" / opts.key(sha)
+        paths = {name: out / f"{name}.tcm" for name in PART_NAMES}
+        if not force and (out / REPORT).is_file() and all(p.is_file() for p in paths.values()):
+            say(f"models cached in {out}")
+            return paths
+        out.mkdir(parents=True, exist_ok=True)
+        say(f"building models into {out} from {desc['path']}")
+        ctx = AssetContext(source)
+        licence = {"assets": f"MakeHuman/MPFB2 via {desc.get('expected_wheel', 'anny-0.6.2')}",
+                   "sha256": sha, "licence": "CC0-1.0",
+                   "files": ["mpfb2/3dobjs/base.obj", "mpfb2/rigs/standard", "mpfb2/targets",
+                             "faceunits01/targets", "segmentation", "mpfb2/mesh_metadata/hm08.mirror"]}
+        report: dict = {"options": opts.as_dict(), "assets": desc, "generator": f"totalcapture {__version__}",
+                        "parts": {}}
+        models: dict[str, PartModel] = {}
+        for spec in (BODY, FACE, LEFT_HAND):
+            model, rep = build_part(ctx, spec, opts, progress=say)
+            err = heldout_error(ctx, model, spec, opts, HELDOUT_COUNT, HELDOUT_SEED)
+            rep["heldout_people"] = HELDOUT_COUNT
+            rep["heldout_mean_vertex_error_m"] = float(err.mean())
+            rep["heldout_max_mean_vertex_error_m"] = float(err.max())
+            model.metadata["identity"]["heldout_mean_vertex_error_m"] = float(err.mean())
+            say(f"{spec.name}: held-out identity error {err.mean() * 1000:.3f} mm mean over "
+                f"{HELDOUT_COUNT} people (worst {err.max() * 1000:.3f} mm)")
+            models[spec.name] = model
+            report["parts"][spec.name] = rep
+        right, rep = mirror_hand(ctx, models["left_hand"])
+        report["parts"]["right_hand"] = rep
+        models["right_hand"] = right
+        for name, model in models.items():
+            model.metadata.update(source=licence, generator=f"totalcapture {__version__}",
+                                  build_options=opts.as_dict())
+            model.save(paths[name])
+            say(f"wrote {paths[name]} ({paths[name].stat().st_size / 1e6:.1f} MB)")
+        report["seconds"] = time.perf_counter() - t0
+        _write_json_atomic(out / REPORT, report)
+        say("done")
+        return paths

@@ -1,0 +1,30 @@
+"""Options of a model build, with documented defaults; they key the build cache."""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    identity_body: int = 20      # K_b: body identity PCA components
+    identity_face: int = 150     # K_f: face identity components (macro + 149 local face sliders)
+    identity_hand: int = 20      # K_h: per-hand identity components (macro + local hand targets)
+    samples: int = 800           # phenotype samples the PCA is learned from
+    seed: int = 0
+    local_scale: float = 0.25    # std of local modifier values (slider range -1..1); larger gives caricatures
+
+    def key(self, assets_sha256: str) -> str:
+        """Cache key: changes when an option, the assets or the builder version change."""
+        from ... import __version__
+        text = json.dumps({"options": asdict(self), "assets": assets_sha256, "builder": __version__,
+                           "builder_rev": BUILDER_REVISION}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+# Bump when the builder changes what it writes, so cached models are rebuilt.
+BUILDER_REVISION = 1

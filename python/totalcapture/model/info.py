@@ -1,0 +1,41 @@
+"""Human-readable summary of a model file (`totalcapture model info`)."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .part_model import PartModel
+
+
+def describe_model_file(path: str | os.PathLike) -> str:
+    m = PartModel.load(path)
+    meta = m.metadata
+    size = Path(path).stat().st_size
+    infl = np.diff(m.skin_indptr)
+    lo, hi = m.vertices.min(0), m.vertices.max(0)
+    lines = [
+        f"{path}",
+        f"  name {m.name} ({meta.get('kind', 'part')}), format {'.'.join(map(str, meta['format_version']))}, "
+        f"{size / 1e6:.1f} MB",
+        f"  vertices {m.num_vertices}, triangles {len(m.faces)}, joints {m.num_joints}, "
+        f"identity {m.num_identity}, expressions {m.num_expressions}, parameters {m.num_params}",
+        f"  skinning: {len(m.skin_weights)} weights, {infl.max()} influences at most",
+        f"  extent (m): x {lo[0]:.3f}..{hi[0]:.3f}, y {lo[1]:.3f}..{hi[1]:.3f}, z {lo[2]:.3f}..{hi[2]:.3f}",
+        f"  units {meta['units']}, axes up {meta['axes']['up']}, forward {meta['axes']['forward']}, "
+        f"left {meta['axes']['left']}",
+        "  joints: " + ", ".join(f"{n}<{m.joint_names[p] if p >= 0 else '-'}" for n, p in zip(m.joint_names, m.parents)),
+    ]
+    if m.expression_names:
+        lines.append(f"  expressions: {', '.join(m.expression_names)}")
+    ident = meta.get("identity", {})
+    if ident.get("explained_variance"):
+        ev = np.asarray(ident["explained_variance"])
+        lines.append(f"  identity PCA: {ident.get('training_samples')} samples, variance kept {ev.sum():.4f}")
+    if m.extra_arrays:
+        lines.append("  extra arrays: " + ", ".join(f"{k} {list(v.shape)}" for k, v in m.extra_arrays.items()))
+    src = meta["source"]
+    lines.append(f"  source: {src['assets']} (sha256 {src.get('sha256', '?')[:12]}), licence {src['licence']}")
+    lines.append(f"  generator: {meta['generator']}")
+    return "\n".join(lines)
