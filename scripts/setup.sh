@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# One entry point for README's two commands.
+#   scripts/setup.sh demo   install what is missing, then run the demo on built-in defaults
+#   scripts/setup.sh test   install what is missing, then run ctest and pytest
+# Installs: Debian packages (compiler, CMake, Ceres, Eigen, FLANN, nlohmann-json, Python venv),
+# a virtual environment in .venv with totalcapture and its Python dependencies.
+# Caches: pip's cache and ~/.cache/totalcapture (the MakeHuman wheel and built models).
+set -euo pipefail
+mode="${1:-}"
+case "$mode" in demo|test) ;; *) echo "usage: $0 demo|test" >&2; exit 2;; esac
+cd "$(dirname "$0")/.."
+
+APT_PACKAGES=(build-essential cmake pkg-config git python3 python3-dev python3-venv python3-pip
+              libceres-dev libeigen3-dev libflann-dev nlohmann-json3-dev)
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  echo "== installing Debian packages: ${missing[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+PY="${PYTHON:-python3}"
+if [ ! -x .venv/bin/python ]; then
+  echo "== creating .venv with $($PY --version)"
+  "$PY" -m venv .venv
+fi
+VPY=.venv/bin/python
+"$VPY" -m pip install -q --upgrade pip
+echo "== installing totalcapture (builds the C++ core; a few minutes the first time)"
+"$VPY" -m pip install -q ".[test]"
+
+if [ "$mode" = demo ]; then
+  exec .venv/bin/totalcapture demo --out demo_output
+fi
+
+mkdir -p build
+echo "== C++ tests (ctest)"
+cmake -S . -B build/ctest -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE="$PWD/$VPY" > build/ctest.log 2>&1 || { cat build/ctest.log; exit 1; }
+cmake --build build/ctest -j"$(nproc)" >> build/ctest.log 2>&1 || { tail -50 build/ctest.log; exit 1; }
+ctest --test-dir build/ctest --output-on-failure
+
+echo "== Python tests (pytest)"
+# Run from tests/ so the installed package, not the source tree, is what gets imported.
+cd tests && "../$VPY" -m pytest -q -p no:cacheprovider python
