@@ -1,6 +1,6 @@
 """The .tcm model container: a JSON manifest plus little-endian binary arrays (the glTF-GLB way).
 
-Layout (docs/model_format.md): magic b"TCMODEL\\0", u64 manifest length L, u64 blob length B,
+Layout (docs/DESIGN.md): magic b"TCMODEL\\0", u64 manifest length L, u64 blob length B,
 L bytes of JSON padded with spaces to a multiple of 8, then B bytes of blob. Each array sits at an
 8-byte aligned offset in the blob and carries its dtype, shape, byte count and CRC-32, so a
 truncated, corrupt or mismatched file is refused with the file and the field named.

@@ -1,0 +1,11 @@
+// Registration functions of the _core module, one per bound area.
+#pragma once
+
+#include <pybind11/pybind11.h>
+
+namespace tc::bindings {
+
+void bind_lbs_model(pybind11::module_& m);
+void bind_model_file(pybind11::module_& m);
+
+}  // namespace tc::bindings

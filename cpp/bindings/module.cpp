@@ -1,0 +1,10 @@
+// The totalcapture._core extension module.
+#include <pybind11/pybind11.h>
+
+#include "bindings/bindings.h"
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "totalcapture C++ core: linear blend skinning with analytic Jacobians, .tcm reader";
+  tc::bindings::bind_model_file(m);
+  tc::bindings::bind_lbs_model(m);
+}

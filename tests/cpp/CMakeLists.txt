@@ -1,0 +1,13 @@
+# C++ unit tests: one executable per area, each registered with ctest.
+add_library(tc_test_support STATIC test_harness.cpp random_model.cpp)
+target_include_directories(tc_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tc_test_support PUBLIC tc_core PRIVATE tc_compile_options)
+
+foreach(name IN ITEMS test_rotation test_forward_kinematics test_skinning test_model_file test_real_model)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE tc_test_support tc_compile_options)
+  add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  # The harness exits 77 when every test of the executable was skipped.
+  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endforeach()
+target_link_libraries(test_model_file PRIVATE nlohmann_json::nlohmann_json)
