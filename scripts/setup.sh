@@ -38,10 +38,21 @@ if [ "$mode" = demo ]; then
 fi
 
 mkdir -p build
+echo "== building the part models (cached after the first run)"
+.venv/bin/totalcapture model build > build/models.txt
+cat build/models.txt
+
 echo "== C++ tests (ctest)"
 cmake -S . -B build/ctest -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE="$PWD/$VPY" > build/ctest.log 2>&1 || { cat build/ctest.log; exit 1; }
 cmake --build build/ctest -j"$(nproc)" >> build/ctest.log 2>&1 || { tail -50 build/ctest.log; exit 1; }
-ctest --test-dir build/ctest --output-on-failure
+# The real-model checks (rest pose, Jacobian vs central differences) run once per part.
+while read -r name path; do
+  [ "${name%:}" = body ] && continue
+  echo "-- real-model checks on ${name%:}"
+  TC_TEST_MODEL="$path" ctest --test-dir build/ctest -R real_model --output-on-failure
+done < build/models.txt
+TC_TEST_MODEL="$(awk '$1 == "body:" {print $2}' build/models.txt)" \
+  ctest --test-dir build/ctest --output-on-failure
 
 echo "== Python tests (pytest)"
 # Run from tests/ so the installed package, not the source tree, is what gets imported.

@@ -44,9 +44,10 @@ def random_model() -> PartModel:
 @pytest.fixture(scope="session")
 def real_models():
     """The four built part models (built once, cached). Skips only when the assets are unobtainable."""
+    from totalcapture.assets.source import AssetError
     from totalcapture.model.builder.build import build_models
     try:
         paths = build_models(progress=False)
-    except OSError as e:  # offline and no wheel given
+    except AssetError as e:  # offline and no wheel given
         pytest.skip(f"MakeHuman assets unavailable: {e}")
     return {name: PartModel.load(p) for name, p in paths.items()}

@@ -45,6 +45,8 @@ def test_jacobian_matches_central_differences(random_model):
     (dict(translation=["a", "b", "c"]), "translation"),
     (dict(vertex_ids=np.array([0, 999])), "vertex_ids"),
     (dict(vertex_ids=np.array([0.5])), "vertex_ids"),
+    (dict(pose=np.zeros((7, 3), dtype=bool)), "pose"),
+    (dict(identity=np.zeros(4, dtype=complex)), "identity"),
 ])
 def test_bad_arguments_raise_value_error_naming_them(random_model, kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -31,8 +31,8 @@ def check_array(name: str, value: Any, shape: Sequence[Optional[int]], dtype: st
         a = np.asarray(value)
     except Exception as e:  # ragged lists and the like
         raise ValueError(f"{name}: cannot convert to an array ({e})") from None
-    if a.dtype == object or a.dtype.kind not in "fiub":
-        raise ValueError(f"{name}: expected numbers, got dtype {a.dtype}")
+    if a.dtype == object or a.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: expected real numbers, got dtype {a.dtype}")
     if dtype == "i4" and a.dtype.kind == "f":
         raise ValueError(f"{name}: expected integers, got dtype {a.dtype}")
     want = tuple(shape)
