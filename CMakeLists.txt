@@ -47,13 +47,13 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
 endif()
 
 # ------------------------------------------------------------ core library
-add_library(tc_core STATIC
-  cpp/model/rotation.cpp
-  cpp/model/lbs_model.cpp
-  cpp/model/forward_kinematics.cpp
-  cpp/model/skinning.cpp
-  cpp/io/crc32.cpp
-  cpp/io/model_file.cpp)
+# One folder per layer; every .cpp in these layers belongs to the core.
+file(GLOB TC_CORE_SOURCES CONFIGURE_DEPENDS
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/model/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/io/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/costs/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/solver/*.cpp)
+add_library(tc_core STATIC ${TC_CORE_SOURCES})
 target_include_directories(tc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
 set_target_properties(tc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Ceres and FLANN are not used by the core yet; they are linked so that

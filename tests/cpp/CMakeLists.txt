@@ -3,7 +3,10 @@ add_library(tc_test_support STATIC test_harness.cpp random_model.cpp)
 target_include_directories(tc_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tc_test_support PUBLIC tc_core PRIVATE tc_compile_options)
 
-foreach(name IN ITEMS test_rotation test_forward_kinematics test_skinning test_model_file test_real_model)
+# Every tests/cpp/test_*.cpp is one test executable.
+file(GLOB TC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(source IN LISTS TC_TEST_SOURCES)
+  get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE tc_test_support tc_compile_options)
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

@@ -1,0 +1,44 @@
+// The one interface the cost layer needs from a model: pose a chosen set of
+// points (mesh vertices of a part, of the stitched Frank model, or of Adam)
+// and differentiate them with respect to the model's parameter vector.
+//
+// Residual blocks (cpp/costs/*_error_function) only supply their local error
+// and its derivative with respect to the points they touch; one shared base
+// chains that through SkinnedPoints::evaluate (skinning and the joint tree).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tc {
+
+/// A named, contiguous range of the parameter vector (e.g. "body_pose").
+/// Ceres sees each block as its own parameter block, so a solver stage can
+/// hold blocks constant.
+struct ParameterBlock {
+  std::string name;
+  int offset = 0;
+  int size = 0;
+};
+
+class SkinnedPoints {
+ public:
+  virtual ~SkinnedPoints() = default;
+
+  /// Length P of the full parameter vector; blocks() tile [0, P) in order.
+  virtual int num_params() const = 0;
+  virtual const std::vector<ParameterBlock>& blocks() const = 0;
+  /// Number of addressable points (vertices); ids are 0..num_points()-1.
+  virtual int num_points() const = 0;
+
+  /// Positions of `point_ids` (n x 3 row-major into `positions`) and, when
+  /// `jacobian` is not null, d position / d params as (3n x P) row-major
+  /// (row 3i + c is d p_i[c] / d params; every entry written). `params` has
+  /// num_params() entries. Thread-safe (no mutable state); throws
+  /// std::invalid_argument naming the argument on bad ids.
+  virtual void evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
+                        double* positions, double* jacobian) const = 0;
+};
+
+}  // namespace tc
