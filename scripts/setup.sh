@@ -47,7 +47,7 @@ cmake -S . -B build/ctest -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE="$PWD/$
 cmake --build build/ctest -j"$(nproc)" >> build/ctest.log 2>&1 || { tail -50 build/ctest.log; exit 1; }
 # The real-model checks (rest pose, Jacobian vs central differences) run once per part.
 while read -r name path; do
-  [ "${name%:}" = body ] && continue
+  case "${name%:}" in body|frank) continue;; esac
   echo "-- real-model checks on ${name%:}"
   TC_TEST_MODEL="$path" ctest --test-dir build/ctest -R real_model --output-on-failure
 done < build/models.txt

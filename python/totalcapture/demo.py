@@ -86,7 +86,7 @@ def run_demo(out_dir: Path = Path("demo_output"), assets: Optional[str] = None,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = build_models(assets=assets, progress=progress)
-    models = {name: PartModel.load(p) for name, p in paths.items()}
+    models = {name: PartModel.load(p) for name, p in paths.items() if name != "frank"}
     say("models loaded: " + ", ".join(f"{n} {m.num_vertices} vertices" for n, m in models.items()))
     with open_assets(assets) as src:
         ctx = AssetContext(src)

@@ -50,4 +50,4 @@ def real_models():
         paths = build_models(progress=False)
     except AssetError as e:  # offline and no wheel given
         pytest.skip(f"MakeHuman assets unavailable: {e}")
-    return {name: PartModel.load(p) for name, p in paths.items()}
+    return {name: PartModel.load(p) for name, p in paths.items() if name != "frank"}

@@ -71,6 +71,9 @@ def write_model_file(path: str | os.PathLike, manifest: Mapping[str, Any],
             f.write(_HEADER.pack(MAGIC, len(text), len(blob)))
             f.write(text)
             f.write(blob)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)   # mkstemp makes 0600; a model file is for everyone
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -143,6 +143,9 @@ class PartModel:
     @classmethod
     def load(cls, path: str | os.PathLike) -> "PartModel":
         manifest, arrays = read_model_file(path)
+        if manifest["kind"] != "part":
+            raise ModelFileError(path, "kind", f"is a {manifest['kind']} model, not a part: load it with "
+                                 "totalcapture.model.frank_model.FrankModel.load")
         meta = {k: v for k, v in manifest.items() if k not in ("arrays",)}
         model = cls(
             name=manifest["name"], joint_names=list(manifest["joint_names"]),

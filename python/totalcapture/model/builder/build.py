@@ -23,9 +23,11 @@ from ..part_model import PartModel
 from .asset_context import AssetContext
 from .options import BuildOptions
 from .part_builder import build_part, heldout_error, mirror_hand
+from .frank_builder import stitch
 from .part_specs import BODY, FACE, LEFT_HAND
 
 PART_NAMES = ("body", "face", "left_hand", "right_hand")
+MODEL_NAMES = PART_NAMES + ("frank",)
 REPORT = "build_report.json"
 HELDOUT_SEED = 1_000_003   # a seed stream the training samples never use
 HELDOUT_COUNT = 200
@@ -45,7 +47,7 @@ def _write_json_atomic(path: Path, data: dict) -> None:
 def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] = None,
                  out_dir: Optional[os.PathLike] = None, force: bool = False,
                  progress: bool = True) -> dict[str, Path]:
-    """Build (or reuse) body, face, left_hand and right_hand; returns their file paths."""
+    """Build (or reuse) body, face, left_hand, right_hand and the stitched frank; returns paths."""
     opts = options or BuildOptions()
     t0 = time.perf_counter()
 
@@ -57,7 +59,7 @@ def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] =
         desc = source.describe()
         sha = desc.get("sha256") or "folder"
         out = Path(out_dir) if out_dir else cache_root() / "models" / opts.key(sha)
-        paths = {name: out / f"{name}.tcm" for name in PART_NAMES}
+        paths = {name: out / f"{name}.tcm" for name in MODEL_NAMES}
         if not force and (out / REPORT).is_file() and all(p.is_file() for p in paths.values()):
             say(f"models cached in {out}")
             return paths
@@ -90,6 +92,13 @@ def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] =
                                   build_options=opts.as_dict())
             model.save(paths[name])
             say(f"wrote {paths[name]} ({paths[name].stat().st_size / 1e6:.1f} MB)")
+        frank, frank_report = stitch(models)
+        frank.metadata.update(source=licence, generator=f"totalcapture {__version__}",
+                              build_options=opts.as_dict())
+        frank.save(paths["frank"])
+        report["frank"] = frank_report
+        say(f"wrote {paths['frank']}: stitched model, {frank.num_vertices} vertices, "
+            f"{frank.num_params} parameters")
         report["seconds"] = time.perf_counter() - t0
         _write_json_atomic(out / REPORT, report)
         say("done")

@@ -27,4 +27,4 @@ class BuildOptions:
 
 
 # Bump when the builder changes what it writes, so cached models are rebuilt.
-BUILDER_REVISION = 1
+BUILDER_REVISION = 2   # 2: adds the stitched model frank.tcm

@@ -1,0 +1,241 @@
+#include "model/frank_model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "model/forward_kinematics.h"
+#include "model/skinning.h"
+
+namespace tc {
+namespace {
+
+int target_offset(const LbsModel& m, PartTarget t) {
+  switch (t) {
+    case PartTarget::kPose: return m.pose_offset();
+    case PartTarget::kIdentity: return m.identity_offset();
+    case PartTarget::kExpression: return m.expression_offset();
+    case PartTarget::kTranslation: return m.translation_offset();
+  }
+  return 0;
+}
+
+int target_size(const LbsModel& m, PartTarget t) {
+  switch (t) {
+    case PartTarget::kPose: return 3 * m.num_joints();
+    case PartTarget::kIdentity: return m.num_identity();
+    case PartTarget::kExpression: return m.num_expressions();
+    case PartTarget::kTranslation: return 3;
+  }
+  return 0;
+}
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d s;
+  s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return s;
+}
+
+}  // namespace
+
+void FrankModel::finalize() {
+  source_offset_[0] = 0;
+  for (int p = 0; p < kNumParts; ++p) {
+    parts[p].validate();
+    source_offset_[p + 1] = source_offset_[p] + parts[p].num_vertices();
+  }
+  num_params_ = 0;
+  for (const ParameterBlock& b : parameter_blocks) {
+    if (b.offset != num_params_ || b.size < 0) {
+      throw std::invalid_argument("parameter_blocks: block " + b.name + " does not follow the previous one");
+    }
+    num_params_ += b.size;
+  }
+  for (int p = 0; p < kNumParts; ++p) part_to_global_[p].assign(parts[p].num_params(), -1);
+  for (const ParameterMap& m : maps) {
+    const LbsModel& part = parts[m.part];
+    if (m.count < 0 || m.block_offset < 0 || m.block_offset + m.count > num_params_ ||
+        m.part_offset < 0 || m.part_offset + m.count > target_size(part, m.target)) {
+      throw std::invalid_argument("parameter_blocks: a map onto " + part_names[m.part] + " is out of range");
+    }
+    for (int i = 0; i < m.count; ++i) {
+      part_to_global_[m.part][target_offset(part, m.target) + m.part_offset + i] = m.block_offset + i;
+    }
+  }
+  const int nu = num_unified();
+  if (nu < 0 || blend_indptr.empty() || blend_indptr[0] != 0 ||
+      blend_indptr.back() != static_cast<int>(blend_sources.size()) ||
+      blend_weights.size() != blend_sources.size()) {
+    throw std::invalid_argument("blend_indptr: not a CSR row pointer over blend_sources");
+  }
+  for (std::size_t i = 0; i < blend_sources.size(); ++i) {
+    if (blend_sources[i] < 0 || blend_sources[i] >= num_sources()) {
+      throw std::invalid_argument("blend_sources: source index out of range");
+    }
+  }
+  for (int p = 1; p < kNumParts; ++p) {
+    if (attachments[p].body_joint < 0 || attachments[p].body_joint >= parts[kBody].num_joints()) {
+      throw std::invalid_argument("attachments: body joint of " + part_names[p] + " out of range");
+    }
+  }
+}
+
+const ParameterBlock& FrankModel::block(const std::string& name) const {
+  for (const ParameterBlock& b : parameter_blocks) {
+    if (b.name == name) return b;
+  }
+  throw std::invalid_argument("no parameter block \"" + name + "\"");
+}
+
+std::array<ModelParameters, FrankModel::kNumParts> FrankModel::part_parameters(const double* params) const {
+  std::array<ModelParameters, kNumParts> out;
+  for (int p = 0; p < kNumParts; ++p) {
+    Eigen::VectorXd packed = Eigen::VectorXd::Zero(parts[p].num_params());
+    for (int c = 0; c < packed.size(); ++c) {
+      if (part_to_global_[p][c] >= 0) packed[c] = params[part_to_global_[p][c]];
+    }
+    out[p] = ModelParameters::from_vector(parts[p], packed);
+  }
+  return out;
+}
+
+void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
+                          double* positions, double* jacobian) const {
+  const int nu = num_unified();
+  const int np = num_points();
+  for (std::size_t i = 0; i < point_ids.size(); ++i) {
+    if (point_ids[i] < 0 || point_ids[i] >= np) {
+      throw std::invalid_argument("point_ids: id " + std::to_string(point_ids[i]) + " at position " +
+                                  std::to_string(i) + " is outside [0, " + std::to_string(np) + ")");
+    }
+  }
+  for (int i = 0; i < num_params_; ++i) {
+    if (!std::isfinite(params[i])) {
+      throw std::invalid_argument("params: non-finite value at index " + std::to_string(i));
+    }
+  }
+  const bool want_jac = jacobian != nullptr;
+  // 1. Which source vertices are needed, per part, and where each one lands.
+  std::vector<int> slot(num_sources(), -1);
+  std::array<std::vector<std::int32_t>, kNumParts> local;
+  std::vector<int> slot_part, slot_index;
+  auto need = [&](int s) {
+    if (slot[s] >= 0) return;
+    int p = 0;
+    while (s >= source_offset_[p + 1]) ++p;
+    slot[s] = static_cast<int>(slot_part.size());
+    slot_part.push_back(p);
+    slot_index.push_back(static_cast<int>(local[p].size()));
+    local[p].push_back(s - source_offset_[p]);
+  };
+  for (std::int32_t id : point_ids) {
+    if (id < nu) {
+      for (int k = blend_indptr[id]; k < blend_indptr[id + 1]; ++k) need(blend_sources[k]);
+    } else {
+      need(id - nu);
+    }
+  }
+  // 2. Pose every needed source vertex in the world, with its Jacobian in the
+  //    full parameter space (dense rows; columns no block touches stay zero).
+  const auto pp = part_parameters(params);
+  const LbsModel& body = parts[kBody];
+  const KinematicState body_state = forward_kinematics(body, pp[kBody], want_jac);
+  const std::size_t ns = slot_part.size();
+  std::vector<double> src_pos(3 * ns);
+  std::vector<double> src_jac(want_jac ? 3 * ns * num_params_ : 0, 0.0);
+  for (int p = 0; p < kNumParts; ++p) {
+    if (local[p].empty()) continue;
+    const LbsModel& part = parts[p];
+    const int n = static_cast<int>(local[p].size());
+    const int pp_size = part.num_params();
+    const KinematicState state = p == kBody ? body_state : forward_kinematics(part, pp[p], want_jac);
+    std::vector<double> pos(3 * n), jac(want_jac ? 3 * n * pp_size : 0);
+    const VertexSelection sel = VertexSelection::of(local[p]);
+    if (want_jac) {
+      skin_vertices_with_jacobian_into(part, state, pp[p], sel, pos.data(), jac.data());
+    } else {
+      skin_vertices_into(part, state, pp[p], sel, pos.data());
+    }
+    // Attachment frame of a part (the identity transform for the body).
+    Eigen::Matrix3d ra = Eigen::Matrix3d::Identity(), rg = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d ca = Eigen::Vector3d::Zero(), root = Eigen::Vector3d::Zero(), delta = Eigen::Vector3d::Zero();
+    int a = -1;
+    if (p != kBody) {
+      a = attachments[p].body_joint;
+      ra = body_state.rotations[a];
+      ca = body_state.positions[a];
+      rg = ra * attachments[p].gamma_rotation;
+      root = state.rest_positions[0];
+      delta = attachments[p].offset;
+    }
+    const std::vector<int>& to_global = part_to_global_[p];
+    for (int i = 0; i < n; ++i) {
+      const int s = local[p][i] + source_offset_[p];
+      const int row = slot[s];
+      Eigen::Map<const Eigen::Vector3d> pi(pos.data() + 3 * i);
+      Eigen::Vector3d v = p == kBody ? Eigen::Vector3d(pi) : Eigen::Vector3d(rg * (pi - root) + ra * delta + ca);
+      for (int c = 0; c < 3; ++c) src_pos[3 * row + c] = v[c];
+      if (!want_jac) continue;
+      double* out = src_jac.data() + 3 * static_cast<std::size_t>(row) * num_params_;
+      // Through the part's own parameters.
+      const double* dp = jac.data() + 3 * static_cast<std::size_t>(i) * pp_size;
+      for (int c = 0; c < pp_size; ++c) {
+        const int g = to_global[c];
+        if (g < 0) continue;
+        Eigen::Vector3d d(dp[c], dp[pp_size + c], dp[2 * pp_size + c]);
+        if (p != kBody) {
+          const int k = c - part.identity_offset();
+          if (k >= 0 && k < part.num_identity()) {  // the part root moves with the part identity
+            d -= Eigen::Vector3d(part.identity_joint_basis(0, k), part.identity_joint_basis(1, k),
+                                 part.identity_joint_basis(2, k));
+          }
+          d = rg * d;
+        }
+        for (int r = 0; r < 3; ++r) out[r * num_params_ + g] += d[r];
+      }
+      if (p == kBody) continue;
+      // Through the body joint the part rides on: rigid below joint a.
+      const std::vector<int>& body_global = part_to_global_[kBody];
+      for (int j = a; j >= 0; j = body.parents[j]) {
+        const Eigen::Matrix3d dj = -skew(v - body_state.positions[j]) * body_state.pose_axes[j];
+        for (int q = 0; q < 3; ++q) {
+          const int g = body_global[3 * j + q];
+          if (g < 0) continue;
+          for (int r = 0; r < 3; ++r) out[r * num_params_ + g] += dj(r, q);
+        }
+      }
+      for (int k = 0; k < body.num_identity(); ++k) {
+        const int g = body_global[body.identity_offset() + k];
+        if (g < 0) continue;
+        for (int r = 0; r < 3; ++r) out[r * num_params_ + g] += body_state.position_identity_jacobian(3 * a + r, k);
+      }
+      for (int r = 0; r < 3; ++r) {
+        const int g = body_global[body.translation_offset() + r];
+        if (g >= 0) out[r * num_params_ + g] += 1.0;
+      }
+    }
+  }
+  // 3. Unified points blend their sources; raw source points copy them.
+  if (want_jac) std::fill(jacobian, jacobian + 3 * point_ids.size() * num_params_, 0.0);
+  for (std::size_t i = 0; i < point_ids.size(); ++i) {
+    const std::int32_t id = point_ids[i];
+    double* outp = positions + 3 * i;
+    outp[0] = outp[1] = outp[2] = 0.0;
+    auto add = [&](int s, double w) {
+      const int row = slot[s];
+      for (int c = 0; c < 3; ++c) outp[c] += w * src_pos[3 * row + c];
+      if (!want_jac) return;
+      const double* src = src_jac.data() + 3 * static_cast<std::size_t>(row) * num_params_;
+      double* dst = jacobian + 3 * i * num_params_;
+      for (int k = 0; k < 3 * num_params_; ++k) dst[k] += w * src[k];
+    };
+    if (id < nu) {
+      for (int k = blend_indptr[id]; k < blend_indptr[id + 1]; ++k) add(blend_sources[k], blend_weights[k]);
+    } else {
+      add(id - nu, 1.0);
+    }
+  }
+}
+
+}  // namespace tc

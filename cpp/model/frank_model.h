@@ -1,0 +1,85 @@
+// Frank: body, face and hands stitched into one model with one parameter
+// vector (docs/DESIGN.md "Frank"; python/totalcapture/model/frank_model.py is
+// the numpy reference). Each part rides on a body joint a:
+//   v = R_a (G_R (p - J_part_root(phi_part)) + delta) + c_a
+// and the unified mesh is V_U = C [V_body; V_face; V_left_hand; V_right_hand].
+//
+// Points: ids 0..N_U-1 are unified vertices; ids N_U + s address source
+// vertex s of the stacked parts directly (the seam term compares a body
+// vertex with a part vertex).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "model/lbs_model.h"
+#include "model/skinned_points.h"
+
+namespace tc {
+
+enum class PartTarget { kPose, kIdentity, kExpression, kTranslation };
+
+/// Entries [block.offset + block_offset, +count) of the parameter vector drive
+/// entries [part_offset, +count) of the part's `target` vector.
+struct ParameterMap {
+  int block_offset = 0;  // absolute index into the full parameter vector
+  int part = 0;          // index into FrankModel::parts
+  PartTarget target = PartTarget::kPose;
+  int part_offset = 0;
+  int count = 0;
+};
+
+struct PartAttachment {
+  int body_joint = 0;
+  Eigen::Matrix3d gamma_rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // delta
+};
+
+class FrankModel : public SkinnedPoints {
+ public:
+  static constexpr int kBody = 0;
+  static constexpr int kNumParts = 4;  // body, face, left_hand, right_hand
+
+  std::array<LbsModel, kNumParts> parts;
+  std::array<std::string, kNumParts> part_names{{"body", "face", "left_hand", "right_hand"}};
+  std::array<PartAttachment, kNumParts> attachments;  // [0] unused (the body)
+  // C as CSR over unified vertices; sources index the stacked part vertices.
+  std::vector<std::int32_t> blend_indptr, blend_sources;
+  std::vector<double> blend_weights;
+  std::vector<ParameterBlock> parameter_blocks;
+  std::vector<ParameterMap> maps;
+
+  /// Call after filling the fields: checks them (std::invalid_argument naming
+  /// the field) and precomputes the index tables.
+  void finalize();
+
+  int num_params() const override { return num_params_; }
+  const std::vector<ParameterBlock>& blocks() const override { return parameter_blocks; }
+  int num_points() const override { return num_unified() + num_sources(); }
+  void evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
+                double* positions, double* jacobian) const override;
+
+  int num_unified() const { return static_cast<int>(blend_indptr.size()) - 1; }
+  int num_sources() const { return source_offset_[kNumParts]; }
+  int source_offset(int part) const { return source_offset_[part]; }
+  /// Each part's parameters as driven by `params` (parts' own layout).
+  std::array<ModelParameters, kNumParts> part_parameters(const double* params) const;
+  const ParameterBlock& block(const std::string& name) const;
+
+ private:
+  int num_params_ = 0;
+  std::array<int, kNumParts + 1> source_offset_{};
+  // part_to_global_[part][c]: the full-vector index driving packed part
+  // parameter c ([pose, identity, expression, translation]), or -1.
+  std::array<std::vector<int>, kNumParts> part_to_global_;
+};
+
+/// Reads a stitched model (.tcm with kind "stitched"); throws ModelFileError
+/// ("<file>: <field>: <what>").
+FrankModel load_frank_model(const std::string& path);
+
+}  // namespace tc

@@ -1,0 +1,103 @@
+"""Stitch the four part models into Frank: alignments Γ, the blending matrix C, seams, layout."""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from ..frank_layout import ATTACHMENTS, parameter_blocks
+from ..frank_model import PART_ORDER, FrankModel
+from ..part_model import PartModel
+
+DEFAULT_SEAM_RINGS = 3   # C blends from body (at the seam) to part over this many edge rings
+
+
+def rigid_fit(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """(4, 4) rotation + translation minimising |R src + t - dst|^2 (Kabsch)."""
+    cs, cd = src.mean(0), dst.mean(0)
+    u, _, vt = np.linalg.svd((src - cs).T @ (dst - cd))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    g = np.eye(4)
+    g[:3, :3], g[:3, 3] = r, cd - r @ cs
+    return g
+
+
+def ring_distance(num_vertices: int, faces: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """Edge-hop distance of every vertex from the seed vertices (inf where unreachable)."""
+    nbrs: list[set] = [set() for _ in range(num_vertices)]
+    for a, b, c in faces:
+        nbrs[a].update((b, c)); nbrs[b].update((a, c)); nbrs[c].update((a, b))
+    dist = np.full(num_vertices, np.inf)
+    q = deque(int(s) for s in seeds)
+    dist[list(q)] = 0
+    while q:
+        v = q.popleft()
+        for w in nbrs[v]:
+            if dist[w] == np.inf:
+                dist[w] = dist[v] + 1
+                q.append(w)
+    return dist
+
+
+def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) -> tuple[FrankModel, dict]:
+    body = parts["body"]
+    nb = body.num_vertices
+    offsets, o = {}, 0
+    for name in PART_ORDER:
+        offsets[name] = o
+        o += parts[name].num_vertices
+    rows: list[list[tuple[int, float]]] = [[(u, 1.0)] for u in range(nb)]
+    extra_rows: list[list[tuple[int, float]]] = []
+    unified_of_part: dict[str, np.ndarray] = {}
+    gamma, delta, seams, attach, report = {}, {}, {}, {}, {}
+    for att in ATTACHMENTS:
+        name, part = att.part, parts[att.part]
+        cover = part.extra_arrays["body_vertex_ids"]
+        seam = part.extra_arrays["seam_vertex_ids"]
+        g = rigid_fit(part.vertices[seam], body.vertices[cover[seam]])
+        root_in_body = g[:3, :3] @ part.joints[0] + g[:3, 3]
+        gamma[name] = g
+        delta[name] = root_in_body - body.joints[body.joint_names.index(att.body_joint)]
+        attach[name] = att.body_joint
+        seams[name] = (cover[seam].astype(np.int32), seam.astype(np.int32))
+        skin = cover >= 0
+        skin_faces = part.faces[skin[part.faces].all(axis=1)]
+        dist = ring_distance(part.num_vertices, skin_faces, seam)
+        alpha = np.clip(dist / max(seam_rings, 1), 0.0, 1.0)
+        alpha[~np.isfinite(dist)] = 1.0
+        uni = np.empty(part.num_vertices, dtype=np.int64)
+        for p in range(part.num_vertices):
+            src = offsets[name] + p
+            if cover[p] >= 0:
+                u = int(cover[p])
+                a = float(alpha[p])
+                rows[u] = [(r, w * (1.0 - a)) for r, w in rows[u] if w * (1.0 - a) > 0] + ([(src, a)] if a > 0 else [])
+                uni[p] = u
+            else:   # eyeballs, teeth, tongue: new unified vertices
+                uni[p] = nb + len(extra_rows)
+                extra_rows.append([(src, 1.0)])
+        unified_of_part[name] = uni
+        moved = np.linalg.norm(part.vertices[seam] @ g[:3, :3].T + g[:3, 3] - body.vertices[cover[seam]], axis=1)
+        report[name] = {"gamma_rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(g[:3, :3]) - 1) / 2, -1, 1)))),
+                        "gamma_translation_mm": float(np.linalg.norm(g[:3, 3]) * 1e3),
+                        "root_offset_mm": float(np.linalg.norm(delta[name]) * 1e3),
+                        "seam_fit_rms_mm": float(np.sqrt((moved ** 2).mean()) * 1e3),
+                        "blended_vertices": int(((alpha > 0) & (alpha < 1) & skin).sum())}
+    all_rows = rows + extra_rows
+    indptr = np.zeros(len(all_rows) + 1, dtype=np.int32)
+    indptr[1:] = np.cumsum([len(r) for r in all_rows])
+    sources = np.array([s for r in all_rows for s, _ in r], dtype=np.int32)
+    weights = np.array([w for r in all_rows for _, w in r], dtype=np.float64)
+    # Unified faces: the body's triangles (its topology is the skin's) + the face's helper geometry.
+    face = parts["face"]
+    helper = face.extra_arrays["body_vertex_ids"] < 0
+    helper_tris = face.faces[helper[face.faces].all(axis=1)]
+    faces = np.concatenate([body.faces, unified_of_part["face"][helper_tris]]).astype(np.int32)
+    model = FrankModel(parts=parts, blocks=parameter_blocks(parts), attach_joint=attach, gamma=gamma,
+                       offset=delta, blend_indptr=indptr, blend_sources=sources, blend_weights=weights,
+                       faces=faces, seams=seams,
+                       metadata={"blend": {"seam_rings": seam_rings, "source_offsets": offsets}})
+    report["num_vertices"] = model.num_vertices
+    report["num_params"] = model.num_params
+    return model, report
