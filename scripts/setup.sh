@@ -29,7 +29,7 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 VPY=.venv/bin/python
-"$VPY" -m pip install -q --upgrade pip
+# (the venv's own pip is recent enough; upgrading it would need the network on every run)
 echo "== installing totalcapture (builds the C++ core; a few minutes the first time)"
 "$VPY" -m pip install -q ".[test]"
 

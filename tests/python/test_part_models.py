@@ -123,3 +123,36 @@ def test_cpp_reader_matches_python_reader(real_models):
     for name in ("vertices", "faces", "parents", "joints", "skin_weights", "identity_basis",
                  "expression_basis"):
         np.testing.assert_array_equal(np.asarray(cpp[name]), py_arrays[name])
+
+
+def test_build_refuses_a_folder_holding_another_build(real_models, tmp_path):
+    import json
+    from totalcapture.model.builder.build import REPORT, build_models
+    from totalcapture.model.builder.options import BuildOptions
+    (tmp_path / REPORT).write_text(json.dumps({"options": BuildOptions(identity_body=7).as_dict(),
+                                               "assets": {"sha256": "x"}}))
+    with pytest.raises(ValueError, match="other options"):
+        build_models(out_dir=tmp_path, progress=False)
+
+
+def test_bad_build_options_are_named():
+    from totalcapture.model.builder.options import BuildOptions
+    with pytest.raises(ValueError, match="identity_face"):
+        BuildOptions(identity_face=0)
+    with pytest.raises(ValueError, match="samples"):
+        BuildOptions(identity_body=50, samples=40)
+
+
+def test_models_pickle_for_process_pools(real_models):
+    import pickle
+    hand = real_models["left_hand"]
+    hand.forward()                      # builds the C++ model inside
+    back = pickle.loads(pickle.dumps(hand))
+    np.testing.assert_array_equal(back.forward(), hand.forward())
+
+
+def test_large_vertex_ids_are_refused_not_wrapped(real_models):
+    with pytest.raises(ValueError, match="vertex_ids"):
+        real_models["left_hand"].forward(vertex_ids=np.array([2**32 + 5]))
+    with pytest.raises(ValueError, match="threads"):
+        real_models["left_hand"].forward(threads=1.5)

@@ -119,6 +119,8 @@ def read_model_file(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
     for name, spec in manifest["arrays"].items():
         field = f"arrays/{name}"
         dtype = _DTYPES[spec["dtype"]]
+        if not all(type(d) is int for d in spec["shape"]):   # JSON 3.0 passes the schema as an integer
+            raise ModelFileError(path, f"{field}/shape", f"dimensions must be integers, got {spec['shape']}")
         count = int(np.prod(spec["shape"], dtype=np.int64))
         if count * dtype.itemsize != spec["nbytes"]:
             raise ModelFileError(path, field, f"shape {spec['shape']} x {dtype.itemsize} bytes != nbytes {spec['nbytes']}")

@@ -39,6 +39,8 @@ def check_array(name: str, value: Any, shape: Sequence[Optional[int]], dtype: st
     if a.ndim != len(want) or any(w is not None and w != s for w, s in zip(want, a.shape)):
         pretty = "(" + ", ".join("N" if w is None else str(w) for w in want) + ")"
         raise ValueError(f"{name}: expected shape {pretty}, got {a.shape}")
+    if dtype == "i4" and a.size and (a.min() < -(2**31) or a.max() >= 2**31):
+        raise ValueError(f"{name}: values do not fit in int32")   # never wrap silently
     a = np.ascontiguousarray(a, dtype=np.float64 if dtype == "f8" else np.int32)
     if dtype == "f8" and not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: contains NaN or infinite values")
@@ -65,6 +67,12 @@ class PartModel:
     extra_arrays: dict[str, np.ndarray] = field(default_factory=dict)
     metadata: dict[str, Any] = field(default_factory=dict)
     _core: Any = field(default=None, repr=False, compare=False)
+
+    def __getstate__(self):
+        """Picklable for process pools: the C++ model is rebuilt on first use in the new process."""
+        state = dict(self.__dict__)
+        state["_core"] = None
+        return state
 
     # ---- sizes -----------------------------------------------------------------------------
     @property
@@ -146,6 +154,10 @@ class PartModel:
         if manifest["kind"] != "part":
             raise ModelFileError(path, "kind", f"is a {manifest['kind']} model, not a part: load it with "
                                  "totalcapture.model.frank_model.FrankModel.load")
+        for name, kind in CORE_ARRAYS.items():
+            stored = manifest["arrays"][name]["dtype"]
+            if stored != "<" + kind:
+                raise ModelFileError(path, f"arrays/{name}/dtype", f"expected <{kind}, got {stored}")
         meta = {k: v for k, v in manifest.items() if k not in ("arrays",)}
         model = cls(
             name=manifest["name"], joint_names=list(manifest["joint_names"]),
@@ -189,7 +201,7 @@ class PartModel:
         args = self._params(pose, identity, expression, translation)
         if vertex_ids is not None:
             vertex_ids = self._vertex_ids(vertex_ids)
-        return self.core().forward(*args, vertex_ids=vertex_ids, threads=threads)
+        return self.core().forward(*args, vertex_ids=vertex_ids, threads=self._threads(threads))
 
     def forward_with_jacobian(self, pose=None, identity=None, expression=None, translation=None,
                               vertex_ids: Optional[np.ndarray] = None, threads: int = 1):
@@ -197,7 +209,7 @@ class PartModel:
         args = self._params(pose, identity, expression, translation)
         if vertex_ids is not None:
             vertex_ids = self._vertex_ids(vertex_ids)
-        return self.core().forward_with_jacobian(*args, vertex_ids=vertex_ids, threads=threads)
+        return self.core().forward_with_jacobian(*args, vertex_ids=vertex_ids, threads=self._threads(threads))
 
     def joint_positions(self, pose=None, identity=None, translation=None) -> np.ndarray:
         pose, identity, _, translation = self._params(pose, identity, None, translation)
@@ -207,6 +219,12 @@ class PartModel:
         """(J, 4, 4) world transforms [R_j | c_j] of the joint frames (rest frames are world-aligned)."""
         pose, identity, _, translation = self._params(pose, identity, None, translation)
         return self.core().joint_transforms(pose, identity, translation)
+
+    @staticmethod
+    def _threads(threads) -> int:
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= 256:
+            raise ValueError(f"threads: expected an integer 1..256, got {threads!r}")
+        return int(threads)
 
     def _vertex_ids(self, ids) -> np.ndarray:
         ids = check_array("vertex_ids", ids, (None,), "i4")

@@ -19,19 +19,19 @@ def rodrigues(r: np.ndarray) -> np.ndarray:
 
 
 def angle_axis_from_matrix(rot: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation matrix -> angle-axis vector (radians), stable near 0 and pi."""
+    """(3, 3) rotation matrix -> angle-axis vector (radians), accurate near 0 and near pi."""
     rot = np.asarray(rot, dtype=np.float64)
-    cos = np.clip((np.trace(rot) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
     w = np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]])
+    sin, cos = np.linalg.norm(w) / 2.0, (np.trace(rot) - 1.0) / 2.0
+    angle = np.arctan2(sin, cos)             # atan2 stays accurate where arccos does not
     if angle < 1e-7:
         return 0.5 * w
-    if np.pi - angle < 1e-4:
-        # Near pi the skew part vanishes: take the axis from the symmetric part.
-        b = (rot + np.eye(3)) / 2.0
-        axis = b[np.argmax(np.diag(b))]
-        axis = axis / np.linalg.norm(axis)
-        if np.dot(axis, w) < 0:
-            axis = -axis
-        return angle * axis
-    return angle / (2.0 * np.sin(angle)) * w
+    if sin > 1e-3:
+        return angle * w / (2.0 * sin)
+    # Near pi the skew part vanishes: (R + R^T)/2 = cos I + (1 - cos) a a^T gives the axis.
+    b = ((rot + rot.T) / 2.0 - cos * np.eye(3)) / (1.0 - cos)
+    axis = b[np.argmax(np.diag(b))]
+    axis = axis / np.linalg.norm(axis)
+    if np.dot(axis, w) < 0:
+        axis = -axis
+    return angle * axis

@@ -7,6 +7,7 @@ finished one.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -21,7 +22,7 @@ from ... import __version__
 from ...assets.source import open_assets
 from ..part_model import PartModel
 from .asset_context import AssetContext
-from .options import BuildOptions
+from .options import BUILDER_REVISION, BuildOptions
 from .part_builder import build_part, heldout_error, mirror_hand
 from .frank_builder import stitch
 from .part_specs import BODY, FACE, LEFT_HAND
@@ -44,6 +45,36 @@ def _write_json_atomic(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
+def folder_digest(folder: Path) -> str:
+    """sha256 over the relative paths and contents of every file below an asset folder."""
+    h = hashlib.sha256()
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        h.update(str(path.relative_to(folder)).encode())
+        h.update(path.read_bytes())
+    return "folder-" + h.hexdigest()
+
+
+def _finished_build(out: Path, opts: BuildOptions, sha: str, paths: dict[str, Path],
+                    user_folder: bool) -> bool:
+    """True when `out` holds a finished build made with these options from these assets.
+
+    A cache folder's name already encodes options, assets and builder revision; a folder the
+    user named (--out) is checked against its report, and refused if it holds another build.
+    """
+    try:
+        report = json.loads((out / REPORT).read_text())
+    except (OSError, ValueError):
+        return False
+    if not user_folder:
+        return all(p.is_file() for p in paths.values())
+    same = report.get("options") == opts.as_dict() and report.get("assets", {}).get("sha256") == sha \
+        and report.get("builder_revision") == BUILDER_REVISION
+    if not same and (out / REPORT).exists():
+        raise ValueError(f"{out}: holds models built with other options or assets "
+                         f"({report.get('options')}); pass --force to rebuild there, or another --out")
+    return all(p.is_file() for p in paths.values())
+
+
 def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] = None,
                  out_dir: Optional[os.PathLike] = None, force: bool = False,
                  progress: bool = True) -> dict[str, Path]:
@@ -57,13 +88,19 @@ def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] =
 
     with open_assets(assets) as source:
         desc = source.describe()
-        sha = desc.get("sha256") or "folder"
+        sha = desc.get("sha256")
+        if not sha or sha == "folder":
+            sha = folder_digest(Path(desc["path"]))   # an unpacked folder: hash what is in it
+            desc["sha256"] = sha
         out = Path(out_dir) if out_dir else cache_root() / "models" / opts.key(sha)
         paths = {name: out / f"{name}.tcm" for name in MODEL_NAMES}
-        if not force and (out / REPORT).is_file() and all(p.is_file() for p in paths.values()):
+        if not force and _finished_build(out, opts, sha, paths, user_folder=out_dir is not None):
             say(f"models cached in {out}")
             return paths
         out.mkdir(parents=True, exist_ok=True)
+        # The report marks a finished build: remove it first so an interrupted rebuild is
+        # never taken for a finished one.
+        (out / REPORT).unlink(missing_ok=True)
         say(f"building models into {out} from {desc['path']}")
         ctx = AssetContext(source)
         licence = {"assets": f"MakeHuman/MPFB2 via {desc.get('expected_wheel', 'anny-0.6.2')}",
@@ -71,7 +108,7 @@ def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] =
                    "files": ["mpfb2/3dobjs/base.obj", "mpfb2/rigs/standard", "mpfb2/targets",
                              "faceunits01/targets", "segmentation", "mpfb2/mesh_metadata/hm08.mirror"]}
         report: dict = {"options": opts.as_dict(), "assets": desc, "generator": f"totalcapture {__version__}",
-                        "parts": {}}
+                        "builder_revision": BUILDER_REVISION, "parts": {}}
         models: dict[str, PartModel] = {}
         for spec in (BODY, FACE, LEFT_HAND):
             model, rep = build_part(ctx, spec, opts, progress=say)

@@ -15,6 +15,16 @@ class BuildOptions:
     seed: int = 0
     local_scale: float = 0.25    # std of local modifier values (slider range -1..1); larger gives caricatures
 
+    def __post_init__(self) -> None:
+        for name in ("identity_body", "identity_face", "identity_hand"):
+            k = getattr(self, name)
+            if not isinstance(k, int) or k < 1:
+                raise ValueError(f"{name}: expected a positive number of components, got {k!r}")
+            if k >= self.samples:
+                raise ValueError(f"{name}: {k} components need more than {k} samples (samples={self.samples})")
+        if not self.local_scale >= 0:
+            raise ValueError(f"local_scale: expected >= 0, got {self.local_scale}")
+
     def key(self, assets_sha256: str) -> str:
         """Cache key: changes when an option, the assets or the builder version change."""
         from ... import __version__
