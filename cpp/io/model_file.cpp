@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -97,11 +98,17 @@ bool as_unsigned(const Json& value, std::uint64_t* out) {
 }
 
 std::vector<char> read_file_bytes(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) fail(path, "file", "is a directory, not a model file");
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "file", "cannot be opened for reading");
-  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) fail(path, "file", "read error");
-  return bytes;
+  try {
+    std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) fail(path, "file", "read error");
+    return bytes;
+  } catch (const std::ios_base::failure& error) {
+    fail(path, "file", std::string("read error: ") + error.what());
+  }
 }
 
 void check_format(const Json& manifest, const std::string& path) {
