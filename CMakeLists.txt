@@ -91,6 +91,9 @@ if(TC_BUILD_BENCH)
   add_executable(bench_core bench/bench_core.cpp tests/cpp/random_model.cpp)
   target_include_directories(bench_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)
   target_link_libraries(bench_core PRIVATE tc_core tc_compile_options)
+  add_executable(bench_solver bench/bench_solver.cpp tests/cpp/random_model.cpp)
+  target_include_directories(bench_solver PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)
+  target_link_libraries(bench_solver PRIVATE tc_core tc_compile_options)
 endif()
 
 # -------------------------------------------------------------------- tests

@@ -34,6 +34,8 @@ class FrankModel:
     faces: np.ndarray                     # (F, 3) unified triangles
     seams: dict[str, tuple[np.ndarray, np.ndarray]]  # part -> (body vertex ids, part vertex ids)
     metadata: dict[str, Any] = field(default_factory=dict)
+    # Joint limits per pose block: (frames (n,3,3), lower (n,3), upper (n,3)) on L^T θ (radians).
+    limits: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     # ---- layout -----------------------------------------------------------------------------
     @property
@@ -135,6 +137,9 @@ class FrankModel:
             arrays[f"attach.{name}.gamma"] = self.gamma[name]
             arrays[f"attach.{name}.offset"] = self.offset[name]
             arrays[f"seam.{name}.body"], arrays[f"seam.{name}.part"] = self.seams[name]
+        for block, (frames, lo, hi) in self.limits.items():
+            arrays[f"limits.{block}.frames"], arrays[f"limits.{block}.lower"], arrays[f"limits.{block}.upper"] = \
+                frames, lo, hi
         body = self.parts["body"]
         meta = dict(self.metadata)
         for key in ("source", "generator", "build_options"):
@@ -184,4 +189,6 @@ class FrankModel:
             seams={n: (arrays[f"seam.{n}.body"], arrays[f"seam.{n}.part"]) for n in PART_ORDER[1:]},
             metadata={k: v for k, v in manifest.items() if k not in ("arrays", "parts", "parameter_blocks")},
         )
+        model.limits = {b["name"]: tuple(np.array(arrays[f"limits.{b['name']}.{k}"]) for k in ("frames", "lower", "upper"))
+                        for b in model.blocks if f"limits.{b['name']}.frames" in arrays}
         return model

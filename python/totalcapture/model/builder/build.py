@@ -22,7 +22,7 @@ from ... import __version__
 from ...assets.source import open_assets
 from ..part_model import PartModel
 from .asset_context import AssetContext
-from .options import BUILDER_REVISION, BuildOptions
+from .options import BUILDER_REVISION, FRANK_REVISION, BuildOptions
 from .part_builder import build_part, heldout_error, mirror_hand
 from .frank_builder import stitch
 from .part_specs import BODY, FACE, LEFT_HAND
@@ -75,6 +75,23 @@ def _finished_build(out: Path, opts: BuildOptions, sha: str, paths: dict[str, Pa
     return all(p.is_file() for p in paths.values())
 
 
+def _frank_revision(path: Path) -> int:
+    from ...io.model_file import read_model_file
+    try:
+        return int(read_model_file(path)[0].get("build_options", {}).get("frank_revision", 0))
+    except (OSError, ValueError):
+        return -1
+
+
+def _write_frank(parts: dict[str, PartModel], path: Path):
+    frank, report = stitch(parts)
+    body = parts["body"].metadata
+    frank.metadata.update(source=body["source"], generator=body["generator"],
+                          build_options={**body.get("build_options", {}), "frank_revision": FRANK_REVISION})
+    frank.save(path)
+    return frank, report
+
+
 def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] = None,
                  out_dir: Optional[os.PathLike] = None, force: bool = False,
                  progress: bool = True) -> dict[str, Path]:
@@ -95,6 +112,9 @@ def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] =
         out = Path(out_dir) if out_dir else cache_root() / "models" / opts.key(sha)
         paths = {name: out / f"{name}.tcm" for name in MODEL_NAMES}
         if not force and _finished_build(out, opts, sha, paths, user_folder=out_dir is not None):
+            if _frank_revision(paths["frank"]) != FRANK_REVISION:
+                say("re-stitching frank.tcm (the stitching changed)")
+                _write_frank({n: PartModel.load(paths[n]) for n in PART_NAMES}, paths["frank"])
             say(f"models cached in {out}")
             return paths
         out.mkdir(parents=True, exist_ok=True)
@@ -128,11 +148,9 @@ def build_models(options: Optional[BuildOptions] = None, assets: Optional[str] =
             model.metadata.update(source=licence, generator=f"totalcapture {__version__}",
                                   build_options=opts.as_dict())
             model.save(paths[name])
+            models[name] = model
             say(f"wrote {paths[name]} ({paths[name].stat().st_size / 1e6:.1f} MB)")
-        frank, frank_report = stitch(models)
-        frank.metadata.update(source=licence, generator=f"totalcapture {__version__}",
-                              build_options=opts.as_dict())
-        frank.save(paths["frank"])
+        frank, frank_report = _write_frank(models, paths["frank"])
         report["frank"] = frank_report
         say(f"wrote {paths['frank']}: stitched model, {frank.num_vertices} vertices, "
             f"{frank.num_params} parameters")

@@ -6,6 +6,7 @@ from collections import deque
 import numpy as np
 
 from ..frank_layout import ATTACHMENTS, parameter_blocks
+from ..joint_limits import body_limits, face_limits, hand_limits
 from ..frank_model import PART_ORDER, FrankModel
 from ..part_model import PartModel
 
@@ -38,6 +39,20 @@ def ring_distance(num_vertices: int, faces: np.ndarray, seeds: np.ndarray) -> np
                 dist[w] = dist[v] + 1
                 q.append(w)
     return dist
+
+
+def pose_block_limits(parts: dict[str, PartModel]) -> dict[str, tuple]:
+    """Joint limits of every pose block, one (frame, lower, upper) per joint of the block."""
+    body, face = parts["body"], parts["face"]
+    out = {"body_pose": body_limits(body.joint_names)}
+    f = face_limits(face.joint_names)
+    free = [face.joint_names.index(n) for n in ATTACHMENTS[0].free]
+    out["face_pose"] = tuple(a[free] for a in f)
+    for name, side in (("left_hand", "l"), ("right_hand", "r")):
+        h = parts[name]
+        lim = hand_limits(h.joint_names, h.parents, h.joints, side)
+        out[f"{name}_pose"] = tuple(a[1:] for a in lim)   # the wrist root has no block
+    return out
 
 
 def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) -> tuple[FrankModel, dict]:
@@ -98,6 +113,7 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
                        offset=delta, blend_indptr=indptr, blend_sources=sources, blend_weights=weights,
                        faces=faces, seams=seams,
                        metadata={"blend": {"seam_rings": seam_rings, "source_offsets": offsets}})
+    model.limits = pose_block_limits(parts)
     report["num_vertices"] = model.num_vertices
     report["num_params"] = model.num_params
     return model, report

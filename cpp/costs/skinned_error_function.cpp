@@ -1,0 +1,168 @@
+#include "costs/skinned_error_function.h"
+
+#include <algorithm>
+#include <cstring>
+#include <exception>
+#include <sstream>
+#include <stdexcept>
+
+namespace tc {
+namespace {
+
+/// Per-thread scratch reused across calls: the model Jacobian of a few
+/// hundred points is hundreds of kB, which malloc would hand out fresh (and
+/// page-fault) on every evaluation.
+struct Scratch {
+  std::vector<double> params;
+  std::vector<double> positions;
+  std::vector<double> model_jacobian;
+  std::vector<double> values;
+};
+
+Scratch& thread_scratch() {
+  thread_local Scratch scratch;
+  return scratch;
+}
+
+/// dst[0..n) += a * src[0..n).
+inline void axpy(double* dst, const double* src, double a, int n) {
+  for (int i = 0; i < n; ++i) dst[i] += a * src[i];
+}
+
+}  // namespace
+
+void PositionJacobianPattern::add_row(const std::vector<int>& row_columns) {
+  columns.insert(columns.end(), row_columns.begin(), row_columns.end());
+  row_begin.push_back(static_cast<int>(columns.size()));
+}
+
+PositionJacobianPattern PositionJacobianPattern::dense(int rows, int num_points) {
+  PositionJacobianPattern p;
+  std::vector<int> all(3 * static_cast<std::size_t>(num_points));
+  for (std::size_t c = 0; c < all.size(); ++c) all[c] = static_cast<int>(c);
+  for (int r = 0; r < rows; ++r) p.add_row(all);
+  return p;
+}
+
+SkinnedErrorFunction::SkinnedErrorFunction(std::shared_ptr<const SkinnedPoints> model)
+    : model_(std::move(model)) {
+  if (!model_) throw std::invalid_argument("model: null");
+  int expected_offset = 0;
+  for (const ParameterBlock& b : model_->blocks()) {
+    if (b.size <= 0 || b.offset != expected_offset) {
+      throw std::invalid_argument("model: parameter block '" + b.name +
+                                  "' is empty or does not follow the previous block");
+    }
+    expected_offset += b.size;
+    mutable_parameter_block_sizes()->push_back(b.size);
+  }
+  if (expected_offset != model_->num_params()) {
+    throw std::invalid_argument("model: parameter blocks do not cover num_params()");
+  }
+}
+
+void SkinnedErrorFunction::set_points(std::vector<std::int32_t> points,
+                                      PositionJacobianPattern pattern) {
+  const int limit = 3 * static_cast<int>(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (points[i] < 0 || points[i] >= model_->num_points()) {
+      std::ostringstream msg;
+      msg << "points: id " << points[i] << " at position " << i << " is outside [0, "
+          << model_->num_points() << ")";
+      throw std::invalid_argument(msg.str());
+    }
+  }
+  if (pattern.row_begin.empty() || pattern.row_begin.front() != 0 ||
+      pattern.row_begin.back() != pattern.num_entries()) {
+    throw std::invalid_argument("pattern: row_begin must start at 0 and end at the entry count");
+  }
+  for (int r = 0; r < pattern.num_rows(); ++r) {
+    if (pattern.row_begin[r + 1] < pattern.row_begin[r]) {
+      throw std::invalid_argument("pattern: row_begin must not decrease");
+    }
+  }
+  for (int c : pattern.columns) {
+    if (c < 0 || c >= limit) throw std::invalid_argument("pattern: column outside 3 * points");
+  }
+  points_ = std::move(points);
+  pattern_ = std::move(pattern);
+  set_num_residuals(pattern_.num_rows());
+}
+
+void SkinnedErrorFunction::evaluate_points(const double* params, double* residuals,
+                                           bool with_jacobian, std::vector<double>& model_jacobian,
+                                           std::vector<double>& values) const {
+  Scratch& s = thread_scratch();
+  const std::size_t n = points_.size();
+  s.positions.resize(3 * n);
+  if (with_jacobian) {
+    model_jacobian.resize(3 * n * static_cast<std::size_t>(model_->num_params()));
+    values.resize(pattern_.columns.size());
+  }
+  model_->evaluate(params, points_, s.positions.data(),
+                   with_jacobian ? model_jacobian.data() : nullptr);
+  error(s.positions.data(), residuals, with_jacobian ? values.data() : nullptr);
+}
+
+bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* residuals,
+                                    double** jacobians) const {
+  try {
+    Scratch& s = thread_scratch();
+    const std::vector<ParameterBlock>& blocks = model_->blocks();
+    const int num_params = model_->num_params();
+    s.params.resize(num_params);
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      std::memcpy(s.params.data() + blocks[b].offset, parameters[b],
+                  sizeof(double) * static_cast<std::size_t>(blocks[b].size));
+    }
+    bool with_jacobian = false;
+    if (jacobians != nullptr) {
+      for (std::size_t b = 0; b < blocks.size(); ++b) with_jacobian |= jacobians[b] != nullptr;
+    }
+    evaluate_points(s.params.data(), residuals, with_jacobian, s.model_jacobian, s.values);
+    if (!with_jacobian) return true;
+
+    // Chain rule, block by block: J_b[r] = sum_e value_e * dp[col_e] / d params_b.
+    const int rows = pattern_.num_rows();
+    const double* dp = s.model_jacobian.data();
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      double* jb = jacobians[b];
+      if (jb == nullptr) continue;
+      const int size = blocks[b].size;
+      const int offset = blocks[b].offset;
+      std::fill(jb, jb + static_cast<std::size_t>(rows) * size, 0.0);
+      for (int r = 0; r < rows; ++r) {
+        double* dst = jb + static_cast<std::size_t>(r) * size;
+        for (int e = pattern_.row_begin[r]; e < pattern_.row_begin[r + 1]; ++e) {
+          const double v = s.values[e];
+          if (v == 0.0) continue;
+          axpy(dst, dp + static_cast<std::size_t>(pattern_.columns[e]) * num_params + offset, v,
+               size);
+        }
+      }
+    }
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+void SkinnedErrorFunction::evaluate_full(const double* params, double* residuals,
+                                         double* jacobian) const {
+  std::vector<double> model_jacobian;
+  std::vector<double> values;
+  evaluate_points(params, residuals, jacobian != nullptr, model_jacobian, values);
+  if (jacobian == nullptr) return;
+  const int rows = pattern_.num_rows();
+  const int num_params = model_->num_params();
+  std::fill(jacobian, jacobian + static_cast<std::size_t>(rows) * num_params, 0.0);
+  for (int r = 0; r < rows; ++r) {
+    for (int e = pattern_.row_begin[r]; e < pattern_.row_begin[r + 1]; ++e) {
+      axpy(jacobian + static_cast<std::size_t>(r) * num_params,
+           model_jacobian.data() + static_cast<std::size_t>(pattern_.columns[e]) * num_params,
+           values[e], num_params);
+    }
+  }
+}
+
+}  // namespace tc

@@ -1,0 +1,369 @@
+#include "solver/frame_solver.h"
+
+#include <ceres/loss_function.h>
+#include <ceres/manifold.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <sstream>
+
+namespace tc {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+const ParameterBlock& find_block(const SkinnedPoints& model, const std::string& name) {
+  for (const ParameterBlock& b : model.blocks()) {
+    if (b.name == name) return b;
+  }
+  std::ostringstream msg;
+  msg << "unknown parameter block '" << name << "' (model blocks:";
+  for (const ParameterBlock& b : model.blocks()) msg << " " << b.name;
+  msg << ")";
+  throw std::invalid_argument(msg.str());
+}
+
+/// [begin, end) inside the block, checked.
+std::pair<int, int> resolve_range(const SkinnedPoints& model, const BlockRange& r) {
+  const ParameterBlock& b = find_block(model, r.block);
+  const int end = r.end < 0 ? b.size : r.end;
+  if (r.begin < 0 || r.begin >= end || end > b.size) {
+    throw std::invalid_argument("range of block '" + r.block + "': [" + std::to_string(r.begin) +
+                                ", " + std::to_string(end) + ") is not inside [0, " +
+                                std::to_string(b.size) + ")");
+  }
+  return {r.begin, end};
+}
+
+/// One cost of the frame, with what the stages need to know about it.
+struct Term {
+  std::string name;
+  std::shared_ptr<ceres::CostFunction> cost;
+  std::vector<int> blocks;  // model block indices, in the cost's parameter order
+  const KeypointErrorFunction* keypoints = nullptr;
+};
+
+double multiplier(const SolverStage& stage, const std::string& name) {
+  const auto it = stage.weight_multipliers.find(name);
+  return it == stage.weight_multipliers.end() ? 1.0 : it->second;
+}
+
+/// 1/2 |r|^2 of `term` at the full parameter vector.
+double term_cost(const SkinnedPoints& model, const Term& term, const Eigen::VectorXd& params) {
+  std::vector<const double*> blocks;
+  for (int b : term.blocks) blocks.push_back(params.data() + model.blocks()[b].offset);
+  std::vector<double> residuals(term.cost->num_residuals());
+  if (!term.cost->Evaluate(blocks.data(), residuals.data(), nullptr)) return std::nan("");
+  double sum = 0.0;
+  for (double r : residuals) sum += r * r;
+  return 0.5 * sum;
+}
+
+Eigen::Matrix3d rotation_from_vector(const Eigen::Vector3d& r) {
+  const double angle = r.norm();
+  if (angle == 0.0) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(angle, r / angle).toRotationMatrix();
+}
+
+Eigen::Vector3d vector_from_rotation(const Eigen::Matrix3d& m) {
+  const Eigen::AngleAxisd aa(m);
+  return aa.angle() * aa.axis();
+}
+
+}  // namespace
+
+std::vector<SolverStage> default_stages(const BlockRange& root_rotation,
+                                        const std::string& translation_block,
+                                        const std::vector<BlockRange>& body) {
+  SolverStage rigid;
+  rigid.name = "rigid";
+  rigid.free = {root_rotation, BlockRange{translation_block}};
+  rigid.max_iterations = 20;
+  rigid.function_tolerance = 1e-6;
+  rigid.cold_start_only = true;
+
+  SolverStage body_stage;
+  body_stage.name = "body";
+  body_stage.free = body;
+  body_stage.free.push_back(BlockRange{translation_block});
+  body_stage.max_iterations = 30;
+  body_stage.function_tolerance = 1e-6;
+
+  SolverStage all;
+  all.name = "all";
+  all.all_free = true;
+  all.max_iterations = 50;
+  all.function_tolerance = 1e-7;
+  return {rigid, body_stage, all};
+}
+
+FrameSolver::FrameSolver(std::shared_ptr<const SkinnedPoints> model) : model_(std::move(model)) {
+  if (!model_) throw std::invalid_argument("model: null");
+}
+
+int FrameSolver::block_index(const std::string& name) const {
+  const ParameterBlock& b = find_block(*model_, name);
+  return static_cast<int>(&b - model_->blocks().data());
+}
+
+int rigid_align(const SkinnedPoints& model, const KeypointErrorFunction& term,
+                const std::vector<int>& keypoints, const BlockRange& rotation,
+                const std::string& translation_block, int min_keypoints,
+                Eigen::VectorXd* params) {
+  const auto rot = resolve_range(model, rotation);
+  if (rot.second - rot.first != 3) throw std::invalid_argument("rigid init: rotation range must have 3 components");
+  const ParameterBlock& rot_block = find_block(model, rotation.block);
+  const ParameterBlock& t_block = find_block(model, translation_block);
+  if (t_block.size != 3) throw std::invalid_argument("rigid init: translation block must have 3 components");
+
+  std::vector<int> chosen;
+  const std::vector<int>& used = term.used_keypoints();
+  const std::set<int> usable(used.begin(), used.end());
+  if (keypoints.empty()) {
+    chosen = used;
+  } else {
+    for (int k : keypoints) {
+      if (k < 0 || k >= term.num_keypoints()) {
+        throw std::invalid_argument("rigid init: keypoint " + std::to_string(k) + " out of range");
+      }
+      if (usable.count(k)) chosen.push_back(k);
+    }
+  }
+  if (static_cast<int>(chosen.size()) < min_keypoints) {
+    throw FitError("too few keypoints to place the body: " + std::to_string(chosen.size()) +
+                   " usable, need " + std::to_string(min_keypoints));
+  }
+
+  // Weighted centroids and cross-covariance.
+  auto model_kp = term.model_keypoints(params->data());
+  double wsum = 0.0;
+  Eigen::Vector3d mx = Eigen::Vector3d::Zero(), my = Eigen::Vector3d::Zero();
+  for (int k : chosen) {
+    const double w = term.confidences()[k];
+    wsum += w;
+    mx += w * model_kp.row(k).transpose();
+    my += w * term.targets().row(k).transpose();
+  }
+  mx /= wsum;
+  my /= wsum;
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (int k : chosen) {
+    const double w = term.confidences()[k];
+    h += w * (model_kp.row(k).transpose() - mx) * (term.targets().row(k).transpose() - my).transpose();
+  }
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0) d(2, 2) = -1.0;
+  const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
+
+  // Compose onto the global rotation, then fix the centroid with the
+  // translation (rotating about any centre and re-centring gives R x + d).
+  double* theta = params->data() + rot_block.offset + rot.first;
+  const Eigen::Vector3d updated =
+      vector_from_rotation(r * rotation_from_vector(Eigen::Map<Eigen::Vector3d>(theta)));
+  for (int c = 0; c < 3; ++c) theta[c] = updated[c];
+  model_kp = term.model_keypoints(params->data());
+  Eigen::Vector3d mx2 = Eigen::Vector3d::Zero();
+  for (int k : chosen) mx2 += term.confidences()[k] * model_kp.row(k).transpose();
+  mx2 /= wsum;
+  for (int c = 0; c < 3; ++c) (*params)[t_block.offset + c] += my[c] - mx2[c];
+  return static_cast<int>(chosen.size());
+}
+
+FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& initial,
+                               const SolverOptions& options) const {
+  const Clock::time_point start = Clock::now();
+  const SkinnedPoints& model = *model_;
+  const std::vector<ParameterBlock>& blocks = model.blocks();
+  const int num_blocks = static_cast<int>(blocks.size());
+  if (initial.size() != model.num_params()) {
+    throw std::invalid_argument("initial: expected " + std::to_string(model.num_params()) +
+                                " parameters, got " + std::to_string(initial.size()));
+  }
+  if (!initial.allFinite()) throw std::invalid_argument("initial: non-finite parameter");
+  if (options.num_threads < 1) throw std::invalid_argument("options.num_threads: must be >= 1");
+
+  // ---------------------------------------------------------------- terms
+  FrameResult result;
+  std::vector<Term> terms;
+  std::set<std::string> names;
+  auto claim = [&names](const std::string& name) {
+    if (name.empty()) throw std::invalid_argument("terms: every term needs a name");
+    if (!names.insert(name).second) throw std::invalid_argument("terms: duplicate name '" + name + "'");
+  };
+  std::vector<int> all_blocks(num_blocks);
+  for (int b = 0; b < num_blocks; ++b) all_blocks[b] = b;
+  std::vector<std::shared_ptr<const KeypointErrorFunction>> keypoint_costs;
+  for (const KeypointTerm& kt : frame.keypoints) {
+    claim(kt.name);
+    auto cost = std::make_shared<const KeypointErrorFunction>(model_, kt.regressor, kt.targets,
+                                                              kt.confidences, kt.options);
+    keypoint_costs.push_back(cost);
+    result.missing_keypoints[kt.name] = cost->num_missing();
+    result.total_missing += cost->num_missing();
+    if (cost->num_residuals() == 0) continue;
+    Term t{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), all_blocks, cost.get()};
+    terms.push_back(std::move(t));
+  }
+  for (const SeamTerm& st : frame.seams) {
+    claim(st.name);
+    auto cost = std::make_shared<SeamErrorFunction>(model_, st.pairs, st.weight);
+    if (cost->num_residuals() == 0) continue;
+    terms.push_back(Term{st.name, cost, all_blocks, nullptr});
+  }
+  for (const PriorTerm& pt : frame.priors) {
+    claim(pt.name);
+    if (!pt.cost) throw std::invalid_argument("prior '" + pt.name + "': no cost function");
+    const int b = block_index(pt.block);
+    const auto& sizes = pt.cost->parameter_block_sizes();
+    if (sizes.size() != 1 || sizes[0] != blocks[b].size) {
+      throw std::invalid_argument("prior '" + pt.name + "': expects one parameter block of size " +
+                                  std::to_string(blocks[b].size) + " (block '" + pt.block + "')");
+    }
+    terms.push_back(Term{pt.name, pt.cost, {b}, nullptr});
+  }
+  for (const SolverStage& stage : options.stages) {
+    for (const auto& m : stage.weight_multipliers) {
+      if (!names.count(m.first)) {
+        throw std::invalid_argument("stage '" + stage.name + "': weight multiplier for unknown term '" +
+                                    m.first + "'");
+      }
+      if (!(m.second >= 0.0) || !std::isfinite(m.second)) {
+        throw std::invalid_argument("stage '" + stage.name + "': multiplier of '" + m.first +
+                                    "' must be finite and >= 0");
+      }
+    }
+  }
+
+  Eigen::VectorXd params = initial;
+
+  // ------------------------------------------------------ closed-form start
+  if (options.rigid_init.enabled && !options.warm_start) {
+    const KeypointErrorFunction* term = nullptr;
+    for (std::size_t i = 0; i < frame.keypoints.size(); ++i) {
+      if (frame.keypoints[i].name == options.rigid_init.keypoint_term) term = keypoint_costs[i].get();
+    }
+    if (term == nullptr) {
+      throw std::invalid_argument("rigid_init.keypoint_term: no keypoint term named '" +
+                                  options.rigid_init.keypoint_term + "'");
+    }
+    rigid_align(model, *term, options.rigid_init.keypoints, options.rigid_init.rotation,
+                options.rigid_init.translation_block, options.rigid_init.min_keypoints, &params);
+    result.rigid_init_applied = true;
+  }
+
+  // ---------------------------------------------------------------- stages
+  for (const SolverStage& stage : options.stages) {
+    const Clock::time_point stage_start = Clock::now();
+    StageReport report;
+    report.name = stage.name;
+    if (stage.cold_start_only && options.warm_start) {
+      report.skipped = true;
+      report.termination = "skipped (warm start)";
+      result.stages.push_back(report);
+      continue;
+    }
+    // Free mask per component of each block.
+    std::vector<std::vector<char>> free(num_blocks);
+    for (int b = 0; b < num_blocks; ++b) free[b].assign(blocks[b].size, stage.all_free ? 1 : 0);
+    if (!stage.all_free) {
+      for (const BlockRange& r : stage.free) {
+        const auto range = resolve_range(model, r);
+        const int b = block_index(r.block);
+        for (int i = range.first; i < range.second; ++i) free[b][i] = 1;
+      }
+    }
+    std::vector<char> block_has_free(num_blocks, 0);
+    for (int b = 0; b < num_blocks; ++b) {
+      for (char f : free[b]) block_has_free[b] |= f;
+    }
+
+    ceres::Problem::Options problem_options;
+    problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+    problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+    ceres::Problem problem(problem_options);
+    std::vector<char> in_problem(num_blocks, 0);
+    int added = 0;
+    for (const Term& t : terms) {
+      const double m = multiplier(stage, t.name);
+      if (m == 0.0) continue;
+      bool touches_free = false;
+      for (int b : t.blocks) touches_free |= block_has_free[b] != 0;
+      if (!touches_free) continue;  // constant cost: nothing to gain
+      std::vector<double*> ptrs;
+      for (int b : t.blocks) {
+        ptrs.push_back(params.data() + blocks[b].offset);
+        in_problem[b] = 1;
+      }
+      ceres::LossFunction* loss = m == 1.0 ? nullptr : new ceres::ScaledLoss(nullptr, m, ceres::TAKE_OWNERSHIP);
+      problem.AddResidualBlock(t.cost.get(), loss, ptrs);
+      ++added;
+    }
+    if (added == 0) {
+      report.skipped = true;
+      report.termination = "skipped (no term touches a free parameter)";
+      result.stages.push_back(report);
+      continue;
+    }
+    for (int b = 0; b < num_blocks; ++b) {
+      if (!in_problem[b]) continue;
+      double* ptr = params.data() + blocks[b].offset;
+      std::vector<int> constant;
+      for (int i = 0; i < blocks[b].size; ++i) {
+        if (!free[b][i]) constant.push_back(i);
+      }
+      if (static_cast<int>(constant.size()) == blocks[b].size) {
+        problem.SetParameterBlockConstant(ptr);
+      } else if (!constant.empty()) {
+        problem.SetManifold(ptr, new ceres::SubsetManifold(blocks[b].size, constant));
+      }
+    }
+
+    ceres::Solver::Options so;
+    so.minimizer_type = ceres::TRUST_REGION;
+    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    so.linear_solver_type = options.linear_solver;
+    so.max_num_iterations = stage.max_iterations;
+    so.function_tolerance = stage.function_tolerance;
+    so.gradient_tolerance = stage.gradient_tolerance;
+    so.parameter_tolerance = stage.parameter_tolerance;
+    so.num_threads = options.num_threads;
+    so.logging_type = options.log_progress ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
+    so.minimizer_progress_to_stdout = options.log_progress;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+
+    report.iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
+    report.initial_cost = summary.initial_cost;
+    report.final_cost = summary.final_cost;
+    report.termination = summary.message;
+    report.seconds = seconds_since(stage_start);
+    result.stages.push_back(report);
+  }
+
+  // ---------------------------------------------------------------- report
+  result.params = params;
+  for (const Term& t : terms) result.term_costs[t.name] = term_cost(model, t, params);
+  for (std::size_t i = 0; i < frame.keypoints.size(); ++i) {
+    const auto& cost = keypoint_costs[i];
+    if (cost->num_residuals() == 0) result.term_costs[frame.keypoints[i].name] = 0.0;
+    result.keypoint_distances[frame.keypoints[i].name] = cost->distances(params.data());
+  }
+  for (const SeamTerm& st : frame.seams) {
+    if (!result.term_costs.count(st.name)) result.term_costs[st.name] = 0.0;
+  }
+  result.total_seconds = seconds_since(start);
+  return result;
+}
+
+}  // namespace tc

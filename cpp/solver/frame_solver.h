@@ -1,0 +1,162 @@
+// Per-frame fit of a tc::SkinnedPoints model to 3D keypoints (plus seams
+// and priors) with Ceres Levenberg-Marquardt, in stages. Nothing here
+// assumes a block layout: stages and priors name the model's blocks (or a
+// sub-range of one, e.g. the root rotation inside "pose"). See docs/solver.md.
+#pragma once
+
+#include <ceres/cost_function.h>
+#include <ceres/types.h>
+
+#include <Eigen/Core>
+#include <map>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "costs/keypoint_error_function.h"
+#include "costs/seam_error_function.h"
+#include "model/skinned_points.h"
+
+namespace tc {
+
+/// The fit cannot be done (e.g. too few keypoints to place the body).
+class FitError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Components [begin, end) of the named block; end < 0 means the block's end.
+struct BlockRange {
+  std::string block;
+  int begin = 0;
+  int end = -1;
+};
+
+struct KeypointTerm {
+  std::string name;
+  KeypointRegressor regressor;
+  KeypointErrorFunction::Targets targets;  // (K, 3) metres; NaN rows = missing
+  Eigen::VectorXd confidences;             // (K,) >= 0; 0 or NaN = missing
+  KeypointErrorOptions options;
+};
+
+struct SeamTerm {
+  std::string name;
+  std::vector<SeamPair> pairs;
+  double weight = 1.0;
+};
+
+/// A parameter-space prior (e.g. a PosePriorErrorFunction) acting on one
+/// block: a cost function with a single parameter block of that block's size.
+struct PriorTerm {
+  std::string name;
+  std::string block;
+  std::shared_ptr<ceres::CostFunction> cost;
+};
+
+struct FrameTerms {
+  std::vector<KeypointTerm> keypoints;
+  std::vector<SeamTerm> seams;
+  std::vector<PriorTerm> priors;
+};
+
+struct SolverStage {
+  std::string name;
+  /// Free parameters; everything else is held constant (whole blocks through
+  /// SetParameterBlockConstant, parts of a block through ceres::SubsetManifold).
+  std::vector<BlockRange> free;
+  bool all_free = false;  // every block free (ignores `free`)
+  /// Per-term weight multipliers (by term name; absent = 1, 0 drops the term).
+  std::map<std::string, double> weight_multipliers;
+  int max_iterations = 50;
+  double function_tolerance = 1e-10;
+  double gradient_tolerance = 1e-12;
+  double parameter_tolerance = 1e-10;
+  bool cold_start_only = false;  // skipped when SolverOptions::warm_start
+};
+
+/// Closed-form cold start: Kabsch on the chosen keypoints of one keypoint
+/// term (model keypoints at the initial parameters vs targets), applied to
+/// the root rotation (angle-axis, left-composed) and the translation block.
+struct RigidInitOptions {
+  bool enabled = false;
+  std::string keypoint_term;
+  std::vector<int> keypoints;  // empty = every keypoint of the term
+  BlockRange rotation;         // 3 components: the global (root) rotation
+  std::string translation_block = "translation";
+  int min_keypoints = 3;       // fewer usable ones throws FitError
+};
+
+struct SolverOptions {
+  std::vector<SolverStage> stages;
+  /// Warm start: skip stages marked cold_start_only and the rigid init (the
+  /// caller passes the previous frame's parameters as the initial ones).
+  bool warm_start = false;
+  RigidInitOptions rigid_init;
+  int num_threads = 1;
+  // Measured (bench_solver, P = 89): normal Cholesky is 2.5x faster than QR.
+  ceres::LinearSolverType linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
+  bool log_progress = false;
+};
+
+/// Default stages (docs/solver.md): "rigid" (root rotation + translation,
+/// cold start only, 20 iterations), "body" (`body` ranges + translation, 30
+/// iterations), "all" (everything, 50 iterations).
+std::vector<SolverStage> default_stages(const BlockRange& root_rotation,
+                                        const std::string& translation_block,
+                                        const std::vector<BlockRange>& body);
+
+struct StageReport {
+  std::string name;
+  int iterations = 0;  // LM iterations (successful + unsuccessful steps)
+  double initial_cost = 0.0;
+  double final_cost = 0.0;
+  double seconds = 0.0;
+  std::string termination;  // Ceres' message
+  bool skipped = false;     // warm start, or no residuals touch a free parameter
+};
+
+struct FrameResult {
+  Eigen::VectorXd params;
+  /// 1/2 |r|^2 of each term at the final parameters with its own weights
+  /// (stage multipliers not applied), by term name.
+  std::map<std::string, double> term_costs;
+  /// |x_k - y_k| in metres for every keypoint of each keypoint term (NaN
+  /// for missing ones), by term name.
+  std::map<std::string, Eigen::VectorXd> keypoint_distances;
+  std::map<std::string, int> missing_keypoints;
+  int total_missing = 0;
+  std::vector<StageReport> stages;
+  double total_seconds = 0.0;
+  bool rigid_init_applied = false;
+};
+
+class FrameSolver {
+ public:
+  explicit FrameSolver(std::shared_ptr<const SkinnedPoints> model);
+
+  const SkinnedPoints& model() const { return *model_; }
+  /// Index of the named block in model().blocks(); throws std::invalid_argument.
+  int block_index(const std::string& name) const;
+
+  /// Fits one frame. Deterministic for a given input and thread count.
+  /// Throws std::invalid_argument on malformed terms / options, FitError when
+  /// the rigid init has too few keypoints.
+  FrameResult solve(const FrameTerms& terms, const Eigen::VectorXd& initial,
+                    const SolverOptions& options) const;
+
+ private:
+  std::shared_ptr<const SkinnedPoints> model_;
+};
+
+/// Closed-form rigid alignment (weighted Kabsch) of `term`'s keypoints
+/// `keypoints` (empty = all): updates the 3 rotation components (global
+/// rotation, composed on the left) and the translation block of `params`.
+/// Returns the number of keypoints used; throws FitError below min_keypoints.
+int rigid_align(const SkinnedPoints& model, const KeypointErrorFunction& term,
+                const std::vector<int>& keypoints, const BlockRange& rotation,
+                const std::string& translation_block, int min_keypoints,
+                Eigen::VectorXd* params);
+
+}  // namespace tc

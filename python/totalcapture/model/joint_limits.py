@@ -1,0 +1,123 @@
+"""Joint limits: the range of each joint's rotation, used by the pose prior (C++) and by the
+synthetic pose sampler. Written into the stitched model, so both read the same numbers.
+
+A limit is a box on the components of L^T θ, where θ is the joint's angle-axis (radians, local,
+rest frames world-aligned) and L a 3x3 frame: the world axes for the body, and for fingers
+(flexion axis, abduction axis, finger axis) computed from the hand at rest, so "curl towards the
+palm" is the positive first component. Degrees below; the right side mirrors the left.
+Axes: +X is the person's left, -Y forward, +Z up.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+# Body, left side and midline, world frame: (lo_x, hi_x, lo_y, hi_y, lo_z, hi_z) in degrees.
+# +x bends the trunk/neck/head forward, +x bends the knee, -x flexes the hip (thigh forward);
+# for the left arm +y lowers and -y raises it, -z swings it forward; -z flexes the left elbow.
+BODY_LIMITS_DEG = {
+    "pelvis": (-180, 180, -180, 180, -180, 180),     # the global orientation: free
+    "spine_01": (-20, 40, -20, 20, -25, 25),
+    "spine_02": (-20, 40, -20, 20, -25, 25),
+    "spine_03": (-20, 40, -20, 20, -25, 25),
+    "neck_01": (-40, 50, -30, 30, -60, 60),
+    "head": (-40, 40, -30, 30, -60, 60),
+    "clavicle_l": (-15, 15, -20, 15, -20, 20),
+    "upperarm_l": (-90, 90, -135, 50, -120, 60),
+    "lowerarm_l": (-90, 90, -10, 10, -150, 5),
+    "hand_l": (-20, 20, -70, 70, -30, 30),
+    "thigh_l": (-120, 30, -50, 30, -45, 45),
+    "calf_l": (-5, 150, -10, 10, -10, 10),
+    "foot_l": (-30, 50, -25, 25, -25, 25),
+    "ball_l": (-40, 30, -5, 5, -5, 5),
+}
+# Fingers of the left hand in their (flexion, abduction, twist) frame.
+FINGER_LIMITS_DEG = {
+    1: (-20, 90, -20, 20, -10, 10),    # knuckle (MCP)
+    2: (-5, 110, -5, 5, -5, 5),        # middle joint (PIP)
+    3: (-5, 80, -5, 5, -5, 5),         # last joint (DIP)
+}
+THUMB_LIMITS_DEG = {
+    1: (-30, 50, -40, 40, -30, 30),
+    2: (-10, 60, -10, 10, -10, 10),
+    3: (-10, 80, -5, 5, -5, 5),
+}
+FACE_LIMITS_DEG = {   # world frame; +x opens the jaw (the chin goes down and back)
+    "jaw": (-2, 25, -8, 8, -8, 8),
+    "eye_l": (-25, 25, -5, 5, -35, 35),
+    "eye_r": (-25, 25, -5, 5, -35, 35),
+}
+MIRROR = np.diag([-1.0, 1.0, 1.0])
+
+
+def _box(deg) -> tuple[np.ndarray, np.ndarray]:
+    d = np.radians(np.asarray(deg, dtype=np.float64)).reshape(3, 2)
+    return d[:, 0], d[:, 1]
+
+
+def mirror_frame(frame: np.ndarray) -> np.ndarray:
+    """The frame under which a mirrored pose (x, -y, -z) gets the same limits: L_r = -S L_l."""
+    return -MIRROR @ frame
+
+
+def body_limits(joint_names: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(frames (J,3,3), lower (J,3), upper (J,3)) for the body joints."""
+    j = len(joint_names)
+    frames = np.tile(np.eye(3), (j, 1, 1))
+    lo, hi = np.zeros((j, 3)), np.zeros((j, 3))
+    for i, name in enumerate(joint_names):
+        if name in BODY_LIMITS_DEG:
+            lo[i], hi[i] = _box(BODY_LIMITS_DEG[name])
+        elif name.endswith("_r") and name[:-2] + "_l" in BODY_LIMITS_DEG:
+            lo[i], hi[i] = _box(BODY_LIMITS_DEG[name[:-2] + "_l"])
+            frames[i] = mirror_frame(frames[i])
+        else:
+            raise ValueError(f"joint limits: no limits for body joint {name!r}")
+    return frames, lo, hi
+
+
+def finger_frames(joint_names: list[str], parents: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """(flexion, abduction, twist) frames of a LEFT hand's joints from its rest joints."""
+    hand = joints[0]
+    back = np.cross(joints[joint_names.index("index_01_l")] - hand, joints[joint_names.index("pinky_01_l")] - hand)
+    palm = -back / np.linalg.norm(back)                 # points out of the palm
+    frames = np.tile(np.eye(3), (len(joint_names), 1, 1))
+    for i, name in enumerate(joint_names):
+        children = np.nonzero(parents == i)[0]
+        if i == 0 or not len(children):
+            tip_dir = joints[i] - joints[parents[i]] if i else None
+        else:
+            tip_dir = joints[children[0]] - joints[i]
+        if tip_dir is None:
+            continue
+        d = tip_dir / np.linalg.norm(tip_dir)
+        flex = np.cross(d, palm)
+        flex /= np.linalg.norm(flex)
+        abd = np.cross(d, flex)   # completes a right-handed (flex, abd, d) frame
+        frames[i] = np.stack([flex, abd, d], axis=1)
+    return frames
+
+
+def hand_limits(joint_names: list[str], parents: np.ndarray, joints: np.ndarray,
+                side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Limits of a hand's joints (the root, riding on the body wrist, gets none: zero box)."""
+    left_names = [n[:-2] + "_l" for n in joint_names]
+    left_joints = joints if side == "l" else joints @ MIRROR
+    frames = finger_frames(left_names, parents, left_joints)
+    j = len(joint_names)
+    lo, hi = np.zeros((j, 3)), np.zeros((j, 3))
+    for i, name in enumerate(left_names[1:], start=1):
+        finger, k = name.split("_")[0], int(name.split("_")[1])
+        lo[i], hi[i] = _box((THUMB_LIMITS_DEG if finger == "thumb" else FINGER_LIMITS_DEG)[k])
+    if side == "r":
+        frames = np.stack([mirror_frame(f) for f in frames])
+    return frames, lo, hi
+
+
+def face_limits(joint_names: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    j = len(joint_names)
+    frames = np.tile(np.eye(3), (j, 1, 1))
+    lo, hi = np.zeros((j, 3)), np.zeros((j, 3))
+    for i, name in enumerate(joint_names):
+        if name in FACE_LIMITS_DEG:
+            lo[i], hi[i] = _box(FACE_LIMITS_DEG[name])
+    return frames, lo, hi

@@ -1,0 +1,1 @@
+"""Synthetic frames with ground truth: plausible people, poses, hands and expressions."""

@@ -1,0 +1,230 @@
+// FrameSolver: recovery of known parameters from noiseless and noisy
+// keypoints, determinism, stages holding blocks constant, missing keypoints,
+// warm start, errors.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "costs/identity_prior_error_function.h"
+#include "costs/pose_prior_error_function.h"
+#include "model/lbs_skinned_points.h"
+#include "model/skinning.h"
+#include "random_model.h"
+#include "solver/frame_solver.h"
+#include "test_harness.h"
+
+namespace {
+
+struct Scene {
+  std::shared_ptr<const tc::LbsSkinnedPoints> points;
+  tc::KeypointRegressor regressor;
+  Eigen::VectorXd truth;
+  tc::KeypointErrorFunction::Targets clean;  // noiseless keypoints of `truth`
+};
+
+Scene make_scene(std::uint32_t seed, int num_keypoints = 80) {
+  std::mt19937 rng(seed);
+  tc_test::RandomModelSpec spec;
+  spec.parents = tc_test::body_like_parents();
+  spec.num_vertices = 800;
+  spec.num_identity = 5;
+  spec.num_expressions = 0;
+  Scene s;
+  s.points = std::make_shared<const tc::LbsSkinnedPoints>(tc_test::make_random_model(spec, seed));
+  const tc::LbsModel& m = s.points->model();
+  std::uniform_real_distribution<double> uniform(0.2, 1.0);
+  for (int k = 0; k < num_keypoints; ++k) {
+    std::vector<std::int32_t> ids;
+    std::vector<double> w;
+    double sum = 0.0;
+    for (int i = 0; i < 3; ++i) {
+      ids.push_back(static_cast<std::int32_t>(rng() % static_cast<unsigned>(m.num_vertices())));
+      sum += (w.emplace_back(uniform(rng)));
+    }
+    for (double& x : w) x /= sum;
+    s.regressor.add_row(ids, w);
+  }
+  tc::ModelParameters p = tc_test::random_parameters(m, 0.25, rng);
+  p.pose.head<3>() = Eigen::Vector3d(0.3, -1.2, 0.6);  // a large global rotation
+  s.truth = p.to_vector();
+  const tc::KeypointErrorFunction probe(s.points, s.regressor,
+                                        tc::KeypointErrorFunction::Targets::Zero(num_keypoints, 3),
+                                        Eigen::VectorXd::Ones(num_keypoints));
+  s.clean = probe.model_keypoints(s.truth.data());
+  return s;
+}
+
+tc::SolverOptions default_options() {
+  tc::SolverOptions o;
+  o.stages = tc::default_stages({"pose", 0, 3}, "translation", {{"pose"}, {"identity"}});
+  o.rigid_init.enabled = true;
+  o.rigid_init.keypoint_term = "body";
+  o.rigid_init.rotation = {"pose", 0, 3};
+  return o;
+}
+
+tc::FrameTerms keypoint_terms(const Scene& s, const tc::KeypointErrorFunction::Targets& targets,
+                              const Eigen::VectorXd& confidences) {
+  tc::FrameTerms t;
+  t.keypoints.push_back({"body", s.regressor, targets, confidences, {}});
+  return t;
+}
+
+double max_distance(const Eigen::VectorXd& d) {
+  double worst = 0.0;
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    if (std::isfinite(d[i])) worst = std::max(worst, d[i]);
+  }
+  return worst;
+}
+
+TC_TEST(recovers_noiseless_parameters) {
+  const Scene s = make_scene(101);
+  const tc::FrameSolver solver(s.points);
+  const tc::FrameTerms terms = keypoint_terms(s, s.clean, Eigen::VectorXd::Ones(s.clean.rows()));
+  const Eigen::VectorXd initial = Eigen::VectorXd::Zero(s.points->num_params());
+  const tc::FrameResult r = solver.solve(terms, initial, default_options());
+  TC_CHECK(r.rigid_init_applied);
+  TC_REQUIRE(r.stages.size() == 3);
+  for (const auto& st : r.stages) {
+    std::printf("  stage %s: %d iterations, cost %.3g -> %.3g, %.2f ms (%s)\n", st.name.c_str(),
+                st.iterations, st.initial_cost, st.final_cost, 1e3 * st.seconds, st.termination.c_str());
+  }
+  TC_CHECK_LE(max_distance(r.keypoint_distances.at("body")), 1e-6);
+  // Everything observable is recovered: compare the posed vertices.
+  const tc::LbsModel& m = s.points->model();
+  const auto fitted = tc::posed_vertices(m, tc::ModelParameters::from_vector(m, r.params));
+  const auto truth = tc::posed_vertices(m, tc::ModelParameters::from_vector(m, s.truth));
+  TC_CHECK_LE((fitted - truth).rowwise().norm().maxCoeff(), 1e-5);
+  TC_CHECK_LE(r.term_costs.at("body"), 1e-12);
+  TC_CHECK(r.total_missing == 0);
+}
+
+TC_TEST(noisy_keypoints_fit_sensibly_and_missing_are_counted) {
+  const Scene s = make_scene(102);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.005);
+  tc::KeypointErrorFunction::Targets targets = s.clean;
+  for (Eigen::Index i = 0; i < targets.size(); ++i) targets.data()[i] += noise(rng);
+  Eigen::VectorXd conf = Eigen::VectorXd::Ones(targets.rows());
+  int missing = 0;
+  for (int k = 0; k < targets.rows(); k += 10) {
+    if ((k / 10) % 2 == 0) {
+      targets(k, 0) = std::nan("");
+    } else {
+      conf[k] = 0.0;
+    }
+    ++missing;
+  }
+  targets(5, 2) = INFINITY;
+  ++missing;
+  tc::FrameTerms terms = keypoint_terms(s, targets, conf);
+  terms.keypoints[0].options.loss = tc::RobustLoss::kCauchy;
+  terms.keypoints[0].options.loss_scale = 0.03;
+  tc::PosePriorSpec spec = tc::PosePriorErrorFunction::uniform(66, 1e-3, -2.0, 2.0, 1.0);
+  for (int i = 0; i < 3; ++i) spec.pull_weight[i] = spec.limit_weight[i] = 0.0;
+  terms.priors.push_back({"pose_prior", "pose", std::make_shared<tc::PosePriorErrorFunction>(66, spec)});
+  terms.priors.push_back({"identity_prior", "identity", std::make_shared<tc::IdentityPriorErrorFunction>(5, 1e-3)});
+  const tc::FrameSolver solver(s.points);
+  const tc::FrameResult r =
+      solver.solve(terms, Eigen::VectorXd::Zero(s.points->num_params()), default_options());
+  TC_CHECK(r.total_missing == missing);
+  TC_CHECK(r.missing_keypoints.at("body") == missing);
+  TC_CHECK(r.term_costs.count("pose_prior") == 1 && r.term_costs.count("identity_prior") == 1);
+  // Error against the noiseless keypoints (all of them, missing included).
+  const tc::KeypointErrorFunction clean(s.points, s.regressor, s.clean,
+                                        Eigen::VectorXd::Ones(s.clean.rows()));
+  const Eigen::VectorXd d = clean.distances(r.params.data());
+  std::printf("  noisy fit: mean error vs clean %.2f mm, max %.2f mm\n", 1e3 * d.mean(), 1e3 * d.maxCoeff());
+  // The noise itself has a mean norm of about 8 mm.
+  TC_CHECK_LE(d.mean(), 0.007);
+  const Eigen::VectorXd dn = r.keypoint_distances.at("body");
+  TC_CHECK(std::isnan(dn[0]) && std::isnan(dn[10]) && std::isnan(dn[5]));
+}
+
+TC_TEST(deterministic_for_a_thread_count) {
+  const Scene s = make_scene(103);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  tc::KeypointErrorFunction::Targets targets = s.clean;
+  for (Eigen::Index i = 0; i < targets.size(); ++i) targets.data()[i] += noise(rng);
+  tc::FrameTerms terms = keypoint_terms(s, targets, Eigen::VectorXd::Ones(targets.rows()));
+  terms.keypoints[0].options.loss = tc::RobustLoss::kHuber;
+  const tc::FrameSolver solver(s.points);
+  for (int threads : {1, 2}) {
+    tc::SolverOptions o = default_options();
+    o.num_threads = threads;
+    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.points->num_params());
+    const tc::FrameResult a = solver.solve(terms, zero, o);
+    const tc::FrameResult b = solver.solve(terms, zero, o);
+    TC_CHECK(std::memcmp(a.params.data(), b.params.data(), sizeof(double) * a.params.size()) == 0);
+    TC_CHECK(a.term_costs == b.term_costs);
+  }
+}
+
+TC_TEST(stages_hold_constant_parameters) {
+  const Scene s = make_scene(104);
+  const tc::FrameTerms terms = keypoint_terms(s, s.clean, Eigen::VectorXd::Ones(s.clean.rows()));
+  std::mt19937 rng(3);
+  std::normal_distribution<double> normal(0.0, 0.1);
+  Eigen::VectorXd initial = s.truth;
+  for (Eigen::Index i = 0; i < initial.size(); ++i) initial[i] += normal(rng);
+  tc::SolverOptions o;
+  tc::SolverStage stage;
+  stage.name = "partial";
+  stage.free = {{"pose", 0, 3}, {"pose", 9, 12}, {"translation"}};
+  o.stages = {stage};
+  const tc::FrameSolver solver(s.points);
+  const tc::FrameResult r = solver.solve(terms, initial, o);
+  TC_REQUIRE(r.stages.size() == 1 && r.stages[0].iterations > 0);
+  int changed = 0;
+  for (Eigen::Index i = 0; i < initial.size(); ++i) {
+    const bool free = i < 3 || (i >= 9 && i < 12) || i >= initial.size() - 3;
+    if (free) {
+      changed += r.params[i] != initial[i];
+    } else {
+      TC_CHECK(std::memcmp(&r.params[i], &initial[i], sizeof(double)) == 0);
+    }
+  }
+  TC_CHECK(changed == 9);
+  TC_CHECK_LE(r.stages[0].final_cost, r.stages[0].initial_cost);
+}
+
+TC_TEST(warm_start_skips_rigid_stage) {
+  const Scene s = make_scene(105);
+  const tc::FrameTerms terms = keypoint_terms(s, s.clean, Eigen::VectorXd::Ones(s.clean.rows()));
+  std::mt19937 rng(4);
+  std::normal_distribution<double> normal(0.0, 0.03);
+  Eigen::VectorXd initial = s.truth;
+  for (Eigen::Index i = 0; i < initial.size(); ++i) initial[i] += normal(rng);
+  tc::SolverOptions o = default_options();
+  o.warm_start = true;
+  const tc::FrameResult r = tc::FrameSolver(s.points).solve(terms, initial, o);
+  TC_CHECK(!r.rigid_init_applied);
+  TC_CHECK(r.stages[0].skipped && r.stages[0].iterations == 0);
+  TC_CHECK_LE(max_distance(r.keypoint_distances.at("body")), 1e-6);
+}
+
+TC_TEST(bad_input_is_refused) {
+  const Scene s = make_scene(106);
+  Eigen::VectorXd conf = Eigen::VectorXd::Zero(s.clean.rows());
+  conf[0] = conf[1] = 1.0;
+  const tc::FrameSolver solver(s.points);
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.points->num_params());
+  TC_CHECK_THROWS(solver.solve(keypoint_terms(s, s.clean, conf), zero, default_options()),
+                  tc::FitError, "too few keypoints");
+  tc::SolverOptions o = default_options();
+  o.stages[1].free.push_back({"body_pose"});
+  const tc::FrameTerms ok = keypoint_terms(s, s.clean, Eigen::VectorXd::Ones(s.clean.rows()));
+  TC_CHECK_THROWS(solver.solve(ok, zero, o), std::invalid_argument, "body_pose");
+  o = default_options();
+  o.stages[0].weight_multipliers["nope"] = 2.0;
+  TC_CHECK_THROWS(solver.solve(ok, zero, o), std::invalid_argument, "nope");
+  TC_CHECK_THROWS(solver.solve(ok, Eigen::VectorXd::Zero(3), default_options()),
+                  std::invalid_argument, "initial");
+}
+
+}  // namespace
