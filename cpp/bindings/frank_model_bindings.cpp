@@ -10,6 +10,7 @@
 #include "bindings/bindings.h"
 #include "bindings/numpy_input.h"
 #include "model/frank_model.h"
+#include "solver/frank_fit.h"
 
 namespace py = pybind11;
 
@@ -36,10 +37,139 @@ Float64Array param_vector(const FrankModel& model, py::handle params) {
   return p;
 }
 
+template <typename T>
+T get_or(const py::dict& d, const char* key, T fallback) {
+  return d.contains(key) ? d[key].cast<T>() : fallback;
+}
+
+RobustLoss loss_of(const std::string& name) {
+  if (name == "none") return RobustLoss::kNone;
+  if (name == "huber") return RobustLoss::kHuber;
+  if (name == "cauchy") return RobustLoss::kCauchy;
+  throw py::value_error("options.loss: expected none, huber or cauchy, got \"" + name + "\"");
+}
+
+FrankKeypointSet keypoint_set(const py::dict& d, int num_points) {
+  FrankKeypointSet s;
+  s.name = d["name"].cast<std::string>();
+  s.group = get_or<std::string>(d, "group", "body");
+  const std::string where = "keypoints[" + s.name + "]";
+  const Int32Array indptr = to_int32(d["indptr"], where + ".indptr");
+  const Int32Array ids = to_int32(d["ids"], where + ".ids");
+  const Float64Array w = to_float64(d["weights"], where + ".weights");
+  const Float64Array targets = to_float64(d["targets"], where + ".targets");
+  const Float64Array conf = to_float64(d["confidences"], where + ".confidences");
+  const py::ssize_t k = indptr.size() - 1;
+  require_shape(targets, {k, 3}, where + ".targets");
+  require_shape(conf, {k}, where + ".confidences");
+  if (ids.size() != w.size()) throw py::value_error(where + ".weights: one weight per id");
+  s.regressor.row_begin.assign(indptr.data(), indptr.data() + indptr.size());
+  s.regressor.point_ids.assign(ids.data(), ids.data() + ids.size());
+  s.regressor.weights.assign(w.data(), w.data() + w.size());
+  try {
+    s.regressor.validate(num_points);
+  } catch (const std::invalid_argument& e) {
+    throw py::value_error(where + ".regressor: " + e.what());
+  }
+  s.targets = Eigen::Map<const KeypointErrorFunction::Targets>(targets.data(), k, 3);
+  s.confidences = Eigen::Map<const Eigen::VectorXd>(conf.data(), k);
+  if (d.contains("torso")) s.torso = d["torso"].cast<std::vector<int>>();
+  return s;
+}
+
+FrankFitOptions fit_options(const py::dict& d) {
+  FrankFitOptions o;
+  static const char* known[] = {"body_sigma_m", "hand_sigma_m", "face_sigma_m", "loss", "loss_scale_sigmas",
+                                "seam_sigma_m", "body_pose_sigma_rad", "hand_pose_sigma_rad",
+                                "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
+                                "expression_bound_weight", "rigid_iterations", "body_iterations",
+                                "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits"};
+  for (auto item : d) {
+    const std::string k = item.first.cast<std::string>();
+    bool ok = false;
+    for (const char* n : known) ok = ok || k == n;
+    if (!ok) throw py::value_error("options: unknown option \"" + k + "\"");
+  }
+  o.body_sigma_m = get_or(d, "body_sigma_m", o.body_sigma_m);
+  o.hand_sigma_m = get_or(d, "hand_sigma_m", o.hand_sigma_m);
+  o.face_sigma_m = get_or(d, "face_sigma_m", o.face_sigma_m);
+  if (d.contains("loss")) o.loss = loss_of(d["loss"].cast<std::string>());
+  o.loss_scale_sigmas = get_or(d, "loss_scale_sigmas", o.loss_scale_sigmas);
+  o.seam_sigma_m = get_or(d, "seam_sigma_m", o.seam_sigma_m);
+  o.body_pose_sigma_rad = get_or(d, "body_pose_sigma_rad", o.body_pose_sigma_rad);
+  o.hand_pose_sigma_rad = get_or(d, "hand_pose_sigma_rad", o.hand_pose_sigma_rad);
+  o.face_pose_sigma_rad = get_or(d, "face_pose_sigma_rad", o.face_pose_sigma_rad);
+  o.limit_sigma_rad = get_or(d, "limit_sigma_rad", o.limit_sigma_rad);
+  o.identity_sigma = get_or(d, "identity_sigma", o.identity_sigma);
+  o.expression_sigma = get_or(d, "expression_sigma", o.expression_sigma);
+  o.expression_bound_weight = get_or(d, "expression_bound_weight", o.expression_bound_weight);
+  o.rigid_iterations = get_or(d, "rigid_iterations", o.rigid_iterations);
+  o.body_iterations = get_or(d, "body_iterations", o.body_iterations);
+  o.all_iterations = get_or(d, "all_iterations", o.all_iterations);
+  o.function_tolerance = get_or(d, "function_tolerance", o.function_tolerance);
+  o.warm_start = get_or(d, "warm_start", o.warm_start);
+  o.num_threads = get_or(d, "num_threads", o.num_threads);
+  if (d.contains("limits")) {
+    for (auto item : d["limits"].cast<py::list>()) {
+      const py::tuple t = item.cast<py::tuple>();
+      const std::string block = t[0].cast<std::string>();
+      const Float64Array frames = to_float64(t[1], "limits[" + block + "].frames");
+      const Float64Array lo = to_float64(t[2], "limits[" + block + "].lower");
+      const Float64Array hi = to_float64(t[3], "limits[" + block + "].upper");
+      const py::ssize_t n = lo.shape(0);
+      require_shape(frames, {n, 3, 3}, "limits[" + block + "].frames");
+      require_shape(lo, {n, 3}, "limits[" + block + "].lower");
+      require_shape(hi, {n, 3}, "limits[" + block + "].upper");
+      std::vector<JointLimit> limits(n);
+      for (py::ssize_t j = 0; j < n; ++j) {
+        for (int r = 0; r < 3; ++r) {
+          for (int c = 0; c < 3; ++c) limits[j].frame(r, c) = frames.data()[9 * j + 3 * r + c];
+          limits[j].lower[r] = lo.data()[3 * j + r];
+          limits[j].upper[r] = hi.data()[3 * j + r];
+        }
+      }
+      o.limits.emplace_back(block, std::move(limits));
+    }
+  }
+  return o;
+}
+
+py::dict result_dict(const FrameResult& r) {
+  py::dict out;
+  out["params"] = py::array_t<double>(r.params.size(), r.params.data());
+  py::dict costs, dists, missing;
+  for (const auto& kv : r.term_costs) costs[py::str(kv.first)] = kv.second;
+  for (const auto& kv : r.keypoint_distances) {
+    dists[py::str(kv.first)] = py::array_t<double>(kv.second.size(), kv.second.data());
+  }
+  for (const auto& kv : r.missing_keypoints) missing[py::str(kv.first)] = kv.second;
+  out["term_costs"] = costs;
+  out["keypoint_distances"] = dists;
+  out["missing_keypoints"] = missing;
+  py::list stages;
+  for (const StageReport& s : r.stages) {
+    py::dict d;
+    d["name"] = s.name;
+    d["iterations"] = s.iterations;
+    d["initial_cost"] = s.initial_cost;
+    d["final_cost"] = s.final_cost;
+    d["seconds"] = s.seconds;
+    d["termination"] = s.termination;
+    d["skipped"] = s.skipped;
+    stages.append(d);
+  }
+  out["stages"] = stages;
+  out["seconds"] = r.total_seconds;
+  out["rigid_init_applied"] = r.rigid_init_applied;
+  return out;
+}
+
 }  // namespace
 
 void bind_frank_model(py::module_& m) {
-  py::class_<FrankModel>(m, "FrankModel", "The stitched body + face + hands model (C++).")
+  static py::exception<FitError> fit_error(m, "FitError", PyExc_ValueError);
+  (void)fit_error;
+  py::class_<FrankModel, std::shared_ptr<FrankModel>>(m, "FrankModel", "The stitched body + face + hands model (C++).")
       .def_static("load", &load_frank_model, py::arg("path"),
                   py::call_guard<py::gil_scoped_release>(),
                   "Read a stitched .tcm file; raises ModelFileError naming file and field.")
@@ -81,7 +211,21 @@ void bind_frank_model(py::module_& m) {
         }
         return py::make_tuple(out, jac);
       }, py::arg("params"), py::arg("point_ids") = py::none(),
-         "As forward(), and d positions / d params, (n, 3, P).");
+         "As forward(), and d positions / d params, (n, 3, P).")
+      .def("fit", [](std::shared_ptr<FrankModel> self, py::list sets, py::handle initial, py::dict options) {
+        std::vector<FrankKeypointSet> ks;
+        for (auto item : sets) ks.push_back(keypoint_set(item.cast<py::dict>(), self->num_points()));
+        const Float64Array init = param_vector(*self, initial);
+        const Eigen::VectorXd x0 = Eigen::Map<const Eigen::VectorXd>(init.data(), init.size());
+        const FrankFitOptions o = fit_options(options);
+        FrameResult r;
+        {
+          py::gil_scoped_release release;
+          r = fit_frank(self, ks, x0, o);
+        }
+        return result_dict(r);
+      }, py::arg("keypoint_sets"), py::arg("initial"), py::arg("options") = py::dict(),
+         "Fit one frame (see totalcapture.fit_frame). Raises FitError when the body cannot be placed.");
 }
 
 }  // namespace tc::bindings

@@ -102,6 +102,10 @@ FrankModel read_frank(const std::string& path) {
       for (int c = 0; c < 3; ++c) a.gamma_rotation(r, c) = g.f64[4 * r + c];
       a.offset[r] = d.f64[r];
     }
+    const StoredArray& sb = need(container, "seam." + part + ".body", ArrayDType::kInt32, -1, path);
+    const StoredArray& sp = need(container, "seam." + part + ".part", ArrayDType::kInt32,
+                                 sb.num_elements(), path);
+    for (std::size_t i = 0; i < sb.i32.size(); ++i) frank.seams.push_back({p, sb.i32[i], sp.i32[i]});
   }
   frank.blend_indptr = need(container, "blend_indptr", ArrayDType::kInt32, -1, path).i32;
   frank.blend_sources = need(container, "blend_sources", ArrayDType::kInt32, -1, path).i32;

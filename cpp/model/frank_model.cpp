@@ -74,11 +74,26 @@ void FrankModel::finalize() {
       throw std::invalid_argument("blend_sources: source index out of range");
     }
   }
+  for (const Seam& s : seams) {
+    if (s.part < 1 || s.part >= kNumParts || s.body_vertex < 0 || s.body_vertex >= parts[kBody].num_vertices() ||
+        s.part_vertex < 0 || s.part_vertex >= parts[s.part].num_vertices()) {
+      throw std::invalid_argument("seam: vertex index out of range");
+    }
+  }
   for (int p = 1; p < kNumParts; ++p) {
     if (attachments[p].body_joint < 0 || attachments[p].body_joint >= parts[kBody].num_joints()) {
       throw std::invalid_argument("attachments: body joint of " + part_names[p] + " out of range");
     }
   }
+}
+
+std::vector<std::pair<std::int32_t, std::int32_t>> FrankModel::seam_point_pairs() const {
+  std::vector<std::pair<std::int32_t, std::int32_t>> out;
+  const int nu = num_unified();
+  for (const Seam& s : seams) {
+    out.emplace_back(nu + source_offset_[kBody] + s.body_vertex, nu + source_offset_[s.part] + s.part_vertex);
+  }
+  return out;
 }
 
 const ParameterBlock& FrankModel::block(const std::string& name) const {

@@ -12,6 +12,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -51,6 +52,14 @@ class FrankModel : public SkinnedPoints {
   std::vector<std::int32_t> blend_indptr, blend_sources;
   std::vector<double> blend_weights;
   std::vector<ParameterBlock> parameter_blocks;
+  // Seam correspondences: body vertex i and vertex j of part p are one point.
+  struct Seam {
+    int part = 1;
+    std::int32_t body_vertex = 0, part_vertex = 0;
+  };
+  std::vector<Seam> seams;
+  /// The seams as point ids (N_U + stacked source id) for the seam term.
+  std::vector<std::pair<std::int32_t, std::int32_t>> seam_point_pairs() const;
   std::vector<ParameterMap> maps;
 
   /// Call after filling the fields: checks them (std::invalid_argument naming

@@ -5,6 +5,7 @@ target_link_libraries(tc_test_support PUBLIC tc_core PRIVATE tc_compile_options)
 
 # Every tests/cpp/test_*.cpp is one test executable.
 file(GLOB TC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+list(FILTER TC_TEST_SOURCES EXCLUDE REGEX "test_harness\\.cpp$")
 foreach(source IN LISTS TC_TEST_SOURCES)
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${name}.cpp)

@@ -1,0 +1,110 @@
+#include "solver/frank_fit.h"
+
+#include <stdexcept>
+
+#include "costs/expression_prior_error_function.h"
+#include "costs/identity_prior_error_function.h"
+#include "costs/pose_prior_error_function.h"
+
+namespace tc {
+namespace {
+
+double sigma_of(const FrankFitOptions& o, const std::string& group) {
+  if (group == "body") return o.body_sigma_m;
+  if (group == "hands") return o.hand_sigma_m;
+  if (group == "face") return o.face_sigma_m;
+  throw std::invalid_argument("keypoint group: expected body, hands or face, got \"" + group + "\"");
+}
+
+std::shared_ptr<ceres::CostFunction> pull(int size, double sigma) {
+  return std::make_shared<PosePriorErrorFunction>(size, PosePriorErrorFunction::uniform(size, 1.0 / sigma, -1e9, 1e9, 0.0));
+}
+
+}  // namespace
+
+FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
+                      const Eigen::VectorXd& initial, const FrankFitOptions& o) {
+  FrameTerms terms;
+  std::string rigid_term;
+  std::vector<int> rigid_keypoints;
+  std::vector<std::string> limb_terms;  // hands and face: left out of the body stage
+  for (const FrankKeypointSet& s : sets) {
+    const double sigma = sigma_of(o, s.group);
+    KeypointTerm t;
+    t.name = s.name;
+    t.regressor = s.regressor;
+    t.targets = s.targets;
+    t.confidences = s.confidences;
+    t.options.weight = 1.0 / (sigma * sigma);
+    t.options.loss = o.loss;
+    t.options.loss_scale = o.loss_scale_sigmas * sigma;
+    terms.keypoints.push_back(std::move(t));
+    if (s.group == "body" && rigid_term.empty() && !s.torso.empty()) {
+      rigid_term = s.name;
+      rigid_keypoints = s.torso;
+    }
+    if (s.group != "body") limb_terms.push_back(s.name);
+  }
+  // Seams: each part's seam ring against the body vertices it replaces.
+  SeamTerm seam;
+  seam.name = "seam";
+  seam.weight = 1.0 / (o.seam_sigma_m * o.seam_sigma_m);
+  for (const auto& pr : model->seam_point_pairs()) seam.pairs.push_back(SeamPair{pr.first, pr.second, 1.0});
+  if (!seam.pairs.empty()) terms.seams.push_back(seam);
+
+  auto block_size = [&](const std::string& name) { return model->block(name).size; };
+  // Priors: weak pulls to rest, soft joint limits, standard-normal identities, expressions in [0, 1].
+  terms.priors.push_back({"body_pose_prior", "body_pose", pull(block_size("body_pose"), o.body_pose_sigma_rad)});
+  terms.priors.push_back({"face_pose_prior", "face_pose", pull(block_size("face_pose"), o.face_pose_sigma_rad)});
+  for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {
+    terms.priors.push_back({std::string(hand) + "_prior", hand, pull(block_size(hand), o.hand_pose_sigma_rad)});
+  }
+  for (const auto& lim : o.limits) {
+    terms.priors.push_back({lim.first + "_limits", lim.first,
+                            std::make_shared<JointLimitErrorFunction>(lim.second, 1.0 / o.limit_sigma_rad)});
+  }
+  for (const char* id : {"body_identity", "face_identity", "hand_identity"}) {
+    terms.priors.push_back({std::string(id) + "_prior", id,
+                            std::make_shared<IdentityPriorErrorFunction>(block_size(id), 1.0 / o.identity_sigma)});
+  }
+  terms.priors.push_back({"expression_prior", "expression",
+                          std::make_shared<ExpressionPriorErrorFunction>(block_size("expression"), 1.0 / o.expression_sigma,
+                                                                         o.expression_bound_weight, 0.0, 1.0)});
+
+  SolverOptions so;
+  so.num_threads = o.num_threads;
+  so.warm_start = o.warm_start;
+  if (!rigid_term.empty()) {
+    so.rigid_init.enabled = true;
+    so.rigid_init.keypoint_term = rigid_term;
+    so.rigid_init.keypoints = rigid_keypoints;
+    so.rigid_init.rotation = BlockRange{"body_pose", 0, 3};
+    so.rigid_init.translation_block = "translation";
+  }
+  SolverStage rigid;
+  rigid.name = "rigid";
+  rigid.free = {BlockRange{"body_pose", 0, 3}, BlockRange{"translation"}};
+  rigid.max_iterations = o.rigid_iterations;
+  rigid.function_tolerance = 1e-5;
+  rigid.cold_start_only = true;
+  SolverStage body;
+  body.name = "body";
+  body.free = {BlockRange{"body_pose"}, BlockRange{"body_identity"}, BlockRange{"translation"}};
+  body.max_iterations = o.body_iterations;
+  body.function_tolerance = 1e-5;
+  body.cold_start_only = true;
+  for (const std::string& t : limb_terms) body.weight_multipliers[t] = 0.0;
+  body.weight_multipliers["seam"] = 0.0;
+  SolverStage all;
+  all.name = "all";
+  all.all_free = true;
+  all.max_iterations = o.all_iterations;
+  all.function_tolerance = o.function_tolerance;
+  for (const std::string& t : limb_terms) rigid.weight_multipliers[t] = 0.0;
+  rigid.weight_multipliers["seam"] = 0.0;
+  so.stages = {rigid, body, all};
+  FrameSolver solver(model);
+  return solver.solve(terms, initial, so);
+}
+
+}  // namespace tc

@@ -1,0 +1,54 @@
+// Fitting the stitched model Frank to one frame of 3D keypoints
+// (METHOD.md section 3): E = E_keypoints + E_seam + E_prior, minimised with
+// staged Levenberg-Marquardt. This file only assembles terms and stages for
+// Frank's parameter blocks; the solving is FrameSolver's.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "costs/joint_limit_error_function.h"
+#include "costs/keypoint_error_function.h"
+#include "model/frank_model.h"
+#include "solver/frame_solver.h"
+
+namespace tc {
+
+/// One keypoint convention's detections for this frame.
+struct FrankKeypointSet {
+  std::string name;                  // e.g. "body25", "hand21_left", "face70"
+  std::string group = "body";        // body, hands or face: selects stage and weight
+  KeypointRegressor regressor;       // over unified vertex ids
+  KeypointErrorFunction::Targets targets;  // (K, 3) metres
+  Eigen::VectorXd confidences;       // (K,), 0 or NaN = missing
+  std::vector<int> torso;            // keypoints used for the rigid start (body sets)
+};
+
+/// Weights are inverse standard deviations: a residual of one sigma costs 1/2.
+struct FrankFitOptions {
+  double body_sigma_m = 0.01;      // keypoint noise, per group
+  double hand_sigma_m = 0.005;
+  double face_sigma_m = 0.002;
+  RobustLoss loss = RobustLoss::kCauchy;
+  double loss_scale_sigmas = 4.0;  // robust loss scale in units of the group's sigma
+  double seam_sigma_m = 0.001;
+  double body_pose_sigma_rad = 1.5;   // pull towards the rest pose (weak)
+  double hand_pose_sigma_rad = 1.0;
+  double face_pose_sigma_rad = 0.3;
+  double limit_sigma_rad = 0.02;      // how soft the joint limits are
+  double identity_sigma = 1.0;        // identities are standard normal
+  double expression_sigma = 1.0;
+  double expression_bound_weight = 100.0;
+  int rigid_iterations = 10, body_iterations = 25, all_iterations = 40;
+  double function_tolerance = 1e-7;
+  bool warm_start = false;
+  int num_threads = 1;
+  // Joint limits of each pose block (block name, one limit per joint).
+  std::vector<std::pair<std::string, std::vector<JointLimit>>> limits;
+};
+
+FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
+                      const Eigen::VectorXd& initial, const FrankFitOptions& options);
+
+}  // namespace tc
