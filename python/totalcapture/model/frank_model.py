@@ -144,7 +144,7 @@ class FrankModel:
         meta = dict(self.metadata)
         for key in ("source", "generator", "build_options"):
             meta.setdefault(key, body.metadata.get(key))
-        meta = {k: v for k, v in meta.items() if v is not None}
+        meta = {k: v for k, v in meta.items() if v is not None and k != "path"}
         meta.update({
             "name": "frank", "kind": "stitched", "units": "metre",
             "axes": {"up": "+Z", "forward": "-Y", "left": "+X", "handedness": "right"},
@@ -187,7 +187,8 @@ class FrankModel:
             blend_indptr=arrays["blend_indptr"], blend_sources=arrays["blend_sources"],
             blend_weights=arrays["blend_weights"], faces=arrays["faces"],
             seams={n: (arrays[f"seam.{n}.body"], arrays[f"seam.{n}.part"]) for n in PART_ORDER[1:]},
-            metadata={k: v for k, v in manifest.items() if k not in ("arrays", "parts", "parameter_blocks")},
+            metadata={**{k: v for k, v in manifest.items() if k not in ("arrays", "parts", "parameter_blocks")},
+                      "path": str(path)},
         )
         model.limits = {b["name"]: tuple(np.array(arrays[f"limits.{b['name']}.{k}"]) for k in ("frames", "lower", "upper"))
                         for b in model.blocks if f"limits.{b['name']}.frames" in arrays}

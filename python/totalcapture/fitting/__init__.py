@@ -1,0 +1,4 @@
+"""Per-frame fitting of the stitched model to 3D keypoints (METHOD.md section 3)."""
+from .fit_frame import FitError, FitOptions, FitResult, fit_frame, model_keypoints
+
+__all__ = ["FitError", "FitOptions", "FitResult", "fit_frame", "model_keypoints"]

@@ -1,0 +1,138 @@
+"""`fit_frame`: fit the stitched model (Frank) to one frame of 3D keypoints.
+
+Keypoints come per convention as an (N, 4) array of x, y, z (metres), confidence; NaN or a
+confidence of 0 marks a missing point. The C++ core does the fitting (Ceres, analytic
+Jacobians); this module checks the input, names what is wrong, and packages the result.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Mapping, Optional
+
+import numpy as np
+
+from ..keypoints.regressors import list_conventions
+from ..model.frank_model import FrankModel
+from .model_keypoints import EXTENT_M, group_of, keypoint_regressors, regress, torso_indices
+
+
+class FitError(ValueError):
+    """The frame cannot be fitted (too few keypoints, wrong units, unknown convention)."""
+
+
+@dataclass
+class FitOptions:
+    """Documented defaults; sigmas are the expected noise, weights are their inverses."""
+    body_sigma_m: float = 0.01
+    hand_sigma_m: float = 0.005
+    face_sigma_m: float = 0.002
+    loss: str = "cauchy"               # none, huber or cauchy
+    loss_scale_sigmas: float = 4.0     # robust loss scale, in sigmas of the keypoint's group
+    seam_sigma_m: float = 0.001
+    body_pose_sigma_rad: float = 1.5
+    hand_pose_sigma_rad: float = 1.0
+    face_pose_sigma_rad: float = 0.3
+    limit_sigma_rad: float = 0.02
+    identity_sigma: float = 1.0
+    expression_sigma: float = 1.0
+    expression_bound_weight: float = 100.0
+    rigid_iterations: int = 10
+    body_iterations: int = 25
+    all_iterations: int = 40
+    function_tolerance: float = 1e-7
+    warm_start: bool = False
+    num_threads: int = 1
+
+
+@dataclass
+class FitResult:
+    params: np.ndarray                      # (P,) Frank parameter vector
+    vertices: np.ndarray                    # (N_U, 3) fitted unified mesh, metres
+    keypoints: dict[str, np.ndarray]        # convention -> (N, 3) fitted model keypoints
+    residuals_m: dict[str, np.ndarray]      # convention -> (N,) distance to the target, NaN if missing
+    missing: dict[str, int]                 # convention -> missing points (NaN, inf, conf 0)
+    term_costs: dict[str, float]
+    iterations: dict[str, int]              # per solver stage
+    seconds: float
+    stages: list = field(default_factory=list)
+
+    def block(self, model: FrankModel, name: str) -> np.ndarray:
+        return self.params[model.block(name)]
+
+
+def _check_keypoints(keypoints: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    known = list_conventions()
+    out = {}
+    if not keypoints:
+        raise FitError("keypoints: no convention given")
+    for name, value in keypoints.items():
+        if name not in known:
+            raise FitError(f"keypoints: unknown convention {name!r}; known: {', '.join(known)}")
+        a = np.asarray(value, dtype=np.float64)
+        from ..keypoints.regressors import load_convention
+        n = load_convention(name)["num_keypoints"]
+        if a.shape != (n, 4):
+            raise FitError(f"keypoints[{name}]: expected shape ({n}, 4) (x, y, z, confidence), got {a.shape}")
+        a = a.copy()
+        bad = ~np.isfinite(a).all(axis=1) | ~(a[:, 3] > 0)
+        a[bad] = np.nan                         # NaN, inf and confidence <= 0 are missing
+        good = a[~bad, :3]
+        if len(good) >= 2:
+            extent = float(np.linalg.norm(good.max(0) - good.min(0)))
+            lo, hi = EXTENT_M[group_of(name)]
+            if extent > 20 * hi:
+                raise FitError(f"keypoints[{name}]: spread over {extent:.1f} units; keypoints must be in "
+                               f"metres (these look like centimetres or millimetres: divide by 100 or 1000)")
+            if extent < lo / 20:
+                raise FitError(f"keypoints[{name}]: spread over only {extent:.4f} units; keypoints must be in "
+                               f"metres (these look like they were divided by 100 too many times)")
+        out[name] = a
+    return out
+
+
+def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: Optional[FitOptions] = None,
+              initial: Optional[np.ndarray] = None) -> FitResult:
+    """Fit one frame. `initial` (a previous frame's params) makes a warm start when
+    options.warm_start is set; otherwise the fit starts from the rest pose."""
+    from .. import _core
+    opts = options or FitOptions()
+    kp = _check_keypoints(keypoints)
+    regs = keypoint_regressors(model)
+    core = getattr(model, "_core_model", None)
+    if core is None:
+        if not model.metadata.get("path"):
+            raise ValueError("model: load the stitched model with FrankModel.load(path) to fit it")
+        core = _core.FrankModel.load(str(model.metadata["path"]))
+        model._core_model = core
+    sets = []
+    for name, a in kp.items():
+        indptr, ids, w = regs[name]
+        sets.append({"name": name, "group": group_of(name), "indptr": indptr, "ids": ids, "weights": w,
+                     "targets": np.nan_to_num(a[:, :3], nan=0.0), "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]),
+                     "torso": torso_indices(name) if group_of(name) == "body" else []})
+    o = asdict(opts)
+    o["limits"] = [(b, *model.limits[b]) for b in model.limits]
+    x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
+    t0 = time.perf_counter()
+    try:
+        r = core.fit(sets, x0, o)
+    except _core.FitError as e:
+        raise FitError(f"keypoints: {e}") from None
+    params = np.asarray(r["params"])
+    verts = core.forward(params)
+    fitted = {name: regress(regs[name], verts) for name in kp}
+    resid = {name: np.where(np.isnan(kp[name][:, 0]), np.nan, np.linalg.norm(fitted[name] - kp[name][:, :3], axis=1))
+             for name in kp}
+    return FitResult(params=params, vertices=verts, keypoints=fitted, residuals_m=resid,
+                     missing={n: int(np.isnan(a[:, 0]).sum()) for n, a in kp.items()},
+                     term_costs=dict(r["term_costs"]),
+                     iterations={s["name"]: s["iterations"] for s in r["stages"]},
+                     seconds=time.perf_counter() - t0, stages=list(r["stages"]))
+
+
+def model_keypoints(model: FrankModel, params: np.ndarray, conventions=None) -> dict[str, np.ndarray]:
+    """Keypoints of the posed model in each convention (metres)."""
+    regs = keypoint_regressors(model)
+    verts = model.forward(params)
+    return {n: regress(regs[n], verts) for n in (conventions or regs)}
