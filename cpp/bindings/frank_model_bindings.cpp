@@ -83,7 +83,8 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "seam_sigma_m", "body_pose_sigma_rad", "hand_pose_sigma_rad",
                                 "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
                                 "expression_bound_weight", "rigid_iterations", "body_iterations",
-                                "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits"};
+                                "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
+                                "linear_solver", "face_identity_components"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -109,6 +110,14 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.function_tolerance = get_or(d, "function_tolerance", o.function_tolerance);
   o.warm_start = get_or(d, "warm_start", o.warm_start);
   o.num_threads = get_or(d, "num_threads", o.num_threads);
+  o.face_identity_components = get_or(d, "face_identity_components", o.face_identity_components);
+  if (d.contains("linear_solver")) {
+    const std::string ls = d["linear_solver"].cast<std::string>();
+    if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
+    else if (ls == "sparse") o.linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
+    else if (ls == "dense_schur") o.linear_solver = ceres::DENSE_SCHUR;
+    else throw py::value_error("options.linear_solver: expected dense or sparse, got \"" + ls + "\"");
+  }
   if (d.contains("limits")) {
     for (auto item : d["limits"].cast<py::list>()) {
       const py::tuple t = item.cast<py::tuple>();

@@ -54,7 +54,6 @@ SkinnedErrorFunction::SkinnedErrorFunction(std::shared_ptr<const SkinnedPoints> 
                                   "' is empty or does not follow the previous block");
     }
     expected_offset += b.size;
-    mutable_parameter_block_sizes()->push_back(b.size);
   }
   if (expected_offset != model_->num_params()) {
     throw std::invalid_argument("model: parameter blocks do not cover num_params()");
@@ -87,6 +86,10 @@ void SkinnedErrorFunction::set_points(std::vector<std::int32_t> points,
   points_ = std::move(points);
   pattern_ = std::move(pattern);
   set_num_residuals(pattern_.num_rows());
+  // Only the blocks that move these points are parameters of this cost.
+  active_blocks_ = model_->blocks_moving(points_);
+  mutable_parameter_block_sizes()->clear();
+  for (int b : active_blocks_) mutable_parameter_block_sizes()->push_back(model_->blocks()[b].size);
 }
 
 void SkinnedErrorFunction::evaluate_points(const double* params, double* residuals,
@@ -110,14 +113,15 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
     Scratch& s = thread_scratch();
     const std::vector<ParameterBlock>& blocks = model_->blocks();
     const int num_params = model_->num_params();
-    s.params.resize(num_params);
-    for (std::size_t b = 0; b < blocks.size(); ++b) {
-      std::memcpy(s.params.data() + blocks[b].offset, parameters[b],
-                  sizeof(double) * static_cast<std::size_t>(blocks[b].size));
+    // Blocks outside active_blocks_ cannot move these points: any finite value will do.
+    s.params.assign(num_params, 0.0);
+    for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+      const ParameterBlock& blk = blocks[active_blocks_[i]];
+      std::memcpy(s.params.data() + blk.offset, parameters[i], sizeof(double) * static_cast<std::size_t>(blk.size));
     }
     bool with_jacobian = false;
     if (jacobians != nullptr) {
-      for (std::size_t b = 0; b < blocks.size(); ++b) with_jacobian |= jacobians[b] != nullptr;
+      for (std::size_t i = 0; i < active_blocks_.size(); ++i) with_jacobian |= jacobians[i] != nullptr;
     }
     evaluate_points(s.params.data(), residuals, with_jacobian, s.model_jacobian, s.values);
     if (!with_jacobian) return true;
@@ -125,11 +129,11 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
     // Chain rule, block by block: J_b[r] = sum_e value_e * dp[col_e] / d params_b.
     const int rows = pattern_.num_rows();
     const double* dp = s.model_jacobian.data();
-    for (std::size_t b = 0; b < blocks.size(); ++b) {
-      double* jb = jacobians[b];
+    for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+      double* jb = jacobians[i];
       if (jb == nullptr) continue;
-      const int size = blocks[b].size;
-      const int offset = blocks[b].offset;
+      const int size = blocks[active_blocks_[i]].size;
+      const int offset = blocks[active_blocks_[i]].offset;
       std::fill(jb, jb + static_cast<std::size_t>(rows) * size, 0.0);
       for (int r = 0; r < rows; ++r) {
         double* dst = jb + static_cast<std::size_t>(r) * size;

@@ -48,6 +48,8 @@ class SkinnedErrorFunction : public ceres::CostFunction {
   /// order the derived error function indexes them).
   const std::vector<std::int32_t>& points() const { return points_; }
   const PositionJacobianPattern& pattern() const { return pattern_; }
+  /// Model block indices that are this cost's parameter blocks, in order.
+  const std::vector<int>& active_blocks() const { return active_blocks_; }
 
   /// Ceres entry point. Blocks whose jacobian pointer is null (constant
   /// blocks) are skipped; with jacobians == nullptr no Jacobian is computed
@@ -80,6 +82,7 @@ class SkinnedErrorFunction : public ceres::CostFunction {
   std::shared_ptr<const SkinnedPoints> model_;
   std::vector<std::int32_t> points_;
   PositionJacobianPattern pattern_;
+  std::vector<int> active_blocks_;
 };
 
 }  // namespace tc

@@ -87,6 +87,35 @@ void FrankModel::finalize() {
   }
 }
 
+std::vector<int> FrankModel::blocks_moving(const std::vector<std::int32_t>& point_ids) const {
+  std::array<bool, kNumParts> touched{};
+  auto mark = [&](int s) {
+    int p = 0;
+    while (s >= source_offset_[p + 1]) ++p;
+    touched[p] = true;
+    touched[kBody] = true;  // every part rides on the body
+  };
+  const int nu = num_unified();
+  for (std::int32_t id : point_ids) {
+    if (id < 0 || id >= num_points()) continue;
+    if (id < nu) {
+      for (int k = blend_indptr[id]; k < blend_indptr[id + 1]; ++k) mark(blend_sources[k]);
+    } else {
+      mark(id - nu);
+    }
+  }
+  std::vector<int> out;
+  for (std::size_t b = 0; b < parameter_blocks.size(); ++b) {
+    const ParameterBlock& blk = parameter_blocks[b];
+    bool moves = false;
+    for (const ParameterMap& m : maps) {
+      moves |= touched[m.part] && m.block_offset >= blk.offset && m.block_offset < blk.offset + blk.size;
+    }
+    if (moves) out.push_back(static_cast<int>(b));
+  }
+  return out;
+}
+
 std::vector<std::pair<std::int32_t, std::int32_t>> FrankModel::seam_point_pairs() const {
   std::vector<std::pair<std::int32_t, std::int32_t>> out;
   const int nu = num_unified();

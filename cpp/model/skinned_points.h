@@ -39,6 +39,16 @@ class SkinnedPoints {
   /// std::invalid_argument naming the argument on bad ids.
   virtual void evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
                         double* positions, double* jacobian) const = 0;
+
+  /// Indices of the blocks that can move any of `point_ids` (sorted). A cost
+  /// on those points only needs these blocks, which keeps the problem sparse
+  /// (a face landmark does not depend on the fingers). Default: every block.
+  virtual std::vector<int> blocks_moving(const std::vector<std::int32_t>& point_ids) const {
+    (void)point_ids;
+    std::vector<int> all(blocks().size());
+    for (std::size_t b = 0; b < all.size(); ++b) all[b] = static_cast<int>(b);
+    return all;
+  }
 };
 
 }  // namespace tc

@@ -211,14 +211,14 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     result.missing_keypoints[kt.name] = cost->num_missing();
     result.total_missing += cost->num_missing();
     if (cost->num_residuals() == 0) continue;
-    Term t{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), all_blocks, cost.get()};
+    Term t{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), cost->active_blocks(), cost.get()};
     terms.push_back(std::move(t));
   }
   for (const SeamTerm& st : frame.seams) {
     claim(st.name);
     auto cost = std::make_shared<SeamErrorFunction>(model_, st.pairs, st.weight);
     if (cost->num_residuals() == 0) continue;
-    terms.push_back(Term{st.name, cost, all_blocks, nullptr});
+    terms.push_back(Term{st.name, cost, cost->active_blocks(), nullptr});
   }
   for (const PriorTerm& pt : frame.priors) {
     claim(pt.name);

@@ -45,12 +45,23 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
     }
     if (s.group != "body") limb_terms.push_back(s.name);
   }
-  // Seams: each part's seam ring against the body vertices it replaces.
-  SeamTerm seam;
-  seam.name = "seam";
-  seam.weight = 1.0 / (o.seam_sigma_m * o.seam_sigma_m);
-  for (const auto& pr : model->seam_point_pairs()) seam.pairs.push_back(SeamPair{pr.first, pr.second, 1.0});
-  if (!seam.pairs.empty()) terms.seams.push_back(seam);
+  // Seams: each part's seam ring against the body vertices it replaces; one term per part so
+  // that each only involves the body's and that part's blocks (a sparse problem).
+  std::vector<std::string> seam_terms;
+  {
+    const auto pairs = model->seam_point_pairs();
+    for (int p = 1; p < FrankModel::kNumParts; ++p) {
+      SeamTerm seam;
+      seam.name = "seam_" + model->part_names[p];
+      seam.weight = 1.0 / (o.seam_sigma_m * o.seam_sigma_m);
+      for (std::size_t i = 0; i < pairs.size(); ++i) {
+        if (model->seams[i].part == p) seam.pairs.push_back(SeamPair{pairs[i].first, pairs[i].second, 1.0});
+      }
+      if (seam.pairs.empty()) continue;
+      seam_terms.push_back(seam.name);
+      terms.seams.push_back(std::move(seam));
+    }
+  }
 
   auto block_size = [&](const std::string& name) { return model->block(name).size; };
   // Priors: weak pulls to rest, soft joint limits, standard-normal identities, expressions in [0, 1].
@@ -73,6 +84,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
 
   SolverOptions so;
   so.num_threads = o.num_threads;
+  so.linear_solver = o.linear_solver;
   so.warm_start = o.warm_start;
   if (!rigid_term.empty()) {
     so.rigid_init.enabled = true;
@@ -94,14 +106,22 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   body.function_tolerance = 1e-5;
   body.cold_start_only = true;
   for (const std::string& t : limb_terms) body.weight_multipliers[t] = 0.0;
-  body.weight_multipliers["seam"] = 0.0;
+  for (const std::string& t : seam_terms) body.weight_multipliers[t] = 0.0;
   SolverStage all;
   all.name = "all";
-  all.all_free = true;
+  // Everything is free, except the face identity beyond the first components that 70
+  // landmarks can tell apart (the prior keeps the rest at the mean).
+  for (const ParameterBlock& b : model->blocks()) {
+    if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
+      if (o.face_identity_components > 0) all.free.push_back(BlockRange{b.name, 0, o.face_identity_components});
+    } else {
+      all.free.push_back(BlockRange{b.name});
+    }
+  }
   all.max_iterations = o.all_iterations;
   all.function_tolerance = o.function_tolerance;
   for (const std::string& t : limb_terms) rigid.weight_multipliers[t] = 0.0;
-  rigid.weight_multipliers["seam"] = 0.0;
+  for (const std::string& t : seam_terms) rigid.weight_multipliers[t] = 0.0;
   so.stages = {rigid, body, all};
   FrameSolver solver(model);
   return solver.solve(terms, initial, so);

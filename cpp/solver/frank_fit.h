@@ -42,8 +42,11 @@ struct FrankFitOptions {
   double expression_bound_weight = 100.0;
   int rigid_iterations = 10, body_iterations = 25, all_iterations = 40;
   double function_tolerance = 1e-7;
+  int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;
   int num_threads = 1;
+  // The problem is block sparse (hands, face and body blocks meet only through the body).
+  ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
   // Joint limits of each pose block (block name, one limit per joint).
   std::vector<std::pair<std::string, std::vector<JointLimit>>> limits;
 };

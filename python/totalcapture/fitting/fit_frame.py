@@ -41,8 +41,10 @@ class FitOptions:
     body_iterations: int = 25
     all_iterations: int = 40
     function_tolerance: float = 1e-7
+    face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
     num_threads: int = 1
+    linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
 
 
 @dataclass
