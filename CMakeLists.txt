@@ -85,6 +85,8 @@ endif()
 if(TC_BUILD_TOOLS)
   add_executable(model_info cpp/tools/model_info.cpp)
   target_link_libraries(model_info PRIVATE tc_core nlohmann_json::nlohmann_json tc_compile_options)
+  add_executable(fit_frame cpp/tools/fit_frame.cpp)
+  target_link_libraries(fit_frame PRIVATE tc_core nlohmann_json::nlohmann_json tc_compile_options)
 endif()
 
 if(TC_BUILD_BENCH)

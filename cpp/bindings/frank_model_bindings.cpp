@@ -176,8 +176,7 @@ py::dict result_dict(const FrameResult& r) {
 }  // namespace
 
 void bind_frank_model(py::module_& m) {
-  static py::exception<FitError> fit_error(m, "FitError", PyExc_ValueError);
-  (void)fit_error;
+  py::register_exception<FitError>(m, "FitError", PyExc_ValueError);
   py::class_<FrankModel, std::shared_ptr<FrankModel>>(m, "FrankModel", "The stitched body + face + hands model (C++).")
       .def_static("load", &load_frank_model, py::arg("path"),
                   py::call_guard<py::gil_scoped_release>(),

@@ -127,6 +127,34 @@ FrankModel read_frank(const std::string& path) {
     }
     frank.parameter_blocks.push_back(block);
   }
+  if (manifest.contains("keypoints")) {
+    for (const auto& item : manifest["keypoints"].items()) {
+      FrankModel::KeypointConvention c;
+      c.name = item.key();
+      const std::string pre = "keypoints." + c.name + ".";
+      c.group = item.value().value("group", std::string("body"));
+      if (item.value().contains("torso")) c.torso = item.value()["torso"].get<std::vector<int>>();
+      if (item.value().contains("extent_m")) {
+        c.extent_lo = item.value()["extent_m"][0].get<double>();
+        c.extent_hi = item.value()["extent_m"][1].get<double>();
+      }
+      c.indptr = need(container, pre + "indptr", ArrayDType::kInt32, -1, path).i32;
+      c.ids = need(container, pre + "ids", ArrayDType::kInt32, -1, path).i32;
+      c.weights = need(container, pre + "weights", ArrayDType::kFloat64, static_cast<std::int64_t>(c.ids.size()), path).f64;
+      frank.keypoint_conventions.push_back(std::move(c));
+    }
+  }
+  for (const ParameterBlock& b : frank.parameter_blocks) {
+    const std::string pre = "limits." + b.name + ".";
+    if (container.find(pre + "frames") == nullptr) continue;
+    const std::int64_t n = b.size / 3;
+    FrankModel::BlockLimits l;
+    l.block = b.name;
+    l.frames = need(container, pre + "frames", ArrayDType::kFloat64, 9 * n, path).f64;
+    l.lower = need(container, pre + "lower", ArrayDType::kFloat64, 3 * n, path).f64;
+    l.upper = need(container, pre + "upper", ArrayDType::kFloat64, 3 * n, path).f64;
+    frank.limits.push_back(std::move(l));
+  }
   try {
     frank.finalize();
   } catch (const std::invalid_argument& error) {

@@ -125,6 +125,13 @@ std::vector<std::pair<std::int32_t, std::int32_t>> FrankModel::seam_point_pairs(
   return out;
 }
 
+const FrankModel::KeypointConvention* FrankModel::convention(const std::string& name) const {
+  for (const KeypointConvention& c : keypoint_conventions) {
+    if (c.name == name) return &c;
+  }
+  return nullptr;
+}
+
 const ParameterBlock& FrankModel::block(const std::string& name) const {
   for (const ParameterBlock& b : parameter_blocks) {
     if (b.name == name) return b;

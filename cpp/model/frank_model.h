@@ -58,6 +58,23 @@ class FrankModel : public SkinnedPoints {
     std::int32_t body_vertex = 0, part_vertex = 0;
   };
   std::vector<Seam> seams;
+  // Keypoint regressors per convention, over unified vertex ids (CSR), with
+  // the group (body, hands, face) and the torso keypoints for the rigid start.
+  struct KeypointConvention {
+    std::string name, group;
+    std::vector<std::int32_t> indptr, ids;
+    std::vector<double> weights;
+    std::vector<int> torso;
+    double extent_lo = 0.0, extent_hi = 1e9;  // plausible spread (m): outside means wrong units
+  };
+  std::vector<KeypointConvention> keypoint_conventions;
+  // Joint limits per pose block: frames (n,3,3) row-major, lower/upper (n,3), radians.
+  struct BlockLimits {
+    std::string block;
+    std::vector<double> frames, lower, upper;
+  };
+  std::vector<BlockLimits> limits;
+  const KeypointConvention* convention(const std::string& name) const;
   /// The seams as point ids (N_U + stacked source id) for the seam term.
   std::vector<std::pair<std::int32_t, std::int32_t>> seam_point_pairs() const;
   std::vector<ParameterMap> maps;

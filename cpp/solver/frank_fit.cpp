@@ -70,7 +70,22 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {
     terms.priors.push_back({std::string(hand) + "_prior", hand, pull(block_size(hand), o.hand_pose_sigma_rad)});
   }
-  for (const auto& lim : o.limits) {
+  // Joint limits: the model's own (from its file) unless the caller gives others.
+  std::vector<std::pair<std::string, std::vector<JointLimit>>> limits = o.limits;
+  if (limits.empty()) {
+    for (const FrankModel::BlockLimits& bl : model->limits) {
+      std::vector<JointLimit> joints(bl.lower.size() / 3);
+      for (std::size_t j = 0; j < joints.size(); ++j) {
+        for (int r = 0; r < 3; ++r) {
+          for (int c = 0; c < 3; ++c) joints[j].frame(r, c) = bl.frames[9 * j + 3 * r + c];
+          joints[j].lower[r] = bl.lower[3 * j + r];
+          joints[j].upper[r] = bl.upper[3 * j + r];
+        }
+      }
+      limits.emplace_back(bl.block, std::move(joints));
+    }
+  }
+  for (const auto& lim : limits) {
     terms.priors.push_back({lim.first + "_limits", lim.first,
                             std::make_shared<JointLimitErrorFunction>(lim.second, 1.0 / o.limit_sigma_rad)});
   }

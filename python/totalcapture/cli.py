@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+
+import numpy as np
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -20,6 +22,8 @@ examples:
   totalcapture model build                 build (or reuse) body, face and both hands
   totalcapture model build --identity-body 30 --out models/
   totalcapture model info ~/.cache/totalcapture/models/<key>/body.tcm
+  totalcapture fit --frame frame.json --mesh fit.obj
+                                           fit one frame of 3D keypoints
   totalcapture demo --out demo_output      pose the parts and render pictures
 """
 
@@ -55,6 +59,32 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fit(args: argparse.Namespace) -> int:
+    from .fitting import FitOptions, fit_frame
+    from .io.frame_file import fit_result_dict, read_frame, write_fit_result
+    from .model.frank_model import FrankModel
+    model_path = args.model
+    if model_path is None:
+        from .model.builder.build import build_models
+        model_path = build_models(assets=args.assets, progress=True)["frank"]
+    model = FrankModel.load(model_path)
+    keypoints = read_frame(args.frame)
+    result = fit_frame(model, keypoints, FitOptions(num_threads=args.threads))
+    data = fit_result_dict(result, model, str(model_path), frame=str(args.frame))
+    out = args.out or args.frame.with_suffix(".fit.json")
+    write_fit_result(out, data)
+    print(f"{args.frame}: fitted in {result.seconds * 1e3:.0f} ms; result {out}")
+    for conv, r in result.residuals_m.items():
+        ok = np.isfinite(r)
+        print(f"  {conv}: mean residual {np.nanmean(r) * 1e3:.1f} mm over {ok.sum()} keypoints, "
+              f"{result.missing[conv]} missing")
+    if args.mesh:
+        from .io.mesh_file import write_mesh
+        write_mesh(args.mesh, result.vertices, model.faces)
+        print(f"  mesh {args.mesh}")
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
     run_demo(out_dir=args.out, assets=args.assets, progress=True)
@@ -81,6 +111,18 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Read model files (checking every array) and print what they hold.")
     i.add_argument("paths", nargs="+", type=Path, metavar="PATH")
     i.set_defaults(func=_info)
+
+    fit = sub.add_parser("fit", help="fit the stitched model to a frame of 3D keypoints",
+                         description="Fit the stitched model (body, hands, face) to one frame file of 3D keypoints "
+                                     "(data_schema/frame.schema.json) and write the result JSON "
+                                     "(data_schema/fit_result.schema.json) and, if asked, the mesh.")
+    fit.add_argument("--frame", type=Path, required=True, metavar="F.json", help="frame file of 3D keypoints")
+    fit.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
+    fit.add_argument("--out", type=Path, metavar="R.json", help="result file (default: F.fit.json)")
+    fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="also write the fitted mesh (.obj, .ply or .glb)")
+    fit.add_argument("--threads", type=int, default=1, help="solver threads (default 1; results depend on it)")
+    fit.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
+    fit.set_defaults(func=_fit)
 
     demo = sub.add_parser("demo", help="build the models, pose them, write meshes and pictures",
                           description="Build (or reuse) the part models, pose them with a few plausible poses "

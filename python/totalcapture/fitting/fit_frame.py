@@ -110,11 +110,12 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     sets = []
     for name, a in kp.items():
         indptr, ids, w = regs[name]
-        sets.append({"name": name, "group": group_of(name), "indptr": indptr, "ids": ids, "weights": w,
-                     "targets": np.nan_to_num(a[:, :3], nan=0.0), "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]),
-                     "torso": torso_indices(name) if group_of(name) == "body" else []})
+        info = model.keypoint_info.get(name, {})
+        sets.append({"name": name, "group": info.get("group", group_of(name)), "indptr": indptr, "ids": ids,
+                     "weights": w, "targets": np.nan_to_num(a[:, :3], nan=0.0),
+                     "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]),
+                     "torso": info.get("torso", torso_indices(name) if group_of(name) == "body" else [])})
     o = asdict(opts)
-    o["limits"] = [(b, *model.limits[b]) for b in model.limits]
     x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
     t0 = time.perf_counter()
     try:

@@ -18,7 +18,9 @@ def group_of(convention: str) -> str:
 
 
 def keypoint_regressors(model: FrankModel) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """convention -> CSR (indptr, unified ids, weights); cached on the model."""
+    """convention -> CSR (indptr, unified ids, weights): stored in the model file."""
+    if model.keypoint_regressors:
+        return model.keypoint_regressors
     cache = getattr(model, "_keypoint_regressors", None)
     if cache is None:
         cache = {}

@@ -36,6 +36,10 @@ class FrankModel:
     metadata: dict[str, Any] = field(default_factory=dict)
     # Joint limits per pose block: (frames (n,3,3), lower (n,3), upper (n,3)) on L^T θ (radians).
     limits: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    # Keypoint regressors per convention: CSR (indptr, unified vertex ids, weights), rows sum to 1.
+    keypoint_regressors: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    # Per convention: {"group": body|hands|face, "torso": [indices for the rigid start]}.
+    keypoint_info: dict[str, dict] = field(default_factory=dict)
 
     # ---- layout -----------------------------------------------------------------------------
     @property
@@ -137,6 +141,9 @@ class FrankModel:
             arrays[f"attach.{name}.gamma"] = self.gamma[name]
             arrays[f"attach.{name}.offset"] = self.offset[name]
             arrays[f"seam.{name}.body"], arrays[f"seam.{name}.part"] = self.seams[name]
+        for conv, (indptr, ids, w) in self.keypoint_regressors.items():
+            arrays[f"keypoints.{conv}.indptr"], arrays[f"keypoints.{conv}.ids"], arrays[f"keypoints.{conv}.weights"] = \
+                indptr, ids, w
         for block, (frames, lo, hi) in self.limits.items():
             arrays[f"limits.{block}.frames"], arrays[f"limits.{block}.lower"], arrays[f"limits.{block}.upper"] = \
                 frames, lo, hi
@@ -155,6 +162,8 @@ class FrankModel:
             "parts": parts_meta, "part_order": list(PART_ORDER),
             "attachments": [{"part": n, "body_joint": self.attach_joint[n]} for n in PART_ORDER[1:]],
             "parameter_blocks": self.blocks,
+            "keypoints": {conv: {"count": int(len(r[0]) - 1), **self.keypoint_info.get(conv, {})}
+                          for conv, r in self.keypoint_regressors.items()},
         })
         write_model_file(path, meta, arrays)
 
@@ -190,6 +199,11 @@ class FrankModel:
             metadata={**{k: v for k, v in manifest.items() if k not in ("arrays", "parts", "parameter_blocks")},
                       "path": str(path)},
         )
+        model.keypoint_info = {conv: {k: v for k, v in info.items() if k != "count"}
+                               for conv, info in manifest.get("keypoints", {}).items()}
+        model.keypoint_regressors = {
+            conv: tuple(np.array(arrays[f"keypoints.{conv}.{k}"]) for k in ("indptr", "ids", "weights"))
+            for conv in manifest.get("keypoints", {})}
         model.limits = {b["name"]: tuple(np.array(arrays[f"limits.{b['name']}.{k}"]) for k in ("frames", "lower", "upper"))
                         for b in model.blocks if f"limits.{b['name']}.frames" in arrays}
         return model

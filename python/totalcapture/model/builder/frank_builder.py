@@ -41,6 +41,13 @@ def ring_distance(num_vertices: int, faces: np.ndarray, seeds: np.ndarray) -> np
     return dist
 
 
+def keypoint_regressors_for(model: FrankModel) -> dict[str, tuple]:
+    """Every convention's regressor (data_schema/conventions) re-indexed onto unified vertices."""
+    from ...keypoints.regressors import build_keypoint_regressor, list_conventions
+    from ..unified_ids import regressor_on_unified
+    return {name: regressor_on_unified(model, *build_keypoint_regressor(name)) for name in list_conventions()}
+
+
 def pose_block_limits(parts: dict[str, PartModel]) -> dict[str, tuple]:
     """Joint limits of every pose block, one (frame, lower, upper) per joint of the block."""
     body, face = parts["body"], parts["face"]
@@ -114,6 +121,11 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
                        faces=faces, seams=seams,
                        metadata={"blend": {"seam_rings": seam_rings, "source_offsets": offsets}})
     model.limits = pose_block_limits(parts)
+    model.keypoint_regressors = keypoint_regressors_for(model)
+    from ...fitting.model_keypoints import EXTENT_M, group_of, torso_indices
+    model.keypoint_info = {c: {"group": group_of(c), "torso": torso_indices(c) if group_of(c) == "body" else [],
+                               "extent_m": list(EXTENT_M[group_of(c)])}
+                           for c in model.keypoint_regressors}
     report["num_vertices"] = model.num_vertices
     report["num_params"] = model.num_params
     return model, report

@@ -1,0 +1,239 @@
+// fit_frame: fit the stitched model to one frame file of 3D keypoints, no
+// Python needed. Same core and defaults as totalcapture.fit_frame, so both
+// give the same result on the same file.
+//
+//   fit_frame --model frank.tcm --frame F.json [--out R.json] [--mesh out.obj] [--threads N]
+//
+// Exit codes: 0 fitted, 2 bad arguments, 3 unreadable or invalid input,
+// 4 the frame cannot be fitted (too few keypoints).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "io/model_file.h"
+#include "model/frank_model.h"
+#include "solver/frank_fit.h"
+
+namespace {
+
+using Json = nlohmann::json;
+
+struct InputError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+int usage(const std::string& why) {
+  std::cerr << "fit_frame: " << why << "\n"
+            << "usage: fit_frame --model M.tcm --frame F.json [--out R.json] [--mesh OUT.obj] [--threads N]\n"
+            << "Fits the stitched model to the frame's 3D keypoints (data_schema/frame.schema.json) and\n"
+            << "writes the fit result (data_schema/fit_result.schema.json), by default to F.fit.json.\n";
+  return 2;
+}
+
+void write_atomic(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    out << text;
+    if (!out) throw InputError(path + ": cannot be written");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::FrankModel& model) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path + ": cannot be opened");
+  Json frame;
+  try {
+    in >> frame;
+  } catch (const Json::exception& e) {
+    throw InputError(path + ": not valid JSON: " + e.what());
+  }
+  auto field = [&](const char* name) -> const Json& {
+    if (!frame.is_object() || !frame.contains(name)) throw InputError(path + ": " + name + ": missing");
+    return frame[name];
+  };
+  if (field("format") != "totalcapture-frame") throw InputError(path + ": format: expected \"totalcapture-frame\"");
+  const std::string units = field("units").is_string() ? field("units").get<std::string>() : "";
+  const double scale = units == "metre" ? 1.0 : units == "centimetre" ? 0.01 : units == "millimetre" ? 0.001 : -1.0;
+  if (scale < 0) throw InputError(path + ": units: expected metre, centimetre or millimetre");
+  const Json& kps = field("keypoints");
+  if (!kps.is_object() || kps.empty()) throw InputError(path + ": keypoints: expected an object of conventions");
+  std::vector<tc::FrankKeypointSet> sets;
+  for (const auto& item : kps.items()) {
+    const tc::FrankModel::KeypointConvention* conv = model.convention(item.key());
+    if (conv == nullptr) {
+      std::string known;
+      for (const auto& c : model.keypoint_conventions) known += (known.empty() ? "" : ", ") + c.name;
+      throw InputError(path + ": keypoints/" + item.key() + ": unknown convention; known: " + known);
+    }
+    const int k = static_cast<int>(conv->indptr.size()) - 1;
+    const std::string where = path + ": keypoints/" + item.key();
+    if (!item.value().is_array() || static_cast<int>(item.value().size()) != k) {
+      throw InputError(where + ": expected " + std::to_string(k) + " keypoints");
+    }
+    tc::FrankKeypointSet s;
+    s.name = conv->name;
+    s.group = conv->group;
+    s.torso = conv->torso;
+    s.regressor.row_begin.assign(conv->indptr.begin(), conv->indptr.end());
+    s.regressor.point_ids = conv->ids;
+    s.regressor.weights = conv->weights;
+    s.targets = tc::KeypointErrorFunction::Targets::Zero(k, 3);
+    s.confidences = Eigen::VectorXd::Zero(k);
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+    int good = 0;
+    for (int i = 0; i < k; ++i) {
+      const Json& row = item.value()[i];
+      if (row.is_null()) continue;
+      if (!row.is_array() || row.size() != 4) throw InputError(where + "/" + std::to_string(i) + ": expected [x, y, z, confidence] or null");
+      bool ok = true;
+      double v[4];
+      for (int c = 0; c < 4; ++c) {
+        ok = ok && row[c].is_number();
+        v[c] = ok ? row[c].get<double>() : NAN;
+        ok = ok && std::isfinite(v[c]);
+      }
+      if (!ok || !(v[3] > 0)) continue;  // NaN, null or confidence 0: missing
+      for (int c = 0; c < 3; ++c) s.targets(i, c) = v[c] * scale;
+      s.confidences[i] = v[3];
+      lo = lo.cwiseMin(s.targets.row(i).transpose());
+      hi = hi.cwiseMax(s.targets.row(i).transpose());
+      ++good;
+    }
+    if (good >= 2) {
+      const double extent = (hi - lo).norm();
+      if (extent > 20 * conv->extent_hi) {
+        throw InputError(where + ": spread over " + std::to_string(extent) + " units; keypoints must be in metres "
+                         "(these look like centimetres or millimetres: set \"units\")");
+      }
+      if (extent < conv->extent_lo / 20) {
+        throw InputError(where + ": spread over only " + std::to_string(extent) + " units; keypoints must be in metres");
+      }
+    }
+    sets.push_back(std::move(s));
+  }
+  return sets;
+}
+
+Json result_json(const tc::FrankModel& model, const tc::FrameResult& r, const std::vector<tc::FrankKeypointSet>& sets,
+                 const std::string& model_path, const std::string& frame_path, std::vector<double>* vertices) {
+  Json out = {{"format", "totalcapture-fit-result"}, {"format_version", {1, 0}}, {"units", "metre"},
+              {"model", model_path}, {"frame", frame_path}};
+  Json params = Json::object();
+  for (const tc::ParameterBlock& b : model.blocks()) {
+    params[b.name] = std::vector<double>(r.params.data() + b.offset, r.params.data() + b.offset + b.size);
+  }
+  out["parameters"] = params;
+  out["term_costs"] = r.term_costs;
+  std::vector<std::int32_t> all(model.num_unified());
+  for (int i = 0; i < model.num_unified(); ++i) all[i] = i;
+  vertices->assign(3 * all.size(), 0.0);
+  model.evaluate(r.params.data(), all, vertices->data(), nullptr);
+  Json kps = Json::object();
+  for (const tc::FrankKeypointSet& s : sets) {
+    Json fitted = Json::array(), resid = Json::array();
+    int missing = 0;
+    for (int k = 0; k + 1 < static_cast<int>(s.regressor.row_begin.size()); ++k) {
+      Eigen::Vector3d p = Eigen::Vector3d::Zero();
+      for (int e = s.regressor.row_begin[k]; e < s.regressor.row_begin[k + 1]; ++e) {
+        p += s.regressor.weights[e] * Eigen::Vector3d(vertices->data() + 3 * s.regressor.point_ids[e]);
+      }
+      fitted.push_back({p.x(), p.y(), p.z()});
+      if (s.confidences[k] > 0) {
+        resid.push_back((p - s.targets.row(k).transpose()).norm());
+      } else {
+        resid.push_back(nullptr);
+        ++missing;
+      }
+    }
+    kps[s.name] = {{"fitted", fitted}, {"residual_m", resid}, {"missing", missing}};
+  }
+  out["keypoints"] = kps;
+  Json it = Json::object();
+  for (const tc::StageReport& st : r.stages) it[st.name] = st.iterations;
+  out["iterations"] = it;
+  out["seconds"] = r.total_seconds;
+  return out;
+}
+
+void write_obj(const std::string& path, const std::vector<double>& v, const tc::FrankModel& model,
+               const std::vector<std::int32_t>& faces) {
+  std::ostringstream o;
+  o.precision(9);
+  for (std::size_t i = 0; i < v.size(); i += 3) o << "v " << v[i] << ' ' << v[i + 1] << ' ' << v[i + 2] << '\n';
+  for (std::size_t f = 0; f < faces.size(); f += 3) {
+    o << "f " << faces[f] + 1 << ' ' << faces[f + 1] + 1 << ' ' << faces[f + 2] + 1 << '\n';
+  }
+  (void)model;
+  write_atomic(path, o.str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::map<std::string, std::string> args;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") return usage("help"), 0;
+    if (a.rfind("--", 0) != 0 || i + 1 >= argc) return usage("unexpected argument " + a);
+    if (a != "--model" && a != "--frame" && a != "--out" && a != "--mesh" && a != "--threads") {
+      return usage("unknown option " + a);
+    }
+    args[a] = argv[++i];
+  }
+  if (!args.count("--model")) return usage("--model is required");
+  if (!args.count("--frame")) return usage("--frame is required");
+  const std::string frame_path = args["--frame"];
+  std::string out_path = args.count("--out") ? args["--out"] : frame_path;
+  if (!args.count("--out")) {
+    const auto dot = out_path.rfind(".json");
+    out_path = (dot == std::string::npos ? out_path : out_path.substr(0, dot)) + ".fit.json";
+  }
+  tc::FrankFitOptions options;
+  if (args.count("--threads")) {
+    try {
+      options.num_threads = std::stoi(args["--threads"]);
+    } catch (...) {
+      return usage("--threads: expected an integer");
+    }
+    if (options.num_threads < 1) return usage("--threads: expected >= 1");
+  }
+  try {
+    auto model = std::make_shared<tc::FrankModel>(tc::load_frank_model(args["--model"]));
+    const std::vector<tc::FrankKeypointSet> sets = read_frame(frame_path, *model);
+    tc::FrameResult r = tc::fit_frank(model, sets, Eigen::VectorXd::Zero(model->num_params()), options);
+    std::vector<double> vertices;
+    const Json out = result_json(*model, r, sets, args["--model"], frame_path, &vertices);
+    write_atomic(out_path, out.dump(1));
+    std::cout << frame_path << ": fitted in " << static_cast<int>(r.total_seconds * 1000) << " ms; result "
+              << out_path << "\n";
+    if (args.count("--mesh")) {
+      std::vector<std::int32_t> faces;
+      const tc::LbsModel& body = model->parts[tc::FrankModel::kBody];
+      (void)body;
+      // Unified faces are stored in the model file as "faces".
+      const tc::ModelContainer c = tc::read_model_container(args["--model"]);
+      faces = c.find("faces")->i32;
+      write_obj(args["--mesh"], vertices, *model, faces);
+      std::cout << "  mesh " << args["--mesh"] << "\n";
+    }
+    return 0;
+  } catch (const tc::FitError& e) {
+    std::cerr << "fit_frame: " << frame_path << ": cannot fit: " << e.what() << "\n";
+    return 4;
+  } catch (const std::exception& e) {
+    std::cerr << "fit_frame: " << e.what() << "\n";
+    return 3;
+  }
+}

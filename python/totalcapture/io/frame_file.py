@@ -1,0 +1,93 @@
+"""Frame files (data_schema/frame.schema.json) and fit result files (fit_result.schema.json)."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from ..schemas import validate
+
+UNIT_SCALE = {"metre": 1.0, "centimetre": 0.01, "millimetre": 0.001}
+FRAME_VERSION = (1, 0)
+
+
+def read_frame(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """convention -> (N, 4) x, y, z (metres), confidence; missing points are NaN rows."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read: {e.strerror or e}") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON: {e}") from None
+    validate(data, "frame", str(path))
+    if tuple(data["format_version"]) > FRAME_VERSION:
+        raise ValueError(f"{path}: format_version: {data['format_version']} is newer than this reader")
+    scale = UNIT_SCALE[data["units"]]
+    out = {}
+    for conv, rows in data["keypoints"].items():
+        a = np.full((len(rows), 4), np.nan)
+        for i, row in enumerate(rows):
+            if row is None or any(v is None for v in row):
+                continue
+            a[i] = row
+        a[:, :3] *= scale
+        out[conv] = a
+    return out
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _num(v: float) -> Optional[float]:
+    return None if not math.isfinite(v) else float(v)
+
+
+def write_frame(path: str | os.PathLike, keypoints: Mapping[str, np.ndarray], frame: Optional[int] = None,
+                **extra: Any) -> None:
+    data: dict[str, Any] = {"format": "totalcapture-frame", "format_version": list(FRAME_VERSION),
+                            "units": "metre", **extra}
+    if frame is not None:
+        data["frame"] = int(frame)
+    data["keypoints"] = {conv: [None if not np.isfinite(r).all() else [float(x) for x in r] for r in np.asarray(a)]
+                         for conv, a in keypoints.items()}
+    validate(data, "frame", f"{path} (being written)")
+    _atomic_write_text(Path(path), json.dumps(data))
+
+
+def fit_result_dict(result, model, model_path: str, frame: Optional[str] = None) -> dict[str, Any]:
+    data: dict[str, Any] = {
+        "format": "totalcapture-fit-result", "format_version": [1, 0], "units": "metre",
+        "model": str(model_path),
+        "parameters": {b["name"]: [float(v) for v in result.params[model.block(b["name"])]] for b in model.blocks},
+        "term_costs": {k: float(v) for k, v in result.term_costs.items()},
+        "keypoints": {c: {"fitted": [[float(x) for x in p] for p in result.keypoints[c]],
+                          "residual_m": [_num(v) for v in result.residuals_m[c]],
+                          "missing": int(result.missing[c])} for c in result.keypoints},
+        "iterations": {k: int(v) for k, v in result.iterations.items()},
+        "seconds": float(result.seconds),
+    }
+    if frame is not None:
+        data["frame"] = frame
+    return data
+
+
+def write_fit_result(path: str | os.PathLike, data: dict[str, Any]) -> None:
+    validate(data, "fit_result", f"{path} (being written)")
+    _atomic_write_text(Path(path), json.dumps(data, indent=1))

@@ -1,0 +1,18 @@
+"""Mesh output (OBJ, PLY, GLB through trimesh), written atomically."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) -> None:
+    import trimesh
+    path = Path(path)
+    if path.suffix.lower() not in (".obj", ".ply", ".glb"):
+        raise ValueError(f"{path}: mesh format must be .obj, .ply or .glb")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    trimesh.Trimesh(np.asarray(vertices), np.asarray(faces), process=False).export(tmp)
+    os.replace(tmp, path)

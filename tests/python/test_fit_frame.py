@@ -1,0 +1,127 @@
+"""Fitting Frank to synthetic frames: accuracy on a few frames, bad input, C++ binary parity.
+
+The full acceptance of issue 3 (100 frames per setting, speed) is not met yet; these tests pin
+what holds today so that regressions show (see the issue notes for the measured figures)."""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from totalcapture.fitting import FitError, FitOptions, fit_frame
+
+ALL = ["body25", "hand21_left", "hand21_right", "face70"]
+
+
+@pytest.fixture(scope="module")
+def frank(real_models):
+    from totalcapture.model.builder.build import build_models
+    from totalcapture.model.frank_model import FrankModel
+    return FrankModel.load(build_models(progress=False)["frank"])
+
+
+@pytest.fixture(scope="module")
+def ctx(real_models):
+    from totalcapture.assets.source import open_assets
+    from totalcapture.model.builder.asset_context import AssetContext
+    return AssetContext(open_assets())
+
+
+def _errors(frank, frame, result, conventions):
+    kp = np.concatenate([np.linalg.norm(result.keypoints[c] - frame.clean[c], axis=1) for c in conventions])
+    vert = np.linalg.norm(result.vertices - frame.vertices, axis=1).mean()
+    return kp.mean(), vert
+
+
+def test_noiseless_all_keypoints(frank, ctx):
+    from totalcapture.synthetic.frames import make_frame
+    errs = []
+    for seed in (0, 2):
+        f = make_frame(frank, seed, ALL, sigma_m={"body": 0, "hands": 0, "face": 0}, ctx=ctx)
+        r = fit_frame(frank, {c: f.keypoints[c] for c in ALL}, FitOptions(all_iterations=150))
+        errs.append(_errors(frank, f, r, ALL))
+    mpjpe, vert = np.mean(errs, axis=0)
+    print(f"noiseless: MPJPE {mpjpe * 1e3:.2f} mm, vertex {vert * 1e3:.2f} mm")
+    assert mpjpe < 3.5e-3 and vert < 10e-3
+
+
+def test_noisy_all_keypoints_with_missing(frank, ctx):
+    from totalcapture.synthetic.frames import make_frame
+    errs, face = [], []
+    for seed in (0, 3):
+        f = make_frame(frank, seed, ALL, missing=0.1, ctx=ctx)
+        r = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
+        errs.append(_errors(frank, f, r, ALL))
+        face.append(np.linalg.norm(r.keypoints["face70"] - f.clean["face70"], axis=1).mean())
+        assert sum(r.missing.values()) == sum(int(np.isnan(f.keypoints[c][:, 0]).sum()) for c in ALL)
+    mpjpe, vert = np.mean(errs, axis=0)
+    print(f"noisy: MPJPE {mpjpe * 1e3:.2f} mm, vertex {vert * 1e3:.2f} mm, face {np.mean(face) * 1e3:.2f} mm")
+    assert mpjpe < 10e-3 and vert < 18e-3 and np.mean(face) < 3.5e-3
+
+
+def test_seams_stay_closed_after_fitting(frank, ctx):
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 5, ALL, ctx=ctx)
+    r = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
+    for part, gap in frank.seam_gaps(r.params).items():
+        print(part, f"seam gap {gap.mean() * 1e3:.2f} mm")
+        assert gap.mean() < 2e-3
+
+
+def test_bad_input_is_named(frank):
+    n = 25
+    good = np.concatenate([np.random.default_rng(0).normal(scale=0.3, size=(n, 3)), np.ones((n, 1))], axis=1)
+    with pytest.raises(FitError, match="unknown convention 'body99'.*body25"):
+        fit_frame(frank, {"body99": good})
+    with pytest.raises(FitError, match="shape"):
+        fit_frame(frank, {"body25": good[:10]})
+    with pytest.raises(FitError, match="centimetres"):
+        fit_frame(frank, {"body25": good * np.array([100, 100, 100, 1])})
+    few = good.copy()
+    few[3:] = np.nan
+    with pytest.raises(FitError):
+        fit_frame(frank, {"body25": few})
+    nan_inf = good.copy()
+    nan_inf[0, 0], nan_inf[1, 2], nan_inf[2, 3] = np.nan, np.inf, 0.0
+    r = fit_frame(frank, {"body25": nan_inf}, FitOptions(all_iterations=3, body_iterations=3))
+    assert r.missing["body25"] == 3 and np.isnan(r.residuals_m["body25"][:3]).all()
+
+
+def test_frame_file_round_trip_and_cpp_binary_agree(frank, ctx, tmp_path):
+    from totalcapture.io.frame_file import read_frame, write_frame
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 7, ALL, missing=0.1, ctx=ctx)
+    path = tmp_path / "frame.json"
+    write_frame(path, f.keypoints, frame=7)
+    back = read_frame(path)
+    for c in ALL:
+        np.testing.assert_array_equal(np.isnan(back[c][:, 0]), np.isnan(f.keypoints[c][:, 0]))
+    # Python CLI and the C++ binary give the same parameters on the same file.
+    py_out, cpp_out = tmp_path / "py.json", tmp_path / "cpp.json"
+    subprocess.run([sys.executable, "-m", "totalcapture.cli", "fit", "--frame", str(path), "--out", str(py_out),
+                    "--model", frank.metadata["path"]], check=True, capture_output=True)
+    binary = shutil.which("fit_frame") or next(iter(Path(__file__).resolve().parents[2].glob("build/*/fit_frame")), None)
+    if binary is None:
+        pytest.skip("the C++ fit_frame binary is not built (cmake --build build)")
+    subprocess.run([str(binary), "--model", frank.metadata["path"], "--frame", str(path), "--out", str(cpp_out)],
+                   check=True, capture_output=True)
+    a, b = json.loads(py_out.read_text()), json.loads(cpp_out.read_text())
+    for block in a["parameters"]:
+        np.testing.assert_allclose(a["parameters"][block], b["parameters"][block], atol=1e-9)
+
+
+def test_malformed_frame_file_names_the_field(tmp_path):
+    from totalcapture.io.frame_file import read_frame
+    p = tmp_path / "f.json"
+    p.write_text(json.dumps({"format": "totalcapture-frame", "format_version": [1, 0], "units": "inch",
+                             "keypoints": {"body25": []}}))
+    with pytest.raises(ValueError, match="units"):
+        read_frame(p)
+    p.write_text("{not json")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        read_frame(p)
