@@ -82,7 +82,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   static const char* known[] = {"body_sigma_m", "hand_sigma_m", "face_sigma_m", "loss", "loss_scale_sigmas",
                                 "seam_sigma_m", "body_pose_sigma_rad", "hand_pose_sigma_rad",
                                 "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
-                                "expression_bound_weight", "rigid_iterations", "body_iterations",
+                                "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
                                 "linear_solver", "face_identity_components"};
   for (auto item : d) {
@@ -107,6 +107,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.rigid_iterations = get_or(d, "rigid_iterations", o.rigid_iterations);
   o.body_iterations = get_or(d, "body_iterations", o.body_iterations);
   o.all_iterations = get_or(d, "all_iterations", o.all_iterations);
+  o.parts_iterations = get_or(d, "parts_iterations", o.parts_iterations);
   o.function_tolerance = get_or(d, "function_tolerance", o.function_tolerance);
   o.warm_start = get_or(d, "warm_start", o.warm_start);
   o.num_threads = get_or(d, "num_threads", o.num_threads);

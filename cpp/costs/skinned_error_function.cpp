@@ -89,7 +89,13 @@ void SkinnedErrorFunction::set_points(std::vector<std::int32_t> points,
   // Only the blocks that move these points are parameters of this cost.
   active_blocks_ = model_->blocks_moving(points_);
   mutable_parameter_block_sizes()->clear();
-  for (int b : active_blocks_) mutable_parameter_block_sizes()->push_back(model_->blocks()[b].size);
+  compact_offsets_.clear();
+  compact_columns_ = 0;
+  for (int b : active_blocks_) {
+    mutable_parameter_block_sizes()->push_back(model_->blocks()[b].size);
+    compact_offsets_.push_back(compact_columns_);
+    compact_columns_ += model_->blocks()[b].size;
+  }
 }
 
 void SkinnedErrorFunction::evaluate_points(const double* params, double* residuals,
@@ -123,24 +129,34 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
     if (jacobians != nullptr) {
       for (std::size_t i = 0; i < active_blocks_.size(); ++i) with_jacobian |= jacobians[i] != nullptr;
     }
-    evaluate_points(s.params.data(), residuals, with_jacobian, s.model_jacobian, s.values);
+    // The model Jacobian only over this cost's blocks: (3n x compact_columns_).
+    const std::size_t n = points_.size();
+    s.positions.resize(3 * n);
+    if (with_jacobian) {
+      s.model_jacobian.resize(3 * n * static_cast<std::size_t>(compact_columns_));
+      s.values.resize(pattern_.columns.size());
+    }
+    model_->evaluate_blocks(s.params.data(), points_, active_blocks_, s.positions.data(),
+                            with_jacobian ? s.model_jacobian.data() : nullptr);
+    error(s.positions.data(), residuals, with_jacobian ? s.values.data() : nullptr);
     if (!with_jacobian) return true;
 
     // Chain rule, block by block: J_b[r] = sum_e value_e * dp[col_e] / d params_b.
     const int rows = pattern_.num_rows();
     const double* dp = s.model_jacobian.data();
+    const int num_compact = compact_columns_;
     for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
       double* jb = jacobians[i];
       if (jb == nullptr) continue;
       const int size = blocks[active_blocks_[i]].size;
-      const int offset = blocks[active_blocks_[i]].offset;
+      const int offset = compact_offsets_[i];
       std::fill(jb, jb + static_cast<std::size_t>(rows) * size, 0.0);
       for (int r = 0; r < rows; ++r) {
         double* dst = jb + static_cast<std::size_t>(r) * size;
         for (int e = pattern_.row_begin[r]; e < pattern_.row_begin[r + 1]; ++e) {
           const double v = s.values[e];
           if (v == 0.0) continue;
-          axpy(dst, dp + static_cast<std::size_t>(pattern_.columns[e]) * num_params + offset, v,
+          axpy(dst, dp + static_cast<std::size_t>(pattern_.columns[e]) * num_compact + offset, v,
                size);
         }
       }

@@ -153,6 +153,14 @@ std::array<ModelParameters, FrankModel::kNumParts> FrankModel::part_parameters(c
 
 void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
                           double* positions, double* jacobian) const {
+  std::vector<int> all(parameter_blocks.size());
+  for (std::size_t b = 0; b < all.size(); ++b) all[b] = static_cast<int>(b);
+  evaluate_blocks(params, point_ids, all, positions, jacobian);
+}
+
+void FrankModel::evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
+                                 const std::vector<int>& block_ids, double* positions,
+                                 double* jacobian) const {
   const int nu = num_unified();
   const int np = num_points();
   for (std::size_t i = 0; i < point_ids.size(); ++i) {
@@ -167,6 +175,13 @@ void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>&
     }
   }
   const bool want_jac = jacobian != nullptr;
+  // Full parameter index -> column of the compact Jacobian (-1: not asked for).
+  std::vector<int> column(num_params_, -1);
+  int nc = 0;
+  for (int b : block_ids) {
+    if (b < 0 || b >= static_cast<int>(parameter_blocks.size())) throw std::invalid_argument("blocks: index out of range");
+    for (int k = 0; k < parameter_blocks[b].size; ++k) column[parameter_blocks[b].offset + k] = nc++;
+  }
   // 1. Which source vertices are needed, per part, and where each one lands.
   std::vector<int> slot(num_sources(), -1);
   std::array<std::vector<std::int32_t>, kNumParts> local;
@@ -194,7 +209,7 @@ void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>&
   const KinematicState body_state = forward_kinematics(body, pp[kBody], want_jac);
   const std::size_t ns = slot_part.size();
   std::vector<double> src_pos(3 * ns);
-  std::vector<double> src_jac(want_jac ? 3 * ns * num_params_ : 0, 0.0);
+  std::vector<double> src_jac(want_jac ? 3 * ns * nc : 0, 0.0);
   for (int p = 0; p < kNumParts; ++p) {
     if (local[p].empty()) continue;
     const LbsModel& part = parts[p];
@@ -228,7 +243,7 @@ void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>&
       Eigen::Vector3d v = p == kBody ? Eigen::Vector3d(pi) : Eigen::Vector3d(rg * (pi - root) + ra * delta + ca);
       for (int c = 0; c < 3; ++c) src_pos[3 * row + c] = v[c];
       if (!want_jac) continue;
-      double* out = src_jac.data() + 3 * static_cast<std::size_t>(row) * num_params_;
+      double* out = src_jac.data() + 3 * static_cast<std::size_t>(row) * nc;
       // Through the part's own parameters.
       const double* dp = jac.data() + 3 * static_cast<std::size_t>(i) * pp_size;
       for (int c = 0; c < pp_size; ++c) {
@@ -243,7 +258,9 @@ void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>&
           }
           d = rg * d;
         }
-        for (int r = 0; r < 3; ++r) out[r * num_params_ + g] += d[r];
+        const int cg = column[g];
+        if (cg < 0) continue;
+        for (int r = 0; r < 3; ++r) out[r * nc + cg] += d[r];
       }
       if (p == kBody) continue;
       // Through the body joint the part rides on: rigid below joint a.
@@ -252,23 +269,23 @@ void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>&
         const Eigen::Matrix3d dj = -skew(v - body_state.positions[j]) * body_state.pose_axes[j];
         for (int q = 0; q < 3; ++q) {
           const int g = body_global[3 * j + q];
-          if (g < 0) continue;
-          for (int r = 0; r < 3; ++r) out[r * num_params_ + g] += dj(r, q);
+          if (g < 0 || column[g] < 0) continue;
+          for (int r = 0; r < 3; ++r) out[r * nc + column[g]] += dj(r, q);
         }
       }
       for (int k = 0; k < body.num_identity(); ++k) {
         const int g = body_global[body.identity_offset() + k];
-        if (g < 0) continue;
-        for (int r = 0; r < 3; ++r) out[r * num_params_ + g] += body_state.position_identity_jacobian(3 * a + r, k);
+        if (g < 0 || column[g] < 0) continue;
+        for (int r = 0; r < 3; ++r) out[r * nc + column[g]] += body_state.position_identity_jacobian(3 * a + r, k);
       }
       for (int r = 0; r < 3; ++r) {
         const int g = body_global[body.translation_offset() + r];
-        if (g >= 0) out[r * num_params_ + g] += 1.0;
+        if (g >= 0 && column[g] >= 0) out[r * nc + column[g]] += 1.0;
       }
     }
   }
   // 3. Unified points blend their sources; raw source points copy them.
-  if (want_jac) std::fill(jacobian, jacobian + 3 * point_ids.size() * num_params_, 0.0);
+  if (want_jac) std::fill(jacobian, jacobian + 3 * point_ids.size() * nc, 0.0);
   for (std::size_t i = 0; i < point_ids.size(); ++i) {
     const std::int32_t id = point_ids[i];
     double* outp = positions + 3 * i;
@@ -277,9 +294,9 @@ void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>&
       const int row = slot[s];
       for (int c = 0; c < 3; ++c) outp[c] += w * src_pos[3 * row + c];
       if (!want_jac) return;
-      const double* src = src_jac.data() + 3 * static_cast<std::size_t>(row) * num_params_;
-      double* dst = jacobian + 3 * i * num_params_;
-      for (int k = 0; k < 3 * num_params_; ++k) dst[k] += w * src[k];
+      const double* src = src_jac.data() + 3 * static_cast<std::size_t>(row) * nc;
+      double* dst = jacobian + 3 * i * nc;
+      for (int k = 0; k < 3 * nc; ++k) dst[k] += w * src[k];
     };
     if (id < nu) {
       for (int k = blend_indptr[id]; k < blend_indptr[id + 1]; ++k) add(blend_sources[k], blend_weights[k]);

@@ -40,6 +40,29 @@ class SkinnedPoints {
   virtual void evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
                         double* positions, double* jacobian) const = 0;
 
+  /// As evaluate(), but the Jacobian holds only the columns of `blocks`
+  /// (model block indices, ascending): (3n x C) row-major with C the sum of
+  /// their sizes, block after block. Costs use it to skip the columns of
+  /// blocks that cannot move their points. The default evaluates everything
+  /// and copies the columns; models override it to do less work.
+  virtual void evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
+                               const std::vector<int>& block_ids, double* positions,
+                               double* jacobian) const {
+    const int p = num_params();
+    std::vector<double> full(jacobian != nullptr ? 3 * point_ids.size() * static_cast<std::size_t>(p) : 0);
+    evaluate(params, point_ids, positions, jacobian != nullptr ? full.data() : nullptr);
+    if (jacobian == nullptr) return;
+    int c = 0;
+    for (int b : block_ids) c += blocks()[b].size;
+    for (std::size_t r = 0; r < 3 * point_ids.size(); ++r) {
+      double* dst = jacobian + r * static_cast<std::size_t>(c);
+      for (int b : block_ids) {
+        const ParameterBlock& blk = blocks()[b];
+        for (int k = 0; k < blk.size; ++k) *dst++ = full[r * p + blk.offset + k];
+      }
+    }
+  }
+
   /// Indices of the blocks that can move any of `point_ids` (sorted). A cost
   /// on those points only needs these blocks, which keeps the problem sparse
   /// (a face landmark does not depend on the fingers). Default: every block.

@@ -122,6 +122,21 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   body.cold_start_only = true;
   for (const std::string& t : limb_terms) body.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) body.weight_multipliers[t] = 0.0;
+  // Hands and face on the fitted body: small, well-conditioned problems that curl the
+  // fingers and open the jaw before everything is refined together.
+  SolverStage parts;
+  parts.name = "parts";
+  parts.cold_start_only = true;
+  parts.max_iterations = o.parts_iterations;
+  parts.function_tolerance = 1e-6;
+  for (const ParameterBlock& b : model->blocks()) {
+    if (b.name == "translation" || b.name == "body_pose" || b.name == "body_identity") continue;
+    if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
+      if (o.face_identity_components > 0) parts.free.push_back(BlockRange{b.name, 0, o.face_identity_components});
+    } else {
+      parts.free.push_back(BlockRange{b.name});
+    }
+  }
   SolverStage all;
   all.name = "all";
   // Everything is free, except the face identity beyond the first components that 70
@@ -137,7 +152,9 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   all.function_tolerance = o.function_tolerance;
   for (const std::string& t : limb_terms) rigid.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) rigid.weight_multipliers[t] = 0.0;
-  so.stages = {rigid, body, all};
+  so.stages = {rigid, body};
+  if (o.parts_iterations > 0) so.stages.push_back(parts);
+  so.stages.push_back(all);
   FrameSolver solver(model);
   return solver.solve(terms, initial, so);
 }

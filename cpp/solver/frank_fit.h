@@ -40,7 +40,8 @@ struct FrankFitOptions {
   double identity_sigma = 1.0;        // identities are standard normal
   double expression_sigma = 1.0;
   double expression_bound_weight = 100.0;
-  int rigid_iterations = 10, body_iterations = 25, all_iterations = 40;
+  int rigid_iterations = 10, body_iterations = 25, parts_iterations = 0,  // 0: no separate hands+face stage (it did not help)
+      all_iterations = 100;
   double function_tolerance = 1e-7;
   int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;

@@ -39,7 +39,8 @@ class FitOptions:
     expression_bound_weight: float = 100.0
     rigid_iterations: int = 10
     body_iterations: int = 25
-    all_iterations: int = 40
+    parts_iterations: int = 0         # >0 adds a hands+face stage before the full refinement
+    all_iterations: int = 100
     function_tolerance: float = 1e-7
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
