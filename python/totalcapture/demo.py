@@ -73,6 +73,48 @@ def _write_meshes(parts: dict[str, tuple], stem: Path) -> list[Path]:
     return paths
 
 
+def fit_synthetic_frames(frank_path, ctx_assets, out_dir: Path, say, seeds=(0, 1)) -> dict[str, list[str]]:
+    """Fit the stitched model to synthetic frames (all keypoints, noise, 10% missing) and
+    draw each fit beside its ground truth."""
+    from .assets.source import open_assets
+    from .fitting import fit_frame
+    from .io.frame_file import fit_result_dict, write_fit_result, write_frame
+    from .io.mesh_file import write_mesh
+    from .model.builder.asset_context import AssetContext
+    from .model.frank_model import FrankModel
+    from .synthetic.frames import make_frame
+    conv = ["body25", "hand21_left", "hand21_right", "face70"]
+    model = FrankModel.load(frank_path)
+    out: dict[str, list[str]] = {"fits": [], "fit_pictures": []}
+    with open_assets(ctx_assets) as src:
+        ctx = AssetContext(src)
+        frames = [make_frame(model, s, conv, missing=0.1, ctx=ctx) for s in seeds]
+    items = []
+    for k, (seed, f) in enumerate(zip(seeds, frames)):
+        stem = out_dir / f"fit_frame{seed}"
+        write_frame(stem.with_suffix(".frame.json"), f.keypoints, frame=seed, source="synthetic")
+        r = fit_frame(model, {c: f.keypoints[c] for c in conv})
+        write_fit_result(stem.with_suffix(".fit.json"), fit_result_dict(r, model, str(frank_path), frame=str(seed)))
+        write_mesh(stem.with_suffix(".obj"), r.vertices, model.faces)
+        err = np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in conv]))
+        vert = np.linalg.norm(r.vertices - f.vertices, axis=1).mean()
+        say(f"fit of synthetic frame {seed}: keypoint error {err * 1e3:.1f} mm, vertex error {vert * 1e3:.1f} mm, "
+            f"{r.seconds * 1e3:.0f} ms")
+        out["fits"] += [str(stem.with_suffix(".fit.json")), str(stem.with_suffix(".obj"))]
+        # Ground truth (grey) and fit (skin), side by side, facing the camera.
+        shift = np.array([2.0 * k, 0.0, 0.0]) - f.vertices.mean(0)
+        gt_pts = np.concatenate([f.keypoints[c][:, :3] for c in conv])
+        gt_pts = gt_pts[np.isfinite(gt_pts).all(axis=1)]
+        items.append(MeshItem(f.vertices + shift, model.faces, (0.62, 0.64, 0.68)))
+        items.append(MeshItem(r.vertices + shift + [0.8, 0, 0], model.faces, SKIN, points=gt_pts + shift + [0.8, 0, 0]))
+    pic = out_dir / "fits.png"
+    heading = [np.degrees(f.params[model.block("body_pose")][2]) for f in frames]
+    render_meshes(items, pic, views=((heading[0], 5),), size_px=700,
+                  title="synthetic frames: ground truth (grey) and fit (skin) with the noisy keypoints (red)")
+    out["fit_pictures"].append(str(pic))
+    return out
+
+
 def run_demo(out_dir: Path = Path("demo_output"), assets: Optional[str] = None,
              progress: bool = True) -> dict[str, list[str]]:
     from .assets.source import open_assets
@@ -127,6 +169,7 @@ def run_demo(out_dir: Path = Path("demo_output"), assets: Optional[str] = None,
     render_meshes(hitems, pic, views=((0, 0), (90, 0)), size_px=800,
                   title="left hand: " + ", ".join(dp.HAND_SHAPES))
     written["pictures"].append(str(pic))
+    written.update(fit_synthetic_frames(paths["frank"], ctx_assets=assets, out_dir=out_dir, say=say))
     (out_dir / "demo_summary.json").write_text(json.dumps(written, indent=1))
     say(f"wrote {len(written['meshes'])} meshes and {len(written['pictures'])} pictures to {out_dir}")
     return written

@@ -1,0 +1,70 @@
+"""Benchmark: fitting the stitched model to synthetic frames (single thread).
+
+    python bench/bench_fit.py [--frames 10]
+
+Cold start: each frame fitted from the rest pose (all keypoints: BODY_25, both hands, face 70,
+noise 10/5/2 mm, 10% missing). Warm start: the next frame of a short sequence (the same person,
+pose moved by ~2 degrees per joint, 2 cm) fitted from the previous frame's result.
+Prints medians and the accuracy of the same runs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+ALL = ["body25", "hand21_left", "hand21_right", "face70"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=10)
+    args = ap.parse_args()
+    from totalcapture.assets.source import open_assets
+    from totalcapture.fitting import FitOptions, fit_frame
+    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.model.builder.asset_context import AssetContext
+    from totalcapture.model.builder.build import build_models
+    from totalcapture.model.frank_model import FrankModel
+    from totalcapture.synthetic.frames import make_frame
+    model = FrankModel.load(build_models(progress=False)["frank"])
+    ctx = AssetContext(open_assets())
+    regs = keypoint_regressors(model)
+    cold, warm, mpjpe_cold, mpjpe_warm, iters = [], [], [], [], []
+    for seed in range(args.frames):
+        f = make_frame(model, seed, ALL, missing=0.1, ctx=ctx)
+        t = time.perf_counter()
+        r = fit_frame(model, {c: f.keypoints[c] for c in ALL})
+        cold.append(time.perf_counter() - t)
+        iters.append(sum(r.iterations.values()))
+        mpjpe_cold.append(np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in ALL])))
+        # The next frame of a sequence: small motion, same person.
+        rng = np.random.default_rng(1000 + seed)
+        x = f.params.copy()
+        for b in model.blocks:
+            if b["name"].endswith("pose"):
+                x[model.block(b["name"])] += rng.normal(scale=np.radians(2), size=b["size"])
+        x[model.block("translation")] += [0.02, 0.0, 0.0]
+        v = model.forward(x)
+        kp = {}
+        for c in ALL:
+            clean = regress(regs[c], v)
+            sigma = {"body25": 0.01, "face70": 0.002}.get(c, 0.005)
+            kp[c] = np.concatenate([clean + rng.normal(scale=sigma, size=clean.shape), np.ones((len(clean), 1))], axis=1)
+        t = time.perf_counter()
+        r2 = fit_frame(model, kp, FitOptions(warm_start=True), initial=r.params)
+        warm.append(time.perf_counter() - t)
+        vv = model.forward(r2.params)
+        mpjpe_warm.append(np.mean(np.concatenate([np.linalg.norm(regress(regs[c], vv) - regress(regs[c], v), axis=1)
+                                                  for c in ALL])))
+    print(json.dumps({
+        "frames": args.frames, "cold_median_ms": float(np.median(cold) * 1e3),
+        "warm_median_ms": float(np.median(warm) * 1e3), "cold_iterations_median": float(np.median(iters)),
+        "cold_mpjpe_mm": float(np.mean(mpjpe_cold) * 1e3), "warm_mpjpe_mm": float(np.mean(mpjpe_warm) * 1e3),
+    }, indent=1))
+
+
+if __name__ == "__main__":
+    main()
