@@ -31,8 +31,8 @@ struct FrankFitOptions {
   double hand_sigma_m = 0.005;
   double face_sigma_m = 0.002;
   RobustLoss loss = RobustLoss::kCauchy;
-  double loss_scale_sigmas = 4.0;  // robust loss scale in units of the group's sigma
-  double seam_sigma_m = 0.001;
+  double loss_scale_sigmas = 10.0;  // robust loss scale in units of the group's sigma
+  double seam_sigma_m = 0.002;  // stiffer seams slow LM down a lot
   double body_pose_sigma_rad = 1.5;   // pull towards the rest pose (weak)
   double hand_pose_sigma_rad = 1.0;
   double face_pose_sigma_rad = 0.3;
@@ -41,7 +41,7 @@ struct FrankFitOptions {
   double expression_sigma = 1.0;
   double expression_bound_weight = 100.0;
   int rigid_iterations = 10, body_iterations = 25, parts_iterations = 0,  // 0: no separate hands+face stage (it did not help)
-      all_iterations = 100;
+      all_iterations = 60;
   double function_tolerance = 1e-7;
   int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;

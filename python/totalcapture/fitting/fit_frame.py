@@ -28,8 +28,8 @@ class FitOptions:
     hand_sigma_m: float = 0.005
     face_sigma_m: float = 0.002
     loss: str = "cauchy"               # none, huber or cauchy
-    loss_scale_sigmas: float = 4.0     # robust loss scale, in sigmas of the keypoint's group
-    seam_sigma_m: float = 0.001
+    loss_scale_sigmas: float = 10.0    # robust loss scale, in sigmas of the keypoint's group
+    seam_sigma_m: float = 0.002    # stiffer seams slow LM down a lot
     body_pose_sigma_rad: float = 1.5
     hand_pose_sigma_rad: float = 1.0
     face_pose_sigma_rad: float = 0.3
@@ -40,7 +40,7 @@ class FitOptions:
     rigid_iterations: int = 10
     body_iterations: int = 25
     parts_iterations: int = 0         # >0 adds a hands+face stage before the full refinement
-    all_iterations: int = 100
+    all_iterations: int = 60
     function_tolerance: float = 1e-7
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
