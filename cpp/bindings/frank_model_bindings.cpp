@@ -84,7 +84,8 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
                                 "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
-                                "linear_solver", "face_identity_components"};
+                                "linear_solver", "face_identity_components", "finger_coupling_sigma_rad",
+                                "finger_coupling_ratio"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -112,6 +113,8 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.warm_start = get_or(d, "warm_start", o.warm_start);
   o.num_threads = get_or(d, "num_threads", o.num_threads);
   o.face_identity_components = get_or(d, "face_identity_components", o.face_identity_components);
+  o.finger_coupling_sigma_rad = get_or(d, "finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);
+  o.finger_coupling_ratio = get_or(d, "finger_coupling_ratio", o.finger_coupling_ratio);
   if (d.contains("linear_solver")) {
     const std::string ls = d["linear_solver"].cast<std::string>();
     if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;

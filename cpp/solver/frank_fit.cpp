@@ -4,6 +4,7 @@
 
 #include "costs/expression_prior_error_function.h"
 #include "costs/identity_prior_error_function.h"
+#include "costs/linear_prior_error_function.h"
 #include "costs/pose_prior_error_function.h"
 
 namespace tc {
@@ -88,6 +89,29 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   for (const auto& lim : limits) {
     terms.priors.push_back({lim.first + "_limits", lim.first,
                             std::make_shared<JointLimitErrorFunction>(lim.second, 1.0 / o.limit_sigma_rad)});
+  }
+  // Finger coupling: the last joint of each finger (not the thumb) bends like 2/3 of the
+  // middle one, measured along the flexion axis of the joint-limit frames.
+  if (o.finger_coupling_sigma_rad > 0) {
+    for (const FrankModel::BlockLimits& bl : model->limits) {
+      if (bl.block != "left_hand_pose" && bl.block != "right_hand_pose") continue;
+      std::vector<LinearPriorErrorFunction::Row> rows;
+      const int fingers = static_cast<int>(bl.lower.size() / 9);
+      for (int f = 1; f < fingers; ++f) {          // finger 0 is the thumb
+        const int pip = 3 * f + 1, dip = 3 * f + 2;
+        LinearPriorErrorFunction::Row row;
+        for (int k = 0; k < 3; ++k) {               // flexion axis = first frame column
+          row.emplace_back(3 * dip + k, bl.frames[9 * dip + 3 * k + 0]);
+          row.emplace_back(3 * pip + k, -o.finger_coupling_ratio * bl.frames[9 * pip + 3 * k + 0]);
+        }
+        rows.push_back(std::move(row));
+      }
+      if (!rows.empty()) {
+        terms.priors.push_back({bl.block + "_coupling", bl.block,
+                                std::make_shared<LinearPriorErrorFunction>(model->block(bl.block).size, rows,
+                                                                           1.0 / o.finger_coupling_sigma_rad)});
+      }
+    }
   }
   for (const char* id : {"body_identity", "face_identity", "hand_identity"}) {
     terms.priors.push_back({std::string(id) + "_prior", id,

@@ -37,6 +37,8 @@ struct FrankFitOptions {
   double hand_pose_sigma_rad = 1.0;
   double face_pose_sigma_rad = 0.3;
   double limit_sigma_rad = 0.02;      // how soft the joint limits are
+  double finger_coupling_sigma_rad = 0.2;  // DIP ~ ratio * PIP flexion (0: off)
+  double finger_coupling_ratio = 0.67;
   double identity_sigma = 1.0;        // identities are standard normal
   double expression_sigma = 1.0;
   double expression_bound_weight = 100.0;

@@ -34,6 +34,8 @@ class FitOptions:
     hand_pose_sigma_rad: float = 1.0
     face_pose_sigma_rad: float = 0.3
     limit_sigma_rad: float = 0.02
+    finger_coupling_sigma_rad: float = 0.2   # last finger joint bends ~ratio x the middle one (0: off)
+    finger_coupling_ratio: float = 0.67
     identity_sigma: float = 1.0
     expression_sigma: float = 1.0
     expression_bound_weight: float = 100.0

@@ -8,6 +8,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from ..render.mesh_render import save_figure
+
 
 def view_matrix(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
     """Rows = screen right, screen up, towards the viewer; azimuth 0 looks at the face (from -Y),
@@ -103,11 +105,4 @@ def render_keypoints(vertices: np.ndarray, triangles: np.ndarray, points: np.nda
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
         ax.axis("off")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path = str(path)
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path, title)

@@ -31,6 +31,19 @@ def _view_matrix(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
     return np.stack([right, up, toward])
 
 
+def save_figure(fig, path: str | os.PathLike, title: Optional[str] = None) -> None:
+    """Title, lay out and write a figure atomically (never a half-written PNG), then close it."""
+    import matplotlib.pyplot as plt
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = str(path)
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
 def render_meshes(items: Sequence[MeshItem], path: str | os.PathLike,
                   views: Sequence[tuple[float, float]] = ((0, 5), (60, 5), (180, 5)),
                   title: Optional[str] = None, size_px: int = 700,
@@ -85,11 +98,4 @@ def render_meshes(items: Sequence[MeshItem], path: str | os.PathLike,
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
         ax.axis("off")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path = str(path)
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path, title)
