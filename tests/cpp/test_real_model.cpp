@@ -34,7 +34,8 @@ TC_TEST(real_model_jacobian_matches_central_differences) {
   const std::string path = model_path();
   const tc::LbsModel m = tc::load_model_file(path).model;
   std::mt19937 rng(1);
-  const tc::ModelParameters p = tc_test::random_parameters(m, 0.4, rng);
+  for (int trial = 0; trial < 3; ++trial) {  // three random poses, identities, expressions
+  const tc::ModelParameters p = tc_test::random_parameters(m, 0.2 + 0.3 * trial, rng);
   std::vector<std::int32_t> ids;
   for (int i = 0; i < 40; ++i) ids.push_back(static_cast<std::int32_t>(rng() % m.num_vertices()));
   const tc::VertexSelection sel = tc::VertexSelection::of(ids);
@@ -62,9 +63,10 @@ TC_TEST(real_model_jacobian_matches_central_differences) {
       worst_abs = (result.jacobian.col(c) - numeric).norm();
     }
   }
-  std::cout << "    worst column " << worst_column << ": relative error " << worst << " (norm "
-            << worst_norm << ", absolute " << worst_abs << ")" << std::endl;
+  std::cout << "    pose " << trial << ": worst column " << worst_column << ": relative error " << worst
+            << " (norm " << worst_norm << ", absolute " << worst_abs << ")" << std::endl;
   TC_CHECK_LE(worst, 1e-6);
+  }
 }
 
 }  // namespace

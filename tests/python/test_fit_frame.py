@@ -125,3 +125,12 @@ def test_malformed_frame_file_names_the_field(tmp_path):
     p.write_text("{not json")
     with pytest.raises(ValueError, match="not valid JSON"):
         read_frame(p)
+
+
+def test_deterministic_and_exported(frank, ctx):
+    import totalcapture
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 9, ["body25"], missing=0.1, ctx=ctx)
+    a = totalcapture.fit_frame(frank, {"body25": f.keypoints["body25"]})
+    b = totalcapture.fit_frame(frank, {"body25": f.keypoints["body25"]})
+    np.testing.assert_array_equal(a.params, b.params)
