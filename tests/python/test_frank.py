@@ -85,3 +85,12 @@ def test_cpp_refuses_bad_points_and_params(frank_pair):
         cpp.forward(np.full(cpp.num_params, np.nan))
     with pytest.raises(ValueError, match="point_ids"):
         cpp.forward(np.zeros(cpp.num_params), np.array([cpp.num_points], dtype=np.int32))
+
+
+def test_model_info_describes_the_stitched_model(frank_pair):
+    import subprocess
+    import sys
+    _, _, path = frank_pair
+    out = subprocess.run([sys.executable, "-m", "totalcapture.cli", "model", "info", str(path)],
+                         capture_output=True, text=True, check=True).stdout
+    assert "unified vertices 13886" in out and "parameters 410" in out and "face70 70" in out

@@ -9,7 +9,24 @@ import numpy as np
 from .part_model import PartModel
 
 
+def describe_stitched(path: str | os.PathLike) -> str:
+    from .frank_model import FrankModel
+    f = FrankModel.load(path)
+    lines = [f"{path}", f"  name frank (stitched), {Path(path).stat().st_size / 1e6:.1f} MB",
+             f"  unified vertices {f.num_vertices}, triangles {len(f.faces)}, parameters {f.num_params}",
+             "  blocks: " + ", ".join(f"{b['name']} {b['size']}" for b in f.blocks),
+             "  parts: " + ", ".join(f"{n} {p.num_vertices} vertices / {p.num_joints} joints"
+                                     for n, p in f.parts.items()),
+             "  attachments: " + ", ".join(f"{n} on {j}" for n, j in f.attach_joint.items()),
+             "  keypoints: " + ", ".join(f"{c} {len(r[0]) - 1}" for c, r in f.keypoint_regressors.items()),
+             f"  source: {f.metadata['source']['assets']}, licence {f.metadata['source']['licence']}"]
+    return "\n".join(lines)
+
+
 def describe_model_file(path: str | os.PathLike) -> str:
+    from ..io.model_file import read_model_file
+    if read_model_file(path)[0].get("kind") == "stitched":
+        return describe_stitched(path)
     m = PartModel.load(path)
     meta = m.metadata
     size = Path(path).stat().st_size
