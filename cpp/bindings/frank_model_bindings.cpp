@@ -85,7 +85,7 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
                                 "linear_solver", "face_identity_components", "finger_coupling_sigma_rad",
-                                "finger_coupling_ratio"};
+                                "finger_coupling_ratio", "log_progress", "body_function_tolerance"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -115,6 +115,8 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.face_identity_components = get_or(d, "face_identity_components", o.face_identity_components);
   o.finger_coupling_sigma_rad = get_or(d, "finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);
   o.finger_coupling_ratio = get_or(d, "finger_coupling_ratio", o.finger_coupling_ratio);
+  o.log_progress = get_or(d, "log_progress", o.log_progress);
+  o.body_function_tolerance = get_or(d, "body_function_tolerance", o.body_function_tolerance);
   if (d.contains("linear_solver")) {
     const std::string ls = d["linear_solver"].cast<std::string>();
     if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;

@@ -124,6 +124,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   SolverOptions so;
   so.num_threads = o.num_threads;
   so.linear_solver = o.linear_solver;
+  so.log_progress = o.log_progress;
   so.warm_start = o.warm_start;
   if (!rigid_term.empty()) {
     so.rigid_init.enabled = true;
@@ -142,7 +143,9 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   body.name = "body";
   body.free = {BlockRange{"body_pose"}, BlockRange{"body_identity"}, BlockRange{"translation"}};
   body.max_iterations = o.body_iterations;
-  body.function_tolerance = 1e-5;
+  // After a few fast steps the cost only creeps along the data-vs-prior valley; stopping at a
+  // relative change of 1e-4 changes the result by far less than the noise.
+  body.function_tolerance = o.body_function_tolerance;
   body.cold_start_only = true;
   for (const std::string& t : limb_terms) body.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) body.weight_multipliers[t] = 0.0;

@@ -44,10 +44,12 @@ struct FrankFitOptions {
   double expression_bound_weight = 100.0;
   int rigid_iterations = 10, body_iterations = 25, parts_iterations = 0,  // 0: no separate hands+face stage (it did not help)
       all_iterations = 60;
-  double function_tolerance = 1e-7;
+  double function_tolerance = 1e-6;        // final stage: relative cost change to stop at
+  double body_function_tolerance = 1e-4;   // body stage
   int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;
   int num_threads = 1;
+  bool log_progress = false;  // Ceres prints each iteration (for diagnosis)
   // The problem is block sparse (hands, face and body blocks meet only through the body).
   ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
   // Joint limits of each pose block (block name, one limit per joint).
