@@ -48,7 +48,9 @@ class FitOptions:
     body_function_tolerance: float = 1e-4  # body stage
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
-    closed_form_start: bool = True    # start limbs and fingers from the keypoints' bone directions
+    # Start limbs and fingers from the keypoints' bone directions. Python only for now (the C++
+    # fit_frame binary starts from rest), so off by default to keep both giving the same result.
+    closed_form_start: bool = False
     num_threads: int = 1
     log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)
     linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
