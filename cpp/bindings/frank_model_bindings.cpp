@@ -85,7 +85,7 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
                                 "linear_solver", "face_identity_components", "finger_coupling_sigma_rad",
-                                "finger_coupling_ratio", "log_progress", "body_function_tolerance"};
+                                "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -111,6 +111,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.parts_iterations = get_or(d, "parts_iterations", o.parts_iterations);
   o.function_tolerance = get_or(d, "function_tolerance", o.function_tolerance);
   o.warm_start = get_or(d, "warm_start", o.warm_start);
+  o.closed_form_start = get_or(d, "closed_form_start", o.closed_form_start);
   o.num_threads = get_or(d, "num_threads", o.num_threads);
   o.face_identity_components = get_or(d, "face_identity_components", o.face_identity_components);
   o.finger_coupling_sigma_rad = get_or(d, "finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);

@@ -82,6 +82,7 @@ FrankModel read_frank(const std::string& path) {
     }
     ModelFile part = model_file_from_container(sub, path + " (part " + name + ")");
     frank.parts[p] = std::move(part.model);
+    frank.joint_names[p] = part.joint_names;
     if (p == FrankModel::kBody) body_joints = part.joint_names;
   }
   for (const Json& att : key(manifest, "attachments", "", path)) {
@@ -134,6 +135,7 @@ FrankModel read_frank(const std::string& path) {
       const std::string pre = "keypoints." + c.name + ".";
       c.group = item.value().value("group", std::string("body"));
       if (item.value().contains("torso")) c.torso = item.value()["torso"].get<std::vector<int>>();
+      if (item.value().contains("joints")) c.joints = item.value()["joints"].get<std::vector<std::string>>();
       if (item.value().contains("extent_m")) {
         c.extent_lo = item.value()["extent_m"][0].get<double>();
         c.extent_hi = item.value()["extent_m"][1].get<double>();

@@ -47,6 +47,7 @@ class FrankModel : public SkinnedPoints {
 
   std::array<LbsModel, kNumParts> parts;
   std::array<std::string, kNumParts> part_names{{"body", "face", "left_hand", "right_hand"}};
+  std::array<std::vector<std::string>, kNumParts> joint_names;
   std::array<PartAttachment, kNumParts> attachments;  // [0] unused (the body)
   // C as CSR over unified vertices; sources index the stacked part vertices.
   std::vector<std::int32_t> blend_indptr, blend_sources;
@@ -66,6 +67,7 @@ class FrankModel : public SkinnedPoints {
     std::vector<double> weights;
     std::vector<int> torso;
     double extent_lo = 0.0, extent_hi = 1e9;  // plausible spread (m): outside means wrong units
+    std::vector<std::string> joints;          // per keypoint: rig joint, "tip:<finger>" or ""
   };
   std::vector<KeypointConvention> keypoint_conventions;
   // Joint limits per pose block: frames (n,3,3) row-major, lower/upper (n,3), radians.

@@ -5,6 +5,7 @@
 #include "costs/expression_prior_error_function.h"
 #include "costs/identity_prior_error_function.h"
 #include "costs/linear_prior_error_function.h"
+#include "solver/closed_form_start.h"
 #include "costs/pose_prior_error_function.h"
 
 namespace tc {
@@ -182,8 +183,10 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   so.stages = {rigid, body};
   if (o.parts_iterations > 0) so.stages.push_back(parts);
   so.stages.push_back(all);
+  Eigen::VectorXd start = initial;
+  if (!o.warm_start && o.closed_form_start) closed_form_start(*model, sets, &start);
   FrameSolver solver(model);
-  return solver.solve(terms, initial, so);
+  return solver.solve(terms, start, so);
 }
 
 }  // namespace tc

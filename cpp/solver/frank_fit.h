@@ -48,6 +48,7 @@ struct FrankFitOptions {
   double body_function_tolerance = 1e-4;   // body stage
   int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;
+  bool closed_form_start = true;  // limbs and fingers from the keypoints' bone directions (cold start)
   int num_threads = 1;
   bool log_progress = false;  // Ceres prints each iteration (for diagnosis)
   // The problem is block sparse (hands, face and body blocks meet only through the body).

@@ -14,7 +14,6 @@ import numpy as np
 
 from ..keypoints.regressors import list_conventions
 from ..model.frank_model import FrankModel
-from .initialization import initial_params
 from .model_keypoints import EXTENT_M, group_of, keypoint_regressors, regress, torso_indices
 
 
@@ -48,9 +47,7 @@ class FitOptions:
     body_function_tolerance: float = 1e-4  # body stage
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
-    # Start limbs and fingers from the keypoints' bone directions. Python only for now (the C++
-    # fit_frame binary starts from rest), so off by default to keep both giving the same result.
-    closed_form_start: bool = False
+    closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
     num_threads: int = 1
     log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)
     linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
@@ -125,12 +122,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
                      "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]),
                      "torso": info.get("torso", torso_indices(name) if group_of(name) == "body" else [])})
     o = asdict(opts)
-    o.pop("closed_form_start")
-    if initial is not None:
-        x0 = np.asarray(initial, dtype=np.float64)
-    else:
-        x0 = initial_params(model, kp) if opts.closed_form_start else None
-        x0 = model.zero_params() if x0 is None else x0
+    x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
     t0 = time.perf_counter()
     try:
         r = core.fit(sets, x0, o)

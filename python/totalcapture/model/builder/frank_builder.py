@@ -48,6 +48,22 @@ def keypoint_regressors_for(model: FrankModel) -> dict[str, tuple]:
     return {name: regressor_on_unified(model, *build_keypoint_regressor(name)) for name in list_conventions()}
 
 
+def keypoint_joints(convention: str) -> list[str]:
+    """Per keypoint the rig joint it stands for, "tip:<finger>" for fingertips, else "" (the
+    closed-form start of the fitter turns bones towards these)."""
+    from ...keypoints.regressors import load_convention
+    out = []
+    for k in load_convention(convention)["keypoints"]:
+        d = k["definition"]
+        if "joint" in d:
+            out.append(d["joint"])
+        elif k["name"].endswith("_tip") and convention.startswith("hand21"):
+            out.append("tip:" + k["name"][: -len("_tip")])
+        else:
+            out.append("")
+    return out
+
+
 def pose_block_limits(parts: dict[str, PartModel]) -> dict[str, tuple]:
     """Joint limits of every pose block, one (frame, lower, upper) per joint of the block."""
     body, face = parts["body"], parts["face"]
@@ -124,7 +140,7 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
     model.keypoint_regressors = keypoint_regressors_for(model)
     from ...fitting.model_keypoints import EXTENT_M, group_of, torso_indices
     model.keypoint_info = {c: {"group": group_of(c), "torso": torso_indices(c) if group_of(c) == "body" else [],
-                               "extent_m": list(EXTENT_M[group_of(c)])}
+                               "extent_m": list(EXTENT_M[group_of(c)]), "joints": keypoint_joints(c)}
                            for c in model.keypoint_regressors}
     report["num_vertices"] = model.num_vertices
     report["num_params"] = model.num_params

@@ -39,4 +39,4 @@ class BuildOptions:
 # Bump when the builder changes what it writes, so cached models are rebuilt.
 BUILDER_REVISION = 2   # part models; 2: adds the stitched model frank.tcm
 # Bump when the stitching changes: frank.tcm is re-stitched from the cached parts (fast).
-FRANK_REVISION = 5     # 2: joint limits; 3: keypoint regressors; 4: keypoint groups; 5: extents
+FRANK_REVISION = 6     # 2: joint limits; 3: keypoint regressors; 4: keypoint groups; 5: extents; 6: joints

@@ -1,0 +1,23 @@
+// A closed-form starting pose from the keypoints (inverse kinematics by bone
+// directions): the torso gives the global rotation and translation (Kabsch),
+// then each limb and finger bone, parent before child, is turned so that it
+// points from its joint's keypoint to its child's (twist left at zero).
+// Starting LM here saves iterations and avoids limbs bent the wrong way.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "model/frank_model.h"
+#include "solver/frank_fit.h"
+
+namespace tc {
+
+/// Writes body_pose, translation and the hand pose blocks of `params` (others
+/// untouched). Returns false, leaving `params` as it was, when fewer than 3 of
+/// the 4 torso joints (shoulders, hips) are seen.
+bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+                       Eigen::VectorXd* params);
+
+}  // namespace tc
