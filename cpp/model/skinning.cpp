@@ -246,41 +246,45 @@ void rest_shape_into(const LbsModel& model, const ModelParameters& params,
   });
 }
 
-void skin_vertices_into(const LbsModel& model, const KinematicState& state,
-                        const ModelParameters& params, VertexSelection selection,
-                        double* out_vertices, int threads) {
+namespace {
+
+// Blends each selected vertex's joint transforms and applies them to its rest
+// position, which `rest_of(vertex, scratch)` supplies (computed, or read from
+// a precomputed rest shape). Shared so both paths stay bit-identical.
+template <typename RestOf>
+void skin_selected(const LbsModel& model, const KinematicState& state, VertexSelection selection,
+                   double* out_vertices, int threads, const RestOf& rest_of) {
   check_state(model, state, false);
   const std::vector<double> transforms = skinning_transforms(state);
   const int* indptr = model.skin_indptr.data();
   const int* joints = model.skin_joints.data();
   const double* weights = model.skin_weights.data();
-
   parallel_for(selection.size(model), threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t n = begin; n < end; ++n) {
       const int vertex = vertex_at(selection, n);
-      double rest[3];
-      rest_vertex(model, params, vertex, rest);
+      double scratch[3];
       blend_transforms(transforms.data(), joints, weights, indptr[vertex], indptr[vertex + 1])
-          .apply(rest, out_vertices + 3 * n);
+          .apply(rest_of(vertex, scratch), out_vertices + 3 * n);
     }
+  });
+}
+
+}  // namespace
+
+void skin_vertices_into(const LbsModel& model, const KinematicState& state,
+                        const ModelParameters& params, VertexSelection selection,
+                        double* out_vertices, int threads) {
+  skin_selected(model, state, selection, out_vertices, threads, [&](int vertex, double* scratch) {
+    rest_vertex(model, params, vertex, scratch);
+    return static_cast<const double*>(scratch);
   });
 }
 
 void skin_rest_shape_into(const LbsModel& model, const KinematicState& state,
                           const double* rest_vertices, VertexSelection selection,
                           double* out_vertices, int threads) {
-  check_state(model, state, false);
-  const std::vector<double> transforms = skinning_transforms(state);
-  const int* indptr = model.skin_indptr.data();
-  const int* joints = model.skin_joints.data();
-  const double* weights = model.skin_weights.data();
-
-  parallel_for(selection.size(model), threads, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t n = begin; n < end; ++n) {
-      const int vertex = vertex_at(selection, n);
-      blend_transforms(transforms.data(), joints, weights, indptr[vertex], indptr[vertex + 1])
-          .apply(rest_vertices + 3 * static_cast<std::ptrdiff_t>(vertex), out_vertices + 3 * n);
-    }
+  skin_selected(model, state, selection, out_vertices, threads, [&](int vertex, double*) {
+    return rest_vertices + 3 * static_cast<std::ptrdiff_t>(vertex);
   });
 }
 

@@ -7,9 +7,9 @@
 #include <string>
 
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 
 #include "model/rotation.h"
+#include "solver/rigid_fit.h"
 
 namespace tc {
 namespace {
@@ -30,22 +30,11 @@ Vec3 log_rotation(const Mat3& r) {
   return aa.angle() * aa.axis();
 }
 
-// Rotation R and translation t minimising |R src + t - dst|^2.
+// Rotation R and translation t minimising |R src + t - dst|^2 (unweighted).
 void kabsch(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, Mat3* r, Vec3* t) {
-  Vec3 cs = Vec3::Zero(), cd = Vec3::Zero();
-  for (std::size_t i = 0; i < src.size(); ++i) {
-    cs += src[i];
-    cd += dst[i];
-  }
-  cs /= static_cast<double>(src.size());
-  cd /= static_cast<double>(dst.size());
-  Mat3 h = Mat3::Zero();
-  for (std::size_t i = 0; i < src.size(); ++i) h += (src[i] - cs) * (dst[i] - cd).transpose();
-  Eigen::JacobiSVD<Mat3> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Mat3 d = Mat3::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
-  *r = svd.matrixV() * d * svd.matrixU().transpose();
-  *t = cd - *r * cs;
+  const RigidFit fit = fit_rigid(src, dst, std::vector<double>(src.size(), 1.0));
+  *r = fit.rotation;
+  *t = fit.translation();
 }
 
 }  // namespace

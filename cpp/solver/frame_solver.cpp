@@ -1,12 +1,13 @@
 #include "solver/frame_solver.h"
 
+#include "solver/rigid_fit.h"
+
 #include <ceres/loss_function.h>
 #include <ceres/manifold.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 #include <chrono>
 #include <cmath>
 #include <set>
@@ -143,27 +144,19 @@ int rigid_align(const SkinnedPoints& model, const KeypointErrorFunction& term,
                    " usable, need " + std::to_string(min_keypoints));
   }
 
-  // Weighted centroids and cross-covariance.
   auto model_kp = term.model_keypoints(params->data());
+  std::vector<Eigen::Vector3d> source, target;
+  std::vector<double> weights;
+  for (int k : chosen) {
+    source.push_back(model_kp.row(k).transpose());
+    target.push_back(term.targets().row(k).transpose());
+    weights.push_back(term.confidences()[k]);
+  }
+  const RigidFit fit = fit_rigid(source, target, weights);
+  const Eigen::Matrix3d& r = fit.rotation;
+  const Eigen::Vector3d& my = fit.target_centroid;
   double wsum = 0.0;
-  Eigen::Vector3d mx = Eigen::Vector3d::Zero(), my = Eigen::Vector3d::Zero();
-  for (int k : chosen) {
-    const double w = term.confidences()[k];
-    wsum += w;
-    mx += w * model_kp.row(k).transpose();
-    my += w * term.targets().row(k).transpose();
-  }
-  mx /= wsum;
-  my /= wsum;
-  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-  for (int k : chosen) {
-    const double w = term.confidences()[k];
-    h += w * (model_kp.row(k).transpose() - mx) * (term.targets().row(k).transpose() - my).transpose();
-  }
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0) d(2, 2) = -1.0;
-  const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
+  for (double w : weights) wsum += w;
 
   // Compose onto the global rotation, then fix the centroid with the
   // translation (rotating about any centre and re-centring gives R x + d).

@@ -12,9 +12,8 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-from ..keypoints.regressors import list_conventions
 from ..model.frank_model import FrankModel
-from .model_keypoints import EXTENT_M, group_of, keypoint_regressors, regress, torso_indices
+from .model_keypoints import keypoint_regressors, regress
 
 
 class FitError(ValueError):
@@ -69,17 +68,18 @@ class FitResult:
         return self.params[model.block(name)]
 
 
-def _check_keypoints(keypoints: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    known = list_conventions()
+def _check_keypoints(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Conventions, sizes and plausible extents come from the model file (its keypoint tables)."""
+    regs = keypoint_regressors(model)
+    known = sorted(regs)
     out = {}
     if not keypoints:
         raise FitError("keypoints: no convention given")
     for name, value in keypoints.items():
-        if name not in known:
+        if name not in regs:
             raise FitError(f"keypoints: unknown convention {name!r}; known: {', '.join(known)}")
         a = np.asarray(value, dtype=np.float64)
-        from ..keypoints.regressors import load_convention
-        n = load_convention(name)["num_keypoints"]
+        n = len(regs[name][0]) - 1
         if a.shape != (n, 4):
             raise FitError(f"keypoints[{name}]: expected shape ({n}, 4) (x, y, z, confidence), got {a.shape}")
         a = a.copy()
@@ -88,7 +88,7 @@ def _check_keypoints(keypoints: Mapping[str, np.ndarray]) -> dict[str, np.ndarra
         good = a[~bad, :3]
         if len(good) >= 2:
             extent = float(np.linalg.norm(good.max(0) - good.min(0)))
-            lo, hi = EXTENT_M[group_of(name)]
+            lo, hi = model.keypoint_info[name]["extent_m"]
             if extent > 20 * hi:
                 raise FitError(f"keypoints[{name}]: spread over {extent:.1f} units; keypoints must be in "
                                f"metres (these look like centimetres or millimetres: divide by 100 or 1000)")
@@ -105,7 +105,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     options.warm_start is set; otherwise the fit starts from the rest pose."""
     from .. import _core
     opts = options or FitOptions()
-    kp = _check_keypoints(keypoints)
+    kp = _check_keypoints(model, keypoints)
     regs = keypoint_regressors(model)
     core = getattr(model, "_core_model", None)
     if core is None:
@@ -116,11 +116,10 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     sets = []
     for name, a in kp.items():
         indptr, ids, w = regs[name]
-        info = model.keypoint_info.get(name, {})
-        sets.append({"name": name, "group": info.get("group", group_of(name)), "indptr": indptr, "ids": ids,
+        info = model.keypoint_info[name]
+        sets.append({"name": name, "group": info["group"], "indptr": indptr, "ids": ids,
                      "weights": w, "targets": np.nan_to_num(a[:, :3], nan=0.0),
-                     "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]),
-                     "torso": info.get("torso", torso_indices(name) if group_of(name) == "body" else [])})
+                     "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]), "torso": info["torso"]})
     o = asdict(opts)
     x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
     t0 = time.perf_counter()

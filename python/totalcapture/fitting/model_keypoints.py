@@ -1,11 +1,10 @@
-"""Keypoint regressors of the stitched model for every convention (built once per model)."""
+"""Keypoint conventions on the stitched model: groups, torso points and the regressors it stores."""
 from __future__ import annotations
 
 import numpy as np
 
-from ..keypoints.regressors import build_keypoint_regressor, list_conventions, load_convention
+from ..keypoints.regressors import load_convention
 from ..model.frank_model import FrankModel
-from ..model.unified_ids import regressor_on_unified
 
 GROUPS = {"hand21_left": "hands", "hand21_right": "hands", "face70": "face"}   # others: body
 TORSO_WORDS = ("shoulder", "hip", "neck", "pelvis", "centre", "center")
@@ -18,16 +17,12 @@ def group_of(convention: str) -> str:
 
 
 def keypoint_regressors(model: FrankModel) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """convention -> CSR (indptr, unified ids, weights): stored in the model file."""
-    if model.keypoint_regressors:
-        return model.keypoint_regressors
-    cache = getattr(model, "_keypoint_regressors", None)
-    if cache is None:
-        cache = {}
-        for name in list_conventions():
-            cache[name] = regressor_on_unified(model, *build_keypoint_regressor(name))
-        model._keypoint_regressors = cache
-    return cache
+    """convention -> CSR (indptr, unified ids, weights), as stored in the model file (the stitching
+    writes them from data_schema/conventions)."""
+    if not model.keypoint_regressors:
+        raise ValueError("model: this stitched model has no keypoint regressors; rebuild it with "
+                         "'totalcapture model build'")
+    return model.keypoint_regressors
 
 
 def torso_indices(convention: str) -> list[int]:
