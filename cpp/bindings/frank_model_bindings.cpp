@@ -84,7 +84,7 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
                                 "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
-                                "linear_solver", "face_identity_components", "finger_coupling_sigma_rad",
+                                "linear_solver", "trust_region_radius", "face_identity_components", "finger_coupling_sigma_rad",
                                 "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
@@ -118,6 +118,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.finger_coupling_ratio = get_or(d, "finger_coupling_ratio", o.finger_coupling_ratio);
   o.log_progress = get_or(d, "log_progress", o.log_progress);
   o.body_function_tolerance = get_or(d, "body_function_tolerance", o.body_function_tolerance);
+  o.trust_region_radius = get_or(d, "trust_region_radius", o.trust_region_radius);
   if (d.contains("linear_solver")) {
     const std::string ls = d["linear_solver"].cast<std::string>();
     if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
@@ -170,6 +171,9 @@ py::dict result_dict(const FrameResult& r) {
     d["initial_cost"] = s.initial_cost;
     d["final_cost"] = s.final_cost;
     d["seconds"] = s.seconds;
+    d["residual_seconds"] = s.residual_seconds;
+    d["jacobian_seconds"] = s.jacobian_seconds;
+    d["linear_solver_seconds"] = s.linear_solver_seconds;
     d["termination"] = s.termination;
     d["skipped"] = s.skipped;
     stages.append(d);

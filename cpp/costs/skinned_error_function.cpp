@@ -17,6 +17,8 @@ struct Scratch {
   std::vector<double> positions;
   std::vector<double> model_jacobian;
   std::vector<double> values;
+  std::vector<int> wanted_blocks;
+  std::vector<int> wanted_ids;
 };
 
 Scratch& thread_scratch() {
@@ -89,12 +91,8 @@ void SkinnedErrorFunction::set_points(std::vector<std::int32_t> points,
   // Only the blocks that move these points are parameters of this cost.
   active_blocks_ = model_->blocks_moving(points_);
   mutable_parameter_block_sizes()->clear();
-  compact_offsets_.clear();
-  compact_columns_ = 0;
   for (int b : active_blocks_) {
     mutable_parameter_block_sizes()->push_back(model_->blocks()[b].size);
-    compact_offsets_.push_back(compact_columns_);
-    compact_columns_ += model_->blocks()[b].size;
   }
 }
 
@@ -125,18 +123,32 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
       const ParameterBlock& blk = blocks[active_blocks_[i]];
       std::memcpy(s.params.data() + blk.offset, parameters[i], sizeof(double) * static_cast<std::size_t>(blk.size));
     }
-    bool with_jacobian = false;
+    // Only the blocks Ceres asks a Jacobian for (constant blocks get a null
+    // pointer): in a stage that holds the body fixed, the face and hand terms
+    // then skip the body's columns entirely.
+    std::vector<int>& wanted = s.wanted_blocks;       // positions in active_blocks_
+    std::vector<int>& wanted_ids = s.wanted_ids;      // model block ids
+    wanted.clear();
+    wanted_ids.clear();
     if (jacobians != nullptr) {
-      for (std::size_t i = 0; i < active_blocks_.size(); ++i) with_jacobian |= jacobians[i] != nullptr;
+      for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+        if (jacobians[i] != nullptr) {
+          wanted.push_back(static_cast<int>(i));
+          wanted_ids.push_back(active_blocks_[i]);
+        }
+      }
     }
-    // The model Jacobian only over this cost's blocks: (3n x compact_columns_).
+    const bool with_jacobian = !wanted.empty();
+    int num_compact = 0;
+    for (int b : wanted_ids) num_compact += blocks[b].size;
+    // The model Jacobian only over the wanted blocks: (3n x num_compact).
     const std::size_t n = points_.size();
     s.positions.resize(3 * n);
     if (with_jacobian) {
-      s.model_jacobian.resize(3 * n * static_cast<std::size_t>(compact_columns_));
+      s.model_jacobian.resize(3 * n * static_cast<std::size_t>(num_compact));
       s.values.resize(pattern_.columns.size());
     }
-    model_->evaluate_blocks(s.params.data(), points_, active_blocks_, s.positions.data(),
+    model_->evaluate_blocks(s.params.data(), points_, wanted_ids, s.positions.data(),
                             with_jacobian ? s.model_jacobian.data() : nullptr);
     error(s.positions.data(), residuals, with_jacobian ? s.values.data() : nullptr);
     if (!with_jacobian) return true;
@@ -144,12 +156,10 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
     // Chain rule, block by block: J_b[r] = sum_e value_e * dp[col_e] / d params_b.
     const int rows = pattern_.num_rows();
     const double* dp = s.model_jacobian.data();
-    const int num_compact = compact_columns_;
-    for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+    int offset = 0;
+    for (int i : wanted) {
       double* jb = jacobians[i];
-      if (jb == nullptr) continue;
       const int size = blocks[active_blocks_[i]].size;
-      const int offset = compact_offsets_[i];
       std::fill(jb, jb + static_cast<std::size_t>(rows) * size, 0.0);
       for (int r = 0; r < rows; ++r) {
         double* dst = jb + static_cast<std::size_t>(r) * size;
@@ -160,6 +170,7 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
                size);
         }
       }
+      offset += size;
     }
     return true;
   } catch (const std::exception&) {

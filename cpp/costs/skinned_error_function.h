@@ -83,8 +83,6 @@ class SkinnedErrorFunction : public ceres::CostFunction {
   std::vector<std::int32_t> points_;
   PositionJacobianPattern pattern_;
   std::vector<int> active_blocks_;
-  std::vector<int> compact_offsets_;  // column of each active block in the compact Jacobian
-  int compact_columns_ = 0;
 };
 
 }  // namespace tc

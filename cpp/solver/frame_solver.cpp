@@ -325,7 +325,8 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     ceres::Solver::Options so;
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.linear_solver_type = options.linear_solver;
+    so.linear_solver_type = stage.dense_linear_solver ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
+    so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;
     so.function_tolerance = stage.function_tolerance;
     so.gradient_tolerance = stage.gradient_tolerance;
@@ -340,6 +341,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     report.initial_cost = summary.initial_cost;
     report.final_cost = summary.final_cost;
     report.termination = summary.message;
+    report.residual_seconds = summary.residual_evaluation_time_in_seconds;
+    report.jacobian_seconds = summary.jacobian_evaluation_time_in_seconds;
+    report.linear_solver_seconds = summary.linear_solver_time_in_seconds;
     report.seconds = seconds_since(stage_start);
     result.stages.push_back(report);
   }

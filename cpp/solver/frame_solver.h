@@ -74,6 +74,12 @@ struct SolverStage {
   double gradient_tolerance = 1e-12;
   double parameter_tolerance = 1e-10;
   bool cold_start_only = false;  // skipped when SolverOptions::warm_start
+  /// LM's first trust region (Ceres' default is 1e4: far too trusting for a
+  /// strongly non-linear pose problem, whose first steps then get rejected).
+  double initial_trust_region_radius = 1e4;
+  /// Overrides SolverOptions::linear_solver for this stage (small stages are
+  /// faster dense).
+  bool dense_linear_solver = false;
 };
 
 /// Closed-form cold start: Kabsch on the chosen keypoints of one keypoint
@@ -113,6 +119,10 @@ struct StageReport {
   double initial_cost = 0.0;
   double final_cost = 0.0;
   double seconds = 0.0;
+  // Ceres' own split of that time (Solver::Summary).
+  double residual_seconds = 0.0;
+  double jacobian_seconds = 0.0;
+  double linear_solver_seconds = 0.0;
   std::string termination;  // Ceres' message
   bool skipped = false;     // warm start, or no residuals touch a free parameter
 };

@@ -140,6 +140,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   rigid.max_iterations = o.rigid_iterations;
   rigid.function_tolerance = 1e-5;
   rigid.cold_start_only = true;
+  rigid.dense_linear_solver = true;  // 6 unknowns
   SolverStage body;
   body.name = "body";
   body.free = {BlockRange{"body_pose"}, BlockRange{"body_identity"}, BlockRange{"translation"}};
@@ -148,6 +149,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   // relative change of 1e-4 changes the result by far less than the noise.
   body.function_tolerance = o.body_function_tolerance;
   body.cold_start_only = true;
+  body.dense_linear_solver = true;  // 89 unknowns: dense Cholesky is ~2x faster than sparse here
   for (const std::string& t : limb_terms) body.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) body.weight_multipliers[t] = 0.0;
   // Hands and face on the fitted body: small, well-conditioned problems that curl the
@@ -157,6 +159,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   parts.cold_start_only = true;
   parts.max_iterations = o.parts_iterations;
   parts.function_tolerance = 1e-6;
+  parts.initial_trust_region_radius = o.trust_region_radius;
   for (const ParameterBlock& b : model->blocks()) {
     if (b.name == "translation" || b.name == "body_pose" || b.name == "body_identity") continue;
     if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
@@ -178,6 +181,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   }
   all.max_iterations = o.all_iterations;
   all.function_tolerance = o.function_tolerance;
+  all.initial_trust_region_radius = o.trust_region_radius;
   for (const std::string& t : limb_terms) rigid.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) rigid.weight_multipliers[t] = 0.0;
   so.stages = {rigid, body};

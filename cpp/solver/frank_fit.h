@@ -46,6 +46,7 @@ struct FrankFitOptions {
       all_iterations = 60;
   double function_tolerance = 1e-6;        // final stage: relative cost change to stop at
   double body_function_tolerance = 1e-4;   // body stage
+  double trust_region_radius = 1e4;        // LM's first trust region in the parts and final stages
   int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;
   bool closed_form_start = true;  // limbs and fingers from the keypoints' bone directions (cold start)

@@ -44,6 +44,7 @@ class FitOptions:
     all_iterations: int = 60
     function_tolerance: float = 1e-6      # final stage: stop at this relative cost change
     body_function_tolerance: float = 1e-4  # body stage
+    trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
     closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
