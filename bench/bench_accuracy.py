@@ -20,6 +20,8 @@ TIPS = [4, 8, 12, 16, 20]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--settings", default="no_noise_all,body25_noisy,all_noisy",
+                    help="comma-separated subset of the settings")
     args = ap.parse_args()
     from totalcapture.assets.source import open_assets
     from totalcapture.fitting import fit_frame
@@ -35,7 +37,10 @@ def main() -> None:
         "all_noisy": (ALL, None, 0.1),
     }
     report = {}
-    for name, (conv, sigma, missing) in settings.items():
+    for name in args.settings.split(","):
+        if name not in settings:
+            ap.error(f"--settings: unknown setting {name!r}; known: {', '.join(settings)}")
+        conv, sigma, missing = settings[name]
         mpjpe, vert, tips, face, ms = [], [], [], [], []
         for seed in range(args.frames):
             f = make_frame(model, seed, conv, sigma_m=sigma, missing=missing, ctx=ctx)

@@ -18,6 +18,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Stages with at most this many free parameters use dense normal Cholesky
+// (measured: 2x faster than sparse at 89 unknowns, slower at ~300).
+constexpr int kDenseBelow = 128;
+
 double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
@@ -325,7 +329,14 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     ceres::Solver::Options so;
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.linear_solver_type = stage.dense_linear_solver ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
+    // Few unknowns (a body-only problem): dense Cholesky beats the sparse one's bookkeeping.
+    int free_count = 0;
+    for (int b = 0; b < num_blocks; ++b) {
+      if (!in_problem[b]) continue;
+      for (char f : free[b]) free_count += f;
+    }
+    so.linear_solver_type = stage.dense_linear_solver || free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY
+                                                                                  : options.linear_solver;
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;
     so.function_tolerance = stage.function_tolerance;

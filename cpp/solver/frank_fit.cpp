@@ -1,5 +1,6 @@
 #include "solver/frank_fit.h"
 
+#include <set>
 #include <stdexcept>
 
 #include "costs/expression_prior_error_function.h"
@@ -67,7 +68,12 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
 
   auto block_size = [&](const std::string& name) { return model->block(name).size; };
   // Priors: weak pulls to rest, soft joint limits, standard-normal identities, expressions in [0, 1].
-  terms.priors.push_back({"body_pose_prior", "body_pose", pull(block_size("body_pose"), o.body_pose_sigma_rad)});
+  {
+    // The root's rotation is where the person faces: no pull on it.
+    PosePriorSpec spec = PosePriorErrorFunction::uniform(block_size("body_pose"), 1.0 / o.body_pose_sigma_rad, -1e9, 1e9, 0.0);
+    spec.pull_weight.head(3).setZero();
+    terms.priors.push_back({"body_pose_prior", "body_pose", std::make_shared<PosePriorErrorFunction>(block_size("body_pose"), spec)});
+  }
   terms.priors.push_back({"face_pose_prior", "face_pose", pull(block_size("face_pose"), o.face_pose_sigma_rad)});
   for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {
     terms.priors.push_back({std::string(hand) + "_prior", hand, pull(block_size(hand), o.hand_pose_sigma_rad)});
@@ -134,6 +140,25 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
     so.rigid_init.rotation = BlockRange{"body_pose", 0, 3};
     so.rigid_init.translation_block = "translation";
   }
+  // Hands and face that no keypoint sees stay where they are (the rest pose, or the warm
+  // start): their priors and seams alone would only spend iterations.
+  std::set<int> seen_blocks;
+  for (const FrankKeypointSet& s : sets) {
+    if (s.group == "body") continue;
+    std::vector<std::int32_t> seen_points;
+    for (int k = 0; k < s.regressor.num_keypoints(); ++k) {
+      const double c = k < s.confidences.size() ? s.confidences[k] : 0.0;
+      if (!(c > 0.0) || !s.targets.row(k).allFinite()) continue;
+      for (int e = s.regressor.row_begin[k]; e < s.regressor.row_begin[k + 1]; ++e) {
+        seen_points.push_back(s.regressor.point_ids[e]);
+      }
+    }
+    if (seen_points.empty()) continue;
+    for (int b : model->blocks_moving(seen_points)) seen_blocks.insert(b);
+  }
+  auto is_part_block = [](const std::string& name) {
+    return name != "translation" && name != "body_pose" && name != "body_identity";
+  };
   SolverStage rigid;
   rigid.name = "rigid";
   rigid.free = {BlockRange{"body_pose", 0, 3}, BlockRange{"translation"}};
@@ -162,6 +187,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   parts.initial_trust_region_radius = o.trust_region_radius;
   for (const ParameterBlock& b : model->blocks()) {
     if (b.name == "translation" || b.name == "body_pose" || b.name == "body_identity") continue;
+    if (!seen_blocks.count(static_cast<int>(&b - model->blocks().data()))) continue;
     if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
       if (o.face_identity_components > 0) parts.free.push_back(BlockRange{b.name, 0, o.face_identity_components});
     } else {
@@ -173,6 +199,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   // Everything is free, except the face identity beyond the first components that 70
   // landmarks can tell apart (the prior keeps the rest at the mean).
   for (const ParameterBlock& b : model->blocks()) {
+    if (is_part_block(b.name) && !seen_blocks.count(static_cast<int>(&b - model->blocks().data()))) continue;
     if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
       if (o.face_identity_components > 0) all.free.push_back(BlockRange{b.name, 0, o.face_identity_components});
     } else {

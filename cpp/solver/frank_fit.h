@@ -33,7 +33,7 @@ struct FrankFitOptions {
   RobustLoss loss = RobustLoss::kCauchy;
   double loss_scale_sigmas = 10.0;  // robust loss scale in units of the group's sigma
   double seam_sigma_m = 0.002;  // stiffer seams slow LM down a lot
-  double body_pose_sigma_rad = 1.5;   // pull towards the rest pose (weak)
+  double body_pose_sigma_rad = 0.3;   // pull towards the rest pose (root rotation exempt); 1.5 left flat valleys that cost LM 3x the iterations
   double hand_pose_sigma_rad = 1.0;
   double face_pose_sigma_rad = 0.3;
   double limit_sigma_rad = 0.02;      // how soft the joint limits are

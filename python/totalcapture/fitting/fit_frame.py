@@ -29,7 +29,7 @@ class FitOptions:
     loss: str = "cauchy"               # none, huber or cauchy
     loss_scale_sigmas: float = 10.0    # robust loss scale, in sigmas of the keypoint's group
     seam_sigma_m: float = 0.002    # stiffer seams slow LM down a lot
-    body_pose_sigma_rad: float = 1.5
+    body_pose_sigma_rad: float = 0.3   # pull to the rest pose; the root rotation is exempt
     hand_pose_sigma_rad: float = 1.0
     face_pose_sigma_rad: float = 0.3
     limit_sigma_rad: float = 0.02
