@@ -1,0 +1,185 @@
+"""`triangulate_sequence`: multi-view 2D detections -> per frame, per person 3D keypoints.
+
+Steps (each in its own module):
+  1. check and undistort every detection (batch.prepare);
+  2. associate detections across views into people, per frame (associate);
+  3. triangulate the body points (robust: RANSAC over views, weighted DLT, LM refinement),
+     swap flipped left/right body points per view and triangulate them again (hand_sides);
+  4. check the cameras leave-one-out on the body points and exclude the ones that disagree
+     (camera_check); without them, people are re-associated (if any view had several) and
+     step 3 is redone;
+  5. swap mislabelled hands per view against the body's (or the hands' own) wrists (hand_sides);
+  6. triangulate everything (robust); check the hands once more, whole hand against whole hand,
+     and triangulate them again if a view swapped;
+  7. give people ids stable over frames (associate.assign_identities).
+The output per person is {convention: (N, 4) x, y, z metres, confidence} as fit_frame takes it,
+with per-point diagnostics.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from ..cameras.camera import Camera
+from ..cameras.detections import DetectionSequence
+from .associate import assign_identities, associate_sequence, body_conventions
+from .batch import PointBatch, build_batch, prepare
+from .camera_check import CameraCheck, check_cameras_batch
+from .hand_sides import fix_body_sides, fix_hand_sides, hand_conventions, hand_wrist_rows, recheck_hand_sides
+from .options import TriangulationOptions
+from .robust import PointEstimates, triangulate_points
+
+
+@dataclass
+class Person3D:
+    id: int                                        # stable over frames (see associate.py)
+    keypoints: dict[str, np.ndarray]               # convention -> (N, 4) x, y, z (m), confidence; NaN = missing
+    views_used: dict[str, np.ndarray]              # convention -> (N, V) bool, V = TriangulationResult.cameras
+    reprojection_px: dict[str, np.ndarray]         # convention -> (N, V) image-pixel error of each detection
+    #                                                (used, rejected, or of an excluded camera), NaN where
+    #                                                none (or below min_confidence) or the point is missing
+    sources: dict[str, int]                        # camera -> index of this person's Person2D in that view
+    fixes: list[str] = field(default_factory=list)  # left/right swaps applied, e.g. "cam2: hands swapped"
+
+
+@dataclass
+class TriangulationResult:
+    cameras: list[str]                             # view order of the per-view arrays
+    frames: dict[int, list[Person3D]]              # every frame of the detections (maybe no one);
+    #                                                people with no point triangulated are left out
+    camera_median_px: dict[str, float]             # median error of each camera's *used* detections (NaN: none)
+    camera_check: Optional[CameraCheck]            # leave-one-out errors, excluded cameras and why
+    excluded_cameras: list[str]                    # left out of the triangulation (camera_check)
+    options: TriangulationOptions
+    seconds: float
+
+    def person(self, frame: int, person_id: int) -> Optional[Person3D]:
+        return next((p for p in self.frames.get(frame, []) if p.id == person_id), None)
+
+    def track(self, person_id: int) -> dict[int, dict[str, np.ndarray]]:
+        """frame -> keypoints of one person over the sequence (frames where they were seen)."""
+        return {f: p.keypoints for f, ps in self.frames.items() for p in ps if p.id == person_id}
+
+
+def _merge(M: int, V: int, parts: list[tuple[np.ndarray, PointEstimates]]) -> PointEstimates:
+    out = PointEstimates(np.full((M, 3), np.nan), np.zeros(M), np.zeros((M, V), bool), np.full((M, V), np.nan))
+    for rows, est in parts:
+        out.X[rows], out.confidence[rows], out.used[rows], out.errors_px[rows] = \
+            est.X, est.confidence, est.used, est.errors_px
+    return out
+
+
+def _first_pass(batch: PointBatch, prep, opts: TriangulationOptions, active: np.ndarray,
+                body: list[str]) -> PointEstimates:
+    """Body points and hand wrists, with flipped body points swapped (recorded in batch.fixes)."""
+    geom, obs = prep.geom, batch.obs
+    M, V = obs.conf.shape
+    body_rows = batch.rows_of(set(body))
+    first = np.union1d(body_rows, hand_wrist_rows(batch))
+    est = _merge(M, V, [(first, triangulate_points(geom, obs.take(first), opts, active))])
+    if opts.fix_body_sides and len(body_rows):
+        for whole_only in (True, False):            # whole-body flips first (see hand_sides.py)
+            swaps = fix_body_sides(batch, geom, est.X, body, opts.inlier_threshold_px, active, whole_only)
+            for (p, v), n in sorted(swaps.items()):
+                batch.fixes.setdefault(p, []).append(f"{prep.names[v]}: {n} left/right body pair(s) swapped")
+            if swaps:
+                est = _merge(M, V, [(first, triangulate_points(geom, obs.take(first), opts, active))])
+    return est
+
+
+def _final_pass(batch: PointBatch, prep, opts: TriangulationOptions, active: np.ndarray,
+                body: list[str], first: PointEstimates) -> PointEstimates:
+    """Hands swapped against the first pass's wrists, then every point triangulated."""
+    geom, obs = prep.geom, batch.obs
+    M, V = obs.conf.shape
+    body_rows = batch.rows_of(set(body))
+    hand_swaps: list = []
+    if opts.fix_hand_sides:
+        hand_swaps = fix_hand_sides(batch, geom, first.X, opts.inlier_threshold_px, opts.side_swap_ratio, active)
+        for p, v in hand_swaps:
+            batch.fixes.setdefault(p, []).append(f"{prep.names[v]}: hands swapped")
+    rest = np.setdiff1d(np.arange(M), body_rows)
+    est = _merge(M, V, [(body_rows, _take(first, body_rows)),
+                        (rest, triangulate_points(geom, obs.take(rest), opts, active))])
+    if opts.fix_hand_sides:
+        again = recheck_hand_sides(batch, geom, est.X, opts.inlier_threshold_px, opts.side_swap_ratio, active)
+        for p, v in again:
+            batch.fixes.setdefault(p, []).append(f"{prep.names[v]}: hands swapped (whole-hand check)")
+        if again:
+            est = _merge(M, V, [(body_rows, _take(first, body_rows)),
+                                (rest, triangulate_points(geom, obs.take(rest), opts, active))])
+    return est
+
+
+def _take(est: PointEstimates, rows: np.ndarray) -> PointEstimates:
+    return PointEstimates(est.X[rows], est.confidence[rows], est.used[rows], est.errors_px[rows])
+
+
+def triangulate_sequence(cameras: Union[Sequence[Camera], Mapping[str, Camera]], detections: DetectionSequence,
+                         options: Optional[TriangulationOptions] = None) -> TriangulationResult:
+    """Triangulate every frame and person of `detections` with the calibrated `cameras` (a list
+    or a name -> Camera mapping; detections.cameras must all be in it, in any order)."""
+    t0 = time.perf_counter()
+    opts = options or TriangulationOptions()
+    prep = prepare(cameras, detections, opts.min_confidence)
+    names, V = prep.names, len(prep.names)
+    active = np.ones(V, dtype=bool)
+    hands = hand_conventions()
+    companions = {hands[0]: hands[1], hands[1]: hands[0]} if hands else {}
+    body = body_conventions(prep)
+    persons = associate_sequence(prep, opts, active)
+    batch = build_batch(prep, persons, companions)
+    # Body flips are fixed before the camera check: a camera whose detector mirrors the person
+    # is not a bad calibration.
+    first = _first_pass(batch, prep, opts, active, body)
+    check = None
+    if opts.check_cameras and V >= 3:
+        check = check_cameras_batch(prep.geom, batch, opts, active, body)
+        if check.excluded:
+            for n in check.excluded_names:
+                active[names.index(n)] = False
+            if any(len(views[v]) > 1 for views in prep.frames.values() for v in range(V)):
+                batch = build_batch(prep, associate_sequence(prep, opts, active), companions)
+            first = _first_pass(batch, prep, opts, active, body)
+    est = _final_pass(batch, prep, opts, active, body, first)
+
+    # Identities: centroid of each person's triangulated body points (all points without a body).
+    per_person: dict[int, list] = {}
+    for g in batch.groups:
+        per_person.setdefault(g.person, []).append(g)
+    centroids = []
+    for p_i in range(len(batch.persons)):
+        gs = per_person.get(p_i, [])
+        rows = [np.arange(g.rows.start, g.rows.stop) for g in gs if g.convention in body] or \
+               [np.arange(g.rows.start, g.rows.stop) for g in gs]
+        X = est.X[np.concatenate(rows)] if rows else np.full((1, 3), np.nan)
+        ok = np.isfinite(X).all(axis=1)
+        centroids.append(X[ok].mean(axis=0) if ok.any() else np.full(3, np.nan))
+    ids = assign_identities([p.frame for p in batch.persons], centroids,
+                            [p.source_id for p in batch.persons], opts)
+
+    frames: dict[int, list[Person3D]] = {f: [] for f in sorted(prep.frames)}
+    for p_i, ref in enumerate(batch.persons):
+        kp, used, err = {}, {}, {}
+        for g in per_person.get(p_i, []):
+            r = g.rows
+            kp[g.convention] = np.concatenate([est.X[r], est.confidence[r, None]], axis=1)
+            kp[g.convention][~np.isfinite(est.X[r]).all(axis=1)] = np.nan
+            used[g.convention] = est.used[r].copy()
+            err[g.convention] = est.errors_px[r].copy()
+        if not any(np.isfinite(a[:, 0]).any() for a in kp.values()):
+            continue                                  # nothing triangulated: not a 3D person
+        frames[ref.frame].append(Person3D(ids[p_i], kp, used, err, {names[v]: d for v, d in ref.sources.items()},
+                                          batch.fixes.get(p_i, [])))
+    for f in frames:
+        frames[f].sort(key=lambda p: p.id)
+
+    cam_med = {}
+    for v, n in enumerate(names):
+        e = est.errors_px[:, v][est.used[:, v]]
+        cam_med[n] = float(np.median(e)) if len(e) else float("nan")
+    return TriangulationResult(names, frames, cam_med, check, [n for n in names if not active[names.index(n)]],
+                               opts, time.perf_counter() - t0)
