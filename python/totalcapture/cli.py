@@ -24,6 +24,8 @@ examples:
   totalcapture model info ~/.cache/totalcapture/models/<key>/body.tcm
   totalcapture fit --frame frame.json --mesh fit.obj
                                            fit one frame of 3D keypoints
+  totalcapture fit --calibration Calib.toml --detections pose/ --layout body25b --out fit_out/
+                                           triangulate and fit a multi-camera capture
   totalcapture demo --out demo_output      pose the parts and render pictures
 """
 
@@ -59,15 +61,21 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fit(args: argparse.Namespace) -> int:
-    from .fitting import FitOptions, fit_frame
-    from .io.frame_file import fit_result_dict, read_frame, write_fit_result
+def _load_frank(args: argparse.Namespace):
     from .model.frank_model import FrankModel
     model_path = args.model
     if model_path is None:
         from .model.builder.build import build_models
         model_path = build_models(assets=args.assets, progress=True)["frank"]
-    model = FrankModel.load(model_path)
+    return FrankModel.load(model_path), model_path
+
+
+def _fit(args: argparse.Namespace) -> int:
+    if args.frame is None:
+        return _fit_capture(args)
+    from .fitting import FitOptions, fit_frame
+    from .io.frame_file import fit_result_dict, read_frame, write_fit_result
+    model, model_path = _load_frank(args)
     keypoints = read_frame(args.frame)
     result = fit_frame(model, keypoints, FitOptions(num_threads=args.threads))
     data = fit_result_dict(result, model, str(model_path), frame=str(args.frame))
@@ -82,6 +90,37 @@ def _fit(args: argparse.Namespace) -> int:
         from .io.mesh_file import write_mesh
         write_mesh(args.mesh, result.vertices, model.faces)
         print(f"  mesh {args.mesh}")
+    return 0
+
+
+def _fit_capture(args: argparse.Namespace) -> int:
+    from .fitting import FitOptions
+    from .pipeline.fit_capture import CaptureFitOptions
+    from .pipeline.run_capture import run_capture
+    if args.out is None:
+        raise ValueError("--out: give the output folder for a capture")
+    if args.mesh is not None:
+        raise ValueError("--mesh is for --frame; a capture writes a mesh per fit into --out/meshes/")
+    if args.detections is not None and args.calibration is None:
+        raise ValueError("--detections needs --calibration (the cameras the detections come from)")
+    model, _ = _load_frank(args)
+    opts = CaptureFitOptions(fit=FitOptions(num_threads=args.threads), resume=not args.restart,
+                             write_meshes=not args.no_meshes, progress=not args.quiet)
+    s = run_capture(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
+                    keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
+                    options=opts, exclude_cameras=args.exclude_camera)
+    tri = s.get("triangulation")
+    if tri:
+        excl = ", ".join(f"{e['camera']} ({e['reason']})" for e in tri["excluded_cameras"]) or "none"
+        print(f"triangulation: {tri['people_frames']} people-frames, median reprojection "
+              f"{tri['reprojection_median_px']:.1f} px; cameras left out: {excl}")
+    rep = s.get("reprojection_median_px")
+    print(f"fits: {s['fits']} ({s['failed']} failed) over {s['frames']} frames; median fit "
+          f"{(s['fit_seconds_median'] or 0) * 1e3:.0f} ms"
+          + (f"; median reprojection of the fitted keypoints {rep:.1f} px" if rep is not None else ""))
+    for cam, v in s.get("reprojection_per_camera_median_px", {}).items():
+        print(f"  {cam}: {v:.1f} px")
+    print(f"results in {args.out} (summary.json)")
     return 0
 
 
@@ -112,14 +151,40 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("paths", nargs="+", type=Path, metavar="PATH")
     i.set_defaults(func=_info)
 
-    fit = sub.add_parser("fit", help="fit the stitched model to a frame of 3D keypoints",
-                         description="Fit the stitched model (body, hands, face) to one frame file of 3D keypoints "
-                                     "(data_schema/frame.schema.json) and write the result JSON "
-                                     "(data_schema/fit_result.schema.json) and, if asked, the mesh.")
-    fit.add_argument("--frame", type=Path, required=True, metavar="F.json", help="frame file of 3D keypoints")
+    fit = sub.add_parser("fit", help="fit the stitched model to 3D keypoints, or to a multi-camera capture",
+                         formatter_class=argparse.RawDescriptionHelpFormatter,
+                         description="Fit the stitched model (body, hands, face).\n\n"
+                                     "One frame: --frame F.json (data_schema/frame.schema.json) writes the result "
+                                     "JSON (data_schema/fit_result.schema.json) and, with --mesh, the mesh.\n\n"
+                                     "A capture: --calibration C with --detections D (2D: a folder of OpenPose JSON "
+                                     "folders, one per camera, or a MediaPipe Holistic xy_*.csv) triangulates and "
+                                     "fits every frame and person; --keypoints3d K (a .trc file, a CMU Panoptic "
+                                     "sequence folder, a caliscope xyz_*.csv or a folder of frame files) fits 3D "
+                                     "keypoints directly. --out DIR gets run.json, frames/, fits/, meshes/, "
+                                     "summary.json and, with --videos, overlays/. An interrupted run started again "
+                                     "with the same --out skips the frames already done.",
+                         epilog="examples:\n"
+                                "  totalcapture fit --frame frame.json --mesh fit.obj\n"
+                                "  totalcapture fit --calibration Calib.toml --detections pose/ --layout body25b \\\n"
+                                "                   --videos videos/ --out fit_out/\n"
+                                "  totalcapture fit --calibration config.toml --detections xy_HOLISTIC.csv --out fit_out/\n"
+                                "  totalcapture fit --keypoints3d trial.trc --out fit_out/")
+    src = fit.add_mutually_exclusive_group(required=True)
+    src.add_argument("--frame", type=Path, metavar="F.json", help="one frame file of 3D keypoints")
+    src.add_argument("--detections", metavar="PATH", help="2D detections of a capture (needs --calibration)")
+    src.add_argument("--keypoints3d", metavar="PATH", help="3D keypoints of a capture (.trc, Panoptic folder, xyz csv, frame files)")
+    fit.add_argument("--calibration", metavar="PATH", help="cameras: Panoptic JSON, caliscope or Pose2Sim TOML, intri.yml, or ours")
+    fit.add_argument("--layout", metavar="NAME", help="OpenPose body layout of --detections: body25, body25b or coco18")
+    fit.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (also A:, :B or one frame A)")
+    fit.add_argument("--videos", metavar="DIR", help="videos of the cameras (named like them): draw overlays")
+    fit.add_argument("--overlays", type=int, default=4, metavar="N", help="overlay N evenly spaced frames per camera (default 4)")
+    fit.add_argument("--exclude-camera", action="append", default=[], metavar="NAME", help="leave a camera out (repeatable)")
+    fit.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
+    fit.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
+    fit.add_argument("--quiet", action="store_true", help="no progress lines")
     fit.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
-    fit.add_argument("--out", type=Path, metavar="R.json", help="result file (default: F.fit.json)")
-    fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="also write the fitted mesh (.obj, .ply or .glb)")
+    fit.add_argument("--out", type=Path, metavar="PATH", help="--frame: result file (default F.fit.json); a capture: output folder (required)")
+    fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="--frame: also write the fitted mesh (.obj, .ply or .glb)")
     fit.add_argument("--threads", type=int, default=1, help="solver threads (default 1; results depend on it)")
     fit.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
     fit.set_defaults(func=_fit)

@@ -1,0 +1,214 @@
+"""Fit every person of every frame of a capture and write the results, resumably.
+
+Output folder layout (all files written through a temporary file and renamed, so an
+interrupted run leaves only whole files; a frame is done when its summary exists):
+
+    run.json                          inputs and options of the run
+    triangulation.json                what the triangulation did (2D input; capture_triangulation.schema.json)
+    triangulated/<frame>_p<person>.json  the triangulated 3D keypoints (data_schema/frame.schema.json)
+    frames/<frame>.json               per-frame summary (data_schema/capture_frame.schema.json)
+    fits/<frame>_p<person>.json       fit result (data_schema/fit_result.schema.json)
+    meshes/<frame>_p<person>.ply      fitted mesh
+    summary.json                      over all frames (data_schema/capture_summary.schema.json)
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from ..fitting import FitError, FitOptions, fit_frame
+from ..io.frame_file import _atomic_write_text, fit_result_dict, write_fit_result, write_frame
+from ..io.mesh_file import write_mesh
+from ..model.frank_model import FrankModel
+from ..schemas import validate
+from .people_frames import PeopleFrames
+from .reprojection import reprojection_errors, summarize_errors
+
+RUN_VERSION = [1, 0]
+
+
+@dataclass
+class CaptureFitOptions:
+    fit: FitOptions = None                 # per-frame fitter options (default FitOptions())
+    warm_start: bool = True                # start each person from their previous frame's fit
+    write_meshes: bool = True
+    mesh_format: str = "ply"
+    resume: bool = True                    # skip frames whose summary already exists
+    progress: bool = True                  # a line per second on stderr
+
+    def __post_init__(self) -> None:
+        if self.fit is None:
+            self.fit = FitOptions()
+        if self.mesh_format not in ("ply", "obj", "glb"):
+            raise ValueError(f"mesh_format: expected ply, obj or glb, got {self.mesh_format!r}")
+
+
+def frame_name(frame: int) -> str:
+    return f"{frame:06d}"
+
+
+def _json_default(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+def write_json(path: Path, data: dict, schema: Optional[str] = None) -> None:
+    """Validated (when a schema is named) and written whole or not at all."""
+    text = json.dumps(data, indent=1, default=_json_default)
+    if schema:
+        validate(json.loads(text), schema, f"{path} (being written)")
+    _atomic_write_text(path, text)
+
+
+def _load_done(path: Path) -> Optional[dict]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        validate(data, "capture_frame", str(path))
+        return data
+    except (OSError, ValueError):
+        return None                        # unreadable or from another version: redo the frame
+
+
+def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
+                options: Optional[CaptureFitOptions] = None,
+                run_info: Optional[dict] = None,
+                on_frame: Optional[Callable[[int, dict], None]] = None) -> dict:
+    """Fit all frames; returns the summary (also written to out_dir/summary.json)."""
+    opts = options or CaptureFitOptions()
+    out = Path(out_dir)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
+           "model": str(model.metadata.get("path", "")), "source": people.source,
+           "frames": len(people), "fit_options": asdict(opts.fit), **(run_info or {})}
+    write_json(out / "run.json", run, "capture_run")
+    cameras = people.cameras or []
+    previous: dict[int, tuple[int, np.ndarray]] = {}       # person -> (frame, params)
+    frame_ids = people.frame_ids()
+    t_start = time.perf_counter()
+    t_last = 0.0
+    done_count = skipped = 0
+    for i, frame in enumerate(frame_ids):
+        name = frame_name(frame)
+        summary_path = out / "frames" / f"{name}.json"
+        if opts.resume:
+            done = _load_done(summary_path)
+            if done is not None:
+                for p in done["people"]:
+                    fit_path = out / "fits" / f"{name}_p{p['person']}.json"
+                    if p["status"] == "fitted" and fit_path.exists():
+                        params = _params_from_fit(model, fit_path)
+                        if params is not None:
+                            previous[p["person"]] = (frame, params)
+                skipped += 1
+                continue
+        record = {"format": "totalcapture-capture-frame", "format_version": RUN_VERSION,
+                  "frame": frame, "people": []}
+        for pf in people.frames[frame]:
+            entry: dict = {"person": pf.person, "triangulation": pf.triangulation}
+            prev = previous.get(pf.person)
+            warm = opts.warm_start and prev is not None and frame - prev[0] <= 2
+            fopts = replace(opts.fit, warm_start=warm)
+            t0 = time.perf_counter()
+            if pf.triangulation:
+                # The 3D points themselves, as a frame file (`totalcapture fit --frame` takes it).
+                write_frame(out / "triangulated" / f"{name}_p{pf.person}.json", pf.keypoints, frame=frame)
+            # Conventions the model has no keypoints for (e.g. a face mesh) are reported, not fitted.
+            keypoints = {c: a for c, a in pf.keypoints.items() if c in model.keypoint_info}
+            ignored = sorted(set(pf.keypoints) - set(keypoints))
+            if ignored:
+                entry["ignored_conventions"] = ignored
+            try:
+                result = fit_frame(model, keypoints, fopts, initial=prev[1] if warm else None)
+            except FitError as e:
+                entry.update(status="failed", reason=str(e), seconds=time.perf_counter() - t0)
+                record["people"].append(entry)
+                previous.pop(pf.person, None)
+                continue
+            fit_name = f"{name}_p{pf.person}"
+            data = fit_result_dict(result, model, str(model.metadata.get("path", "")), frame=frame)
+            errs = reprojection_errors(cameras, result.keypoints, pf.detections) if pf.detections else {}
+            per_cam = summarize_errors(errs)
+            all_errs = np.concatenate(list(errs.values())) if errs else np.zeros(0)
+            data["capture"] = {"person": pf.person, "warm_start": warm, "reprojection": per_cam}
+            write_fit_result(out / "fits" / f"{fit_name}.json", data)
+            if opts.write_meshes:
+                write_mesh(out / "meshes" / f"{fit_name}.{opts.mesh_format}", result.vertices, model.faces)
+            entry.update(status="fitted", warm_start=warm, seconds=result.seconds,
+                         iterations=int(sum(result.iterations.values())),
+                         term_costs={k: float(v) for k, v in result.term_costs.items()},
+                         keypoint_residual_mm={c: _nanmean_mm(r) for c, r in result.residuals_m.items()},
+                         reprojection=per_cam,
+                         reprojection_median_px=float(np.median(all_errs)) if all_errs.size else None)
+            record["people"].append(entry)
+            previous[pf.person] = (frame, result.params)
+        write_json(summary_path, record, "capture_frame")
+        done_count += 1
+        if on_frame is not None:
+            on_frame(frame, record)
+        now = time.perf_counter() - t_start
+        if opts.progress and (now - t_last > 1.0 or i == len(frame_ids) - 1):
+            t_last = now
+            rate = done_count / now if now > 0 else 0.0
+            print(f"  frame {i + 1}/{len(frame_ids)} ({frame}): {rate:.1f} frames/s"
+                  + (f", {skipped} already done" if skipped else ""), file=sys.stderr, flush=True)
+    summary = summarize_run(out, frame_ids)
+    summary["seconds_this_run"] = time.perf_counter() - t_start
+    summary["frames_resumed"] = skipped
+    write_json(out / "summary.json", summary, "capture_summary")
+    return summary
+
+
+def _nanmean_mm(r: np.ndarray) -> Optional[float]:
+    r = np.asarray(r, dtype=float)
+    return float(np.nanmean(r) * 1e3) if np.isfinite(r).any() else None
+
+
+def _params_from_fit(model: FrankModel, path: Path) -> Optional[np.ndarray]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        x = model.zero_params()
+        for b in model.blocks:
+            x[model.block(b["name"])] = data["parameters"][b["name"]]
+        return x
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def summarize_run(out: Path, frame_ids: list[int]) -> dict:
+    """Aggregate the per-frame summaries on disk (so a resumed run reports every frame)."""
+    per_cam: dict[str, list[float]] = {}
+    medians, seconds, fitted, failed, failures = [], [], 0, 0, []
+    for frame in frame_ids:
+        path = out / "frames" / f"{frame_name(frame)}.json"
+        try:
+            rec = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        for p in rec["people"]:
+            if p["status"] != "fitted":
+                failed += 1
+                failures.append({"frame": frame, "person": p["person"], "reason": p.get("reason", "")})
+                continue
+            fitted += 1
+            seconds.append(p["seconds"])
+            if p.get("reprojection_median_px") is not None:
+                medians.append(p["reprojection_median_px"])
+            for cam, s in p.get("reprojection", {}).items():
+                per_cam.setdefault(cam, []).append(s["median_px"])
+    return {
+        "format": "totalcapture-capture-summary", "format_version": RUN_VERSION,
+        "frames": len(frame_ids), "fits": fitted, "failed": failed, "failures": failures[:50],
+        "fit_seconds_median": float(np.median(seconds)) if seconds else None,
+        "fit_seconds_total": float(np.sum(seconds)) if seconds else 0.0,
+        "reprojection_median_px": float(np.median(medians)) if medians else None,
+        "reprojection_per_camera_median_px": {c: float(np.median(v)) for c, v in sorted(per_cam.items())},
+    }

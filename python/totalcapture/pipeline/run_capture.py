@@ -1,0 +1,127 @@
+"""`totalcapture fit` on a whole capture: read, triangulate (2D input), fit, summarise, draw overlays."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..model.frank_model import FrankModel
+from .capture_input import people_from_detections, people_from_keypoints3d, read_detections, triangulation_summary
+from .fit_capture import CaptureFitOptions, fit_capture, frame_name, write_json
+from .people_frames import PeopleFrames
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
+
+
+def match_videos(folder: str | os.PathLike, cameras: Sequence[str]) -> dict[str, Path]:
+    """camera name -> video file in `folder`, matched by name like the detection folders (cam01.mp4 ~ cam_01)."""
+    from ..io.detections_openpose import match_camera_folders
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ValueError(f"--videos {folder}: not a folder")
+    files = {p.stem: p for p in sorted(folder.iterdir()) if p.suffix.lower() in VIDEO_SUFFIXES}
+    if not files:
+        raise ValueError(f"--videos {folder}: no video files ({', '.join(VIDEO_SUFFIXES)})")
+    mapping = match_camera_folders(list(files), list(cameras))
+    return {cam: files[stem] for stem, cam in mapping.items()}
+
+
+def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: Optional[str] = None,
+                detections: Optional[str] = None, layout: Optional[str] = None,
+                keypoints3d: Optional[str] = None, frames: Optional[str] = None,
+                videos: Optional[str] = None, overlays: int = 4,
+                options: Optional[CaptureFitOptions] = None, triangulation_options=None,
+                exclude_cameras: Sequence[str] = ()) -> dict:
+    """The whole job; returns the summary (out_dir/summary.json)."""
+    out = Path(out_dir)
+    opts = options or CaptureFitOptions()
+    t0 = time.perf_counter()
+    inputs = {"calibration": calibration, "detections": detections, "layout": layout,
+              "keypoints3d": keypoints3d, "frames": frames, "videos": videos}
+    tri_summary = None
+    if detections is not None:
+        if calibration is None:
+            raise ValueError("--detections needs --calibration (the cameras the detections come from)")
+        from ..io.calibration import read_calibration
+        cameras = read_calibration(calibration)
+        unknown = [c for c in exclude_cameras if c not in {cam.name for cam in cameras}]
+        if unknown:
+            raise ValueError(f"--exclude-camera: {', '.join(unknown)} not in the calibration "
+                             f"({', '.join(c.name for c in cameras)})")
+        cameras = [c for c in cameras if c.name not in set(exclude_cameras)]
+        det = read_detections(detections, cameras, layout)
+        if opts.progress:
+            print(f"read {len(det)} frames of detections from {len(det.cameras)} cameras; triangulating",
+                  file=sys.stderr, flush=True)
+        t_tri = time.perf_counter()
+        people, tri = people_from_detections(cameras, det, triangulation_options, frames)
+        tri_summary = triangulation_summary(tri)
+        if opts.progress:
+            excl = ", ".join(f"{e['camera']} ({e['reason']})" for e in tri_summary["excluded_cameras"])
+            print(f"triangulated in {time.perf_counter() - t_tri:.1f} s"
+                  + (f"; left out cameras: {excl}" if excl else ""), file=sys.stderr, flush=True)
+    elif keypoints3d is not None:
+        people = people_from_keypoints3d(keypoints3d, frames)
+        if calibration is not None:
+            from ..io.calibration import read_calibration
+            people.cameras = read_calibration(calibration)
+    else:
+        raise ValueError("give --detections (with --calibration) or --keypoints3d")
+    if not len(people):
+        raise ValueError("the input has no frames to fit")
+    out.mkdir(parents=True, exist_ok=True)
+    if tri_summary is not None:
+        write_json(out / "triangulation.json", tri_summary, "capture_triangulation")
+    summary = fit_capture(model, people, out, opts, run_info={"inputs": inputs})
+    if tri_summary is not None:
+        summary["triangulation"] = tri_summary
+    summary["seconds_total"] = time.perf_counter() - t0
+    if videos and overlays > 0 and people.cameras:
+        summary["overlays"] = draw_overlays(model, people, out, videos, overlays)
+    write_json(out / "summary.json", summary, "capture_summary")
+    return summary
+
+
+def draw_overlays(model: FrankModel, people: PeopleFrames, out: Path, videos: str, count: int) -> list[str]:
+    """Fitted meshes and keypoints over `count` evenly spaced frames of every camera's video."""
+    from .overlay import draw_keypoints, draw_mesh, read_video_frame, write_image
+    cams = {c.name: c for c in people.cameras}
+    files = match_videos(videos, list(cams))
+    ids = people.frame_ids()
+    picks = [ids[int(round(i))] for i in np.linspace(0, len(ids) - 1, min(count, len(ids)))]
+    written = []
+    for frame in dict.fromkeys(picks):
+        fits = []
+        for pf in people.frames[frame]:
+            path = out / "fits" / f"{frame_name(frame)}_p{pf.person}.json"
+            if not path.exists():
+                continue
+            data = json.loads(path.read_text(encoding="utf-8"))
+            x = model.zero_params()
+            for b in model.blocks:
+                x[model.block(b["name"])] = data["parameters"][b["name"]]
+            fitted = {c: np.asarray(k["fitted"]) for c, k in data["keypoints"].items()}
+            fits.append((pf, model.forward(x), fitted))
+        if not fits:
+            continue
+        for cam_name, video in files.items():
+            cam = cams[cam_name]
+            image = read_video_frame(video, frame)
+            w, h = image.shape[1], image.shape[0]
+            # Encoders pad or crop a few pixels (1088 vs 1080 here); more than that is another image.
+            if abs(w - cam.size[0]) > 0.02 * cam.size[0] or abs(h - cam.size[1]) > 0.02 * cam.size[1]:
+                raise ValueError(f"{video}: frames are {w}x{h} but camera {cam_name} is calibrated for "
+                                 f"{cam.size[0]}x{cam.size[1]}")
+            for pf, verts, fitted in fits:
+                image = draw_mesh(image, cam, verts, model.faces)
+                image = draw_keypoints(image, cam, fitted, pf.detections.get(cam_name))
+            path = out / "overlays" / f"{frame_name(frame)}_{cam_name}.png"
+            write_image(path, image)
+            written.append(str(path.relative_to(out)))
+    return written

@@ -1,0 +1,158 @@
+"""`totalcapture fit` on whole captures: synthetic cameras with known people (exact checks), the
+real Pose2Sim and caliscope captures (the issue's figures), resuming, and bad input."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from totalcapture.cli import main as cli_main
+
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
+P2S = REAL / "pose2sim_balancing"
+CALISCOPE = REAL / "caliscope_4cam"
+
+
+@pytest.fixture(scope="module")
+def frank(real_models):
+    from totalcapture.model.builder.build import build_models
+    from totalcapture.model.frank_model import FrankModel
+    return FrankModel.load(build_models(progress=False)["frank"])
+
+
+def _write_openpose(root: Path, det, layout_size: int) -> None:
+    """A DetectionSequence as OpenPose JSON files, a folder per camera (the real on-disk format)."""
+    for frame, views in det.frames.items():
+        for cam, people in views.items():
+            out = []
+            for p in people:
+                a = np.nan_to_num(p.keypoints["body25b"], nan=0.0)
+                out.append({"person_id": [-1], "pose_keypoints_2d": a.reshape(-1).tolist(),
+                            "hand_left_keypoints_2d": [], "hand_right_keypoints_2d": [], "face_keypoints_2d": []})
+            folder = root / f"{cam}_json"
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / f"{cam}.{frame:04d}.json").write_text(json.dumps({"version": 1.3, "people": out}))
+
+
+@pytest.fixture(scope="module")
+def synthetic_capture(frank, tmp_path_factory):
+    """Six cameras around one person moving over 4 frames; detections are exact projections."""
+    from totalcapture.io.calibration import write_calibration_json
+    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress as reg
+    from totalcapture.synthetic.camera_rig import camera_ring, detect
+    from totalcapture.synthetic.frames import make_frame
+    root = tmp_path_factory.mktemp("capture")
+    cams = camera_ring(6, radius=3.0, height=0.5, target=(0.0, 0.0, 0.0), size=(1280, 960), focal=900.0)
+    write_calibration_json(root / "calibration.json", cams)
+    regs = keypoint_regressors(frank)
+    base = make_frame(frank, 3, ["body25b"])
+    truth = {}
+    for f in range(4):
+        x = base.params.copy()
+        x[frank.block("translation")] += [0.03 * f, 0.0, 0.0]
+        truth[f] = reg(regs["body25b"], frank.forward(x))
+    det = detect(cams, {f: [{"body25b": X}] for f, X in truth.items()})
+    _write_openpose(root / "pose", det, 25)
+    return root, cams, truth
+
+
+def test_synthetic_capture_end_to_end(frank, synthetic_capture, tmp_path):
+    root, cams, truth = synthetic_capture
+    out = tmp_path / "out"
+    rc = cli_main(["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+                   "--layout", "body25b", "--out", str(out), "--model", str(frank.metadata["path"]), "--quiet"])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == 4 and summary["fits"] == 4 and summary["failed"] == 0
+    tri = json.loads((out / "triangulation.json").read_text())
+    assert tri["reprojection_median_px"] < 0.5          # exact projections triangulate exactly
+    assert tri["excluded_cameras"] == []
+    # The model generated these keypoints, so it explains every view to a few pixels.
+    assert summary["reprojection_median_px"] < 4.0
+    assert set(summary["reprojection_per_camera_median_px"]) == {c.name for c in cams}
+    for f in range(4):
+        fit = json.loads((out / "fits" / f"{f:06d}_p0.json").read_text())
+        fitted = np.asarray(fit["keypoints"]["body25b"]["fitted"])
+        assert np.linalg.norm(fitted - truth[f], axis=1).mean() < 0.006
+        assert (out / "meshes" / f"{f:06d}_p0.ply").stat().st_size > 100_000
+        assert fit["capture"]["warm_start"] == (f > 0)
+    # Every file written validates against its schema.
+    from totalcapture.schemas import validate
+    validate(json.loads((out / "run.json").read_text()), "capture_run", "run.json")
+    validate(tri, "capture_triangulation", "triangulation.json")
+    for p in (out / "frames").glob("*.json"):
+        validate(json.loads(p.read_text()), "capture_frame", str(p))
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_resume_skips_finished_frames(frank, synthetic_capture, tmp_path):
+    root, _, _ = synthetic_capture
+    out = tmp_path / "out"
+    args = ["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+            "--layout", "body25b", "--out", str(out), "--model", str(frank.metadata["path"]), "--quiet", "--no-meshes"]
+    assert cli_main(args + ["--frames", "0:2"]) == 0            # an "interrupted" run: half the frames
+    first = (out / "fits" / "000000_p0.json").read_bytes()
+    (out / "frames" / "000001.json").unlink()                     # frame 1 died before its summary
+    assert cli_main(args) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["frames_resumed"] == 1 and s["fits"] == 4            # frame 0 kept; 1, 2, 3 fitted
+    assert (out / "fits" / "000000_p0.json").read_bytes() == first
+    fit2 = json.loads((out / "fits" / "000002_p0.json").read_text())
+    assert fit2["capture"]["warm_start"]                          # warm from the re-fitted frame 1
+
+
+def test_bad_capture_input_is_named(frank, synthetic_capture, tmp_path, capsys):
+    root, _, _ = synthetic_capture
+    model = ["--model", str(frank.metadata["path"]), "--quiet"]
+    assert cli_main(["fit", "--detections", str(root / "pose"), "--out", str(tmp_path / "o")] + model) == 1
+    assert "--detections needs --calibration" in capsys.readouterr().err
+    assert cli_main(["fit", "--calibration", str(root / "calibration.json"), "--detections",
+                     str(tmp_path / "nowhere"), "--out", str(tmp_path / "o")] + model) == 1
+    assert "nowhere" in capsys.readouterr().err
+    assert cli_main(["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+                     "--layout", "body25b", "--frames", "50:60", "--out", str(tmp_path / "o")] + model) == 1
+    assert "--frames" in capsys.readouterr().err
+    assert cli_main(["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+                     "--layout", "body25b", "--exclude-camera", "camX", "--out", str(tmp_path / "o")] + model) == 1
+    assert "camX" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not P2S.is_dir(), reason=f"real data not here: {P2S} (CI has ../shared/data/real)")
+def test_pose2sim_capture(frank, tmp_path):
+    """The issue's figures on the real Pose2Sim capture (all 100 frames, overlays of 2 frames)."""
+    out = tmp_path / "p2s"
+    rc = cli_main(["fit", "--calibration", str(P2S / "Calib_qualisys.toml"), "--detections", str(P2S / "pose"),
+                   "--layout", "body25b", "--videos", str(P2S / "videos"), "--overlays", "2", "--no-meshes",
+                   "--out", str(out), "--model", str(frank.metadata["path"]), "--quiet"])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    tri = s["triangulation"]
+    assert tri["frames"] == 100 and tri["reprojection_median_px"] <= 8.0
+    # Every frame has the participant fitted (a second person in the back of two views too).
+    fitted_frames = set()
+    for p in (out / "frames").glob("*.json"):
+        rec = json.loads(p.read_text())
+        if any(q["status"] == "fitted" for q in rec["people"]):
+            fitted_frames.add(rec["frame"])
+    assert len(fitted_frames) == 100
+    assert s["reprojection_median_px"] <= 15.0
+    assert len(s["overlays"]) == 8 and all((out / o).stat().st_size > 100_000 for o in s["overlays"])
+
+
+@pytest.mark.skipif(not CALISCOPE.is_dir(), reason=f"real data not here: {CALISCOPE} (CI has ../shared/data/real)")
+def test_caliscope_capture_body_and_hands(frank, tmp_path):
+    out = tmp_path / "cal"
+    rc = cli_main(["fit", "--calibration", str(CALISCOPE / "config.toml"), "--detections",
+                   str(CALISCOPE / "recordings/recording_1/HOLISTIC/xy_HOLISTIC.csv"), "--frames", "0:20",
+                   "--no-meshes", "--out", str(out), "--model", str(frank.metadata["path"]), "--quiet"])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["fits"] == 20 and s["failed"] == 0
+    rec = json.loads((out / "frames" / "000010.json").read_text())
+    person = rec["people"][0]
+    assert {"mediapipe33", "hand21_left", "hand21_right"} <= set(person["keypoint_residual_mm"])
+    assert person["ignored_conventions"] == ["mediapipe_face_mesh"]
+    # Webcam MediaPipe detections: caliscope's own points reproject at ~17 px; the fit is no worse.
+    assert s["reprojection_median_px"] <= 25.0
