@@ -156,3 +156,52 @@ def test_caliscope_capture_body_and_hands(frank, tmp_path):
     assert person["ignored_conventions"] == ["mediapipe_face_mesh"]
     # Webcam MediaPipe detections: caliscope's own points reproject at ~17 px; the fit is no worse.
     assert s["reprojection_median_px"] <= 25.0
+
+
+@pytest.mark.skipif(not P2S.is_dir(), reason=f"real data not here: {P2S} (CI has ../shared/data/real)")
+def test_pose2sim_faulty_camera_and_missing_frames():
+    """One camera's rotation off by 5 degrees is flagged and left out without spoiling the others;
+    frames missing in one camera are handled. Agreement with Pose2Sim's own triangulation (TRC)
+    is the yardstick."""
+    from totalcapture.io.calibration import read_calibration
+    from totalcapture.io.detections_openpose import read_openpose_sequence
+    from totalcapture.io.trc_file import pose2sim_trc_keypoints, read_trc
+    from totalcapture.synthetic.camera_rig import rotate_camera
+    from totalcapture.triangulation import triangulate_sequence
+    cams = read_calibration(P2S / "Calib_qualisys.toml")
+    det = read_openpose_sequence(P2S / "pose", layout="body25b", cameras=[c.name for c in cams])
+    ref = pose2sim_trc_keypoints(read_trc(next((P2S / "pose-3d").glob("*.trc"))))
+
+    def vs_trc(result) -> float:
+        d = []
+        for f, people in ref.items():
+            p = result.person(f, 0)
+            if p is None:
+                continue
+            a, b = p.keypoints["body25b"], people[0]["body25b"]
+            ok = np.isfinite(a[:, 0]) & np.isfinite(b[:, 0])
+            d.append(np.linalg.norm(a[ok, :3] - b[ok, :3], axis=1))
+        return float(np.concatenate(d).mean())
+
+    good = triangulate_sequence(cams, det)
+    assert good.excluded_cameras == []
+    base = vs_trc(good)
+    assert base <= 0.020
+    bad = [rotate_camera(c, 5.0) if c.name == "cam_02" else c for c in cams]
+    off = triangulate_sequence(bad, det)
+    assert off.excluded_cameras == ["cam_02"]
+    # As good as if the bad camera had never been there.
+    from totalcapture.cameras import DetectionSequence
+    three = [c for c in cams if c.name != "cam_02"]
+    det3 = DetectionSequence([c.name for c in three],
+                             {f: {c: v for c, v in views.items() if c != "cam_02"} for f, views in det.frames.items()})
+    without = triangulate_sequence(three, det3)
+    diffs = [np.nanmax(np.abs(off.person(f, 0).keypoints["body25b"] - without.person(f, 0).keypoints["body25b"]))
+             for f in range(100) if off.person(f, 0) is not None and without.person(f, 0) is not None]
+    assert len(diffs) >= 95 and np.nanmedian(diffs) < 1e-3
+    # cam_03 lost frames 10..29: those frames come from three cameras, the rest from four.
+    for f in range(10, 30):
+        det.frames[f].pop("cam_03")
+    gaps = triangulate_sequence(cams, det)
+    assert all(gaps.person(f, 0) is not None for f in range(100))
+    assert vs_trc(gaps) <= 0.020
