@@ -205,3 +205,53 @@ def test_pose2sim_faulty_camera_and_missing_frames():
     gaps = triangulate_sequence(cams, det)
     assert all(gaps.person(f, 0) is not None for f in range(100))
     assert vs_trc(gaps) <= 0.020
+
+
+def test_panoptic_3d_capture_two_people(frank, tmp_path):
+    """A Panoptic-layout sequence (files written here from two model people, centimetres) gives one
+    fit per person and frame, each close to its own person."""
+    from totalcapture.io.keypoints3d_panoptic import body_path, face_path, hand_path
+    from totalcapture.synthetic.frames import make_frame
+    seq = tmp_path / "seq"
+    convs = ["coco19", "hand21_left", "hand21_right", "face70"]
+    people = {}
+    for pid, seed in ((2, 5), (7, 6)):
+        f = make_frame(frank, seed, convs)
+        shift = np.array([1.2 * (pid == 7), 0.0, 0.0])
+        people[pid] = {c: f.clean[c] + shift for c in convs}
+    for frame in (100, 101):
+        def cm(a):
+            return [float(v) for v in (a * 100).reshape(-1)]
+        bodies = [{"id": pid, "joints19": cm(np.column_stack([kp["coco19"], np.full(19, 0.8) / 100]))}
+                  for pid, kp in people.items()]
+        hands = [{"id": pid, "left_hand": {"landmarks": cm(kp["hand21_left"]), "averageScore": [0.7] * 21},
+                  "right_hand": {"landmarks": cm(kp["hand21_right"]), "averageScore": [0.7] * 21}}
+                 for pid, kp in people.items()]
+        faces = [{"id": pid, "face70": {"landmarks": cm(kp["face70"]), "averageScore": [0.7] * 70}}
+                 for pid, kp in people.items()]
+        for path, data in ((body_path(seq, frame), {"bodies": bodies}), (hand_path(seq, frame), {"people": hands}),
+                           (face_path(seq, frame), {"people": faces})):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(data))
+    out = tmp_path / "out"
+    assert cli_main(["fit", "--keypoints3d", str(seq), "--out", str(out), "--no-meshes", "--quiet",
+                     "--model", str(frank.metadata["path"])]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["frames"] == 2 and s["fits"] == 4 and s["failed"] == 0
+    for frame in (100, 101):
+        for pid, kp in people.items():
+            fit = json.loads((out / "fits" / f"{frame:06d}_p{pid}.json").read_text())
+            err = np.linalg.norm(np.asarray(fit["keypoints"]["coco19"]["fitted"]) - kp["coco19"], axis=1)
+            assert err.mean() < 0.01
+
+
+@pytest.mark.skipif(not P2S.is_dir(), reason=f"real data not here: {P2S} (CI has ../shared/data/real)")
+def test_trc_capture(frank, tmp_path):
+    out = tmp_path / "trc"
+    trc = next((P2S / "pose-3d").glob("*.trc"))
+    assert cli_main(["fit", "--keypoints3d", str(trc), "--frames", "0:5", "--out", str(out), "--quiet",
+                     "--model", str(frank.metadata["path"])]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["fits"] == 5 and s["failed"] == 0
+    rec = json.loads((out / "frames" / "000003.json").read_text())
+    assert rec["people"][0]["keypoint_residual_mm"]["body25b"] < 40.0   # real markers vs our definitions
