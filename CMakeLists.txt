@@ -52,12 +52,12 @@ file(GLOB TC_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/model/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/io/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/costs/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/pointcloud/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/solver/*.cpp)
 add_library(tc_core STATIC ${TC_CORE_SOURCES})
 target_include_directories(tc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
 set_target_properties(tc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-# Ceres and FLANN are not used by the core yet; they are linked so that
-# later code can use them (unused ones are dropped at link time, below).
+# Ceres: the per-frame solver; FLANN: the point cloud kd-tree (cpp/pointcloud).
 target_link_libraries(tc_core
   PUBLIC Eigen3::Eigen Ceres::ceres PkgConfig::FLANN Threads::Threads
   PRIVATE nlohmann_json::nlohmann_json tc_compile_options)

@@ -11,6 +11,7 @@
 #include "bindings/numpy_input.h"
 #include "model/frank_model.h"
 #include "solver/frank_fit.h"
+#include "solver/icp_fit.h"
 
 namespace py = pybind11;
 
@@ -151,6 +152,91 @@ FrankFitOptions fit_options(const py::dict& d) {
   return o;
 }
 
+IcpOptions icp_options(const py::dict& d) {
+  IcpOptions o;
+  static const char* known[] = {"searches", "lm_iterations", "start_distance_m", "end_distance_m",
+                                "max_normal_angle_deg", "reject_boundary", "max_model_points", "sigma_m", "loss",
+                                "loss_scale_sigmas", "part_weights", "stop_parameter_change", "normal_neighbours",
+                                "boundary_ratio", "body_only"};
+  for (auto item : d) {
+    const std::string k = item.first.cast<std::string>();
+    bool ok = false;
+    for (const char* n : known) ok = ok || k == n;
+    if (!ok) throw py::value_error("icp options: unknown option \"" + k + "\"");
+  }
+  o.searches = get_or(d, "searches", o.searches);
+  o.lm_iterations = get_or(d, "lm_iterations", o.lm_iterations);
+  o.start_distance_m = get_or(d, "start_distance_m", o.start_distance_m);
+  o.end_distance_m = get_or(d, "end_distance_m", o.end_distance_m);
+  o.max_normal_angle_deg = get_or(d, "max_normal_angle_deg", o.max_normal_angle_deg);
+  o.reject_boundary = get_or(d, "reject_boundary", o.reject_boundary);
+  o.max_model_points = get_or(d, "max_model_points", o.max_model_points);
+  o.sigma_m = get_or(d, "sigma_m", o.sigma_m);
+  o.loss_scale_sigmas = get_or(d, "loss_scale_sigmas", o.loss_scale_sigmas);
+  o.stop_parameter_change = get_or(d, "stop_parameter_change", o.stop_parameter_change);
+  o.body_only = get_or(d, "body_only", o.body_only);
+  o.normals.neighbours = get_or(d, "normal_neighbours", o.normals.neighbours);
+  o.normals.boundary_ratio = get_or(d, "boundary_ratio", o.normals.boundary_ratio);
+  if (d.contains("loss")) o.loss = robust_loss_from_name(d["loss"].cast<std::string>());
+  if (d.contains("part_weights")) {
+    const auto w = d["part_weights"].cast<std::vector<double>>();
+    if (w.size() != o.part_weights.size()) throw py::value_error("icp options: part_weights: expected 4 (body, face, left hand, right hand)");
+    for (std::size_t i = 0; i < w.size(); ++i) o.part_weights[i] = w[i];
+  }
+  return o;
+}
+
+PointCloud point_cloud(const py::dict& d) {
+  PointCloud c;
+  const Float64Array pts = to_float64(d["points"], "cloud.points");
+  if (pts.ndim() != 2 || pts.shape(1) != 3) throw py::value_error("cloud.points: expected (N, 3), got " + shape_text(pts));
+  const py::ssize_t n = pts.shape(0);
+  c.points = Eigen::Map<const RowMatrixX3d>(pts.data(), n, 3);
+  if (d.contains("normals") && !d["normals"].is_none()) {
+    const Float64Array nr = to_float64(d["normals"], "cloud.normals");
+    require_shape(nr, {n, 3}, "cloud.normals");
+    c.normals = Eigen::Map<const RowMatrixX3d>(nr.data(), n, 3);
+  }
+  if (d.contains("sensor_centres") && !d["sensor_centres"].is_none()) {
+    const Float64Array sc = to_float64(d["sensor_centres"], "cloud.sensor_centres");
+    if (sc.ndim() != 2 || sc.shape(1) != 3) throw py::value_error("cloud.sensor_centres: expected (S, 3), got " + shape_text(sc));
+    for (py::ssize_t i = 0; i < sc.shape(0); ++i) c.sensor_centres.emplace_back(sc.data()[3 * i], sc.data()[3 * i + 1], sc.data()[3 * i + 2]);
+  }
+  if (d.contains("sensor_index") && !d["sensor_index"].is_none()) {
+    const Int32Array si = to_int32(d["sensor_index"], "cloud.sensor_index");
+    require_shape(si, {n}, "cloud.sensor_index");
+    c.sensor_of_point.assign(si.data(), si.data() + n);
+  }
+  try {
+    c.check();
+  } catch (const std::invalid_argument& e) {
+    throw py::value_error(e.what());
+  }
+  return c;
+}
+
+py::dict icp_report_dict(const IcpReport& r) {
+  py::dict d;
+  d["applied"] = r.applied;
+  d["skipped_reason"] = r.skipped_reason;
+  d["kd_tree_seconds"] = r.kd_tree_seconds;
+  d["normals_computed"] = r.normals_computed;
+  d["query_seconds"] = r.query_seconds;
+  d["solve_seconds"] = r.solve_seconds;
+  py::list searches;
+  for (const IcpSearchReport& s : r.searches) {
+    py::dict e;
+    e["threshold_m"] = s.threshold_m;
+    e["candidates"] = s.candidates;
+    e["pairs"] = s.pairs;
+    e["mean_distance_m"] = s.mean_distance_m;
+    e["iterations"] = s.iterations;
+    searches.append(e);
+  }
+  d["searches"] = searches;
+  return d;
+}
+
 py::dict result_dict(const FrameResult& r) {
   py::dict out;
   out["params"] = py::array_t<double>(r.params.size(), r.params.data());
@@ -231,20 +317,33 @@ void bind_frank_model(py::module_& m) {
         return py::make_tuple(out, jac);
       }, py::arg("params"), py::arg("point_ids") = py::none(),
          "As forward(), and d positions / d params, (n, 3, P).")
-      .def("fit", [](std::shared_ptr<FrankModel> self, py::list sets, py::handle initial, py::dict options) {
+      .def("fit", [](std::shared_ptr<FrankModel> self, py::list sets, py::handle initial, py::dict options,
+                     py::object cloud, py::dict icp) {
         std::vector<FrankKeypointSet> ks;
         for (auto item : sets) ks.push_back(keypoint_set(item.cast<py::dict>(), self->num_points()));
         const Float64Array init = param_vector(*self, initial);
         const Eigen::VectorXd x0 = Eigen::Map<const Eigen::VectorXd>(init.data(), init.size());
         const FrankFitOptions o = fit_options(options);
+        const bool with_cloud = !cloud.is_none();
+        PointCloud pc;
+        IcpOptions io;
+        if (with_cloud) {
+          pc = point_cloud(cloud.cast<py::dict>());
+          io = icp_options(icp);
+        }
         FrameResult r;
+        IcpReport report;
         {
           py::gil_scoped_release release;
-          r = fit_frank(self, ks, x0, o);
+          r = with_cloud ? fit_frank_icp(self, ks, x0, o, pc, io, &report) : fit_frank(self, ks, x0, o);
         }
-        return result_dict(r);
+        py::dict out = result_dict(r);
+        if (with_cloud) out["icp"] = icp_report_dict(report);
+        return out;
       }, py::arg("keypoint_sets"), py::arg("initial"), py::arg("options") = py::dict(),
-         "Fit one frame (see totalcapture.fit_frame). Raises FitError when the body cannot be placed.");
+         py::arg("cloud") = py::none(), py::arg("icp") = py::dict(),
+         "Fit one frame (see totalcapture.fit_frame); with `cloud` ({points, normals?, sensor_centres?, "
+         "sensor_index?}) the keypoint fit is followed by ICP. Raises FitError when the body cannot be placed.");
 }
 
 }  // namespace tc::bindings

@@ -108,6 +108,13 @@ FrankModel read_frank(const std::string& path) {
                                  sb.num_elements(), path);
     for (std::size_t i = 0; i < sb.i32.size(); ++i) frank.seams.push_back({p, sb.i32[i], sp.i32[i]});
   }
+  {
+    // Unified triangles: the ICP needs posed vertex normals.
+    const StoredArray& f = need(container, "faces", ArrayDType::kInt32, -1, path);
+    if (f.num_elements() % 3 != 0) fail(path, "faces", "expected (F, 3) triangles");
+    frank.faces.resize(f.num_elements() / 3, 3);
+    for (std::int64_t i = 0; i < f.num_elements(); ++i) frank.faces.data()[i] = f.i32[i];
+  }
   frank.blend_indptr = need(container, "blend_indptr", ArrayDType::kInt32, -1, path).i32;
   frank.blend_sources = need(container, "blend_sources", ArrayDType::kInt32, -1, path).i32;
   frank.blend_weights = need(container, "blend_weights", ArrayDType::kFloat64,

@@ -74,6 +74,9 @@ void FrankModel::finalize() {
       throw std::invalid_argument("blend_sources: source index out of range");
     }
   }
+  if (faces.size() > 0 && (faces.minCoeff() < 0 || faces.maxCoeff() >= nu)) {
+    throw std::invalid_argument("faces: vertex index outside the unified mesh");
+  }
   for (const Seam& s : seams) {
     if (s.part < 1 || s.part >= kNumParts || s.body_vertex < 0 || s.body_vertex >= parts[kBody].num_vertices() ||
         s.part_vertex < 0 || s.part_vertex >= parts[s.part].num_vertices()) {

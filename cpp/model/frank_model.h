@@ -51,6 +51,7 @@ class FrankModel : public SkinnedPoints {
   std::array<PartAttachment, kNumParts> attachments;  // [0] unused (the body)
   // C as CSR over unified vertices; sources index the stacked part vertices.
   std::vector<std::int32_t> blend_indptr, blend_sources;
+  RowMatrixX3i faces;  // (F, 3) triangles over unified vertices
   std::vector<double> blend_weights;
   std::vector<ParameterBlock> parameter_blocks;
   // Seam correspondences: body vertex i and vertex j of part p are one point.

@@ -217,6 +217,12 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     if (cost->num_residuals() == 0) continue;
     terms.push_back(Term{st.name, cost, cost->active_blocks(), nullptr});
   }
+  for (const PlaneTerm& pt : frame.planes) {
+    claim(pt.name);
+    auto cost = std::make_shared<PointToPlaneErrorFunction>(model_, pt.pairs, pt.loss, pt.loss_scale);
+    if (cost->num_residuals() == 0) continue;
+    terms.push_back(Term{pt.name, cost, cost->active_blocks(), nullptr});
+  }
   for (const PriorTerm& pt : frame.priors) {
     claim(pt.name);
     if (!pt.cost) throw std::invalid_argument("prior '" + pt.name + "': no cost function");
@@ -369,6 +375,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
   }
   for (const SeamTerm& st : frame.seams) {
     if (!result.term_costs.count(st.name)) result.term_costs[st.name] = 0.0;
+  }
+  for (const PlaneTerm& pt : frame.planes) {
+    if (!result.term_costs.count(pt.name)) result.term_costs[pt.name] = 0.0;
   }
   result.total_seconds = seconds_since(start);
   return result;

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "costs/keypoint_error_function.h"
+#include "costs/point_to_plane_error_function.h"
 #include "costs/seam_error_function.h"
 #include "model/skinned_points.h"
 
@@ -55,10 +56,19 @@ struct PriorTerm {
   std::shared_ptr<ceres::CostFunction> cost;
 };
 
+/// Point-to-plane pairs (ICP correspondences of one search).
+struct PlaneTerm {
+  std::string name;
+  std::vector<PlanePair> pairs;
+  RobustLoss loss = RobustLoss::kNone;
+  double loss_scale = 1.0;
+};
+
 struct FrameTerms {
   std::vector<KeypointTerm> keypoints;
   std::vector<SeamTerm> seams;
   std::vector<PriorTerm> priors;
+  std::vector<PlaneTerm> planes;
 };
 
 struct SolverStage {

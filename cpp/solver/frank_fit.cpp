@@ -25,9 +25,10 @@ std::shared_ptr<ceres::CostFunction> pull(int size, double sigma) {
 
 }  // namespace
 
-FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
-                      const Eigen::VectorXd& initial, const FrankFitOptions& o) {
-  FrameTerms terms;
+FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
+                                 const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& o) {
+  FrankProblem problem;
+  FrameTerms& terms = problem.terms;
   std::string rigid_term;
   std::vector<int> rigid_keypoints;
   std::vector<std::string> limb_terms;  // hands and face: left out of the body stage
@@ -128,7 +129,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
                           std::make_shared<ExpressionPriorErrorFunction>(block_size("expression"), 1.0 / o.expression_sigma,
                                                                          o.expression_bound_weight, 0.0, 1.0)});
 
-  SolverOptions so;
+  SolverOptions& so = problem.solver;
   so.num_threads = o.num_threads;
   so.linear_solver = o.linear_solver;
   so.log_progress = o.log_progress;
@@ -214,10 +215,16 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   so.stages = {rigid, body};
   if (o.parts_iterations > 0) so.stages.push_back(parts);
   so.stages.push_back(all);
+  return problem;
+}
+
+FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
+                      const Eigen::VectorXd& initial, const FrankFitOptions& o) {
+  const FrankProblem problem = build_frank_problem(model, sets, o);
   Eigen::VectorXd start = initial;
   if (!o.warm_start && o.closed_form_start) closed_form_start(*model, sets, &start);
   FrameSolver solver(model);
-  return solver.solve(terms, start, so);
+  return solver.solve(problem.terms, start, problem.solver);
 }
 
 }  // namespace tc

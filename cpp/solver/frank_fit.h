@@ -58,6 +58,15 @@ struct FrankFitOptions {
   std::vector<std::pair<std::string, std::vector<JointLimit>>> limits;
 };
 
+/// Frank's terms (keypoints, seams, priors) and stages (rigid, body, [parts,]
+/// all) for these keypoints; the last stage is the full refinement.
+struct FrankProblem {
+  FrameTerms terms;
+  SolverOptions solver;
+};
+FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
+                                 const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options);
+
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                       const Eigen::VectorXd& initial, const FrankFitOptions& options);
 

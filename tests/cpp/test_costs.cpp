@@ -4,6 +4,8 @@
 // ceres::CostFunction::Evaluate.
 #include <ceres/cost_function.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -15,6 +17,7 @@
 #include "costs/expression_prior_error_function.h"
 #include "costs/identity_prior_error_function.h"
 #include "costs/keypoint_error_function.h"
+#include "costs/point_to_plane_error_function.h"
 #include "costs/pose_prior_error_function.h"
 #include "costs/seam_error_function.h"
 #include "model/lbs_skinned_points.h"
@@ -292,6 +295,40 @@ TC_TEST(seam_jacobian_and_gaps) {
     TC_CHECK_NEAR(n, std::sqrt(4.0 * pairs[s].weight) * gaps[s], 1e-14);
   }
   TC_CHECK_THROWS(tc::SeamErrorFunction(points, {{0, 150, 1.0}}), std::invalid_argument, "points");
+}
+
+TC_TEST(point_to_plane_jacobian_values_and_robust_loss) {
+  const auto points = make_points(small_model());
+  std::mt19937 rng(8);
+  const Eigen::VectorXd x = tc_test::random_parameters(points->model(), 0.4, rng).to_vector();
+  std::vector<double> pos(3 * 3);
+  points->evaluate(x.data(), {5, 60, 120}, pos.data(), nullptr);
+  std::vector<tc::PlanePair> pairs;
+  const Eigen::Vector3d normals[3] = {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 2, 2).normalized(),
+                                      Eigen::Vector3d(-3, 0, 4).normalized()};
+  const int ids[3] = {5, 60, 120};
+  const double offsets[3] = {0.01, -0.03, 0.2};  // signed distances along the normal
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Vector3d p(pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]);
+    // The target sits `offset` behind p along n, moved within its plane (which must not matter).
+    const Eigen::Vector3d tangent = normals[i].unitOrthogonal();
+    pairs.push_back({ids[i], p - offsets[i] * normals[i] + 0.05 * tangent, normals[i], 4.0});
+  }
+  const tc::PointToPlaneErrorFunction plain(points, pairs);
+  const std::vector<double> r = residuals_at(plain, split(*points, x));
+  for (int i = 0; i < 3; ++i) TC_CHECK_NEAR(r[i], 2.0 * offsets[i], 1e-12);
+  const std::vector<double> d = plain.distances(x.data());
+  for (int i = 0; i < 3; ++i) TC_CHECK_NEAR(d[i], std::abs(offsets[i]), 1e-12);
+  TC_CHECK_LE(jacobian_error(plain, split(*points, x), 1e-6), 1e-7);
+  // Cauchy at 2 cm: the 20 cm outlier's residual is cut down, the Jacobian still exact.
+  const tc::PointToPlaneErrorFunction robust(points, pairs, tc::RobustLoss::kCauchy, 0.02);
+  const std::vector<double> rr = residuals_at(robust, split(*points, x));
+  TC_CHECK_LE(std::abs(rr[2]), 0.5 * std::abs(r[2]));
+  TC_CHECK_LE(jacobian_error(robust, split(*points, x), 1e-6), 1e-6);
+  TC_CHECK_THROWS(tc::PointToPlaneErrorFunction(points, {{0, Eigen::Vector3d::Zero(), Eigen::Vector3d(0, 0, 2), 1.0}}),
+                  std::invalid_argument, "unit");
+  TC_CHECK_THROWS(tc::PointToPlaneErrorFunction(points, {{150, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 1.0}}),
+                  std::invalid_argument, "points");
 }
 
 TC_TEST(priors_values_and_jacobians) {

@@ -13,6 +13,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 from ..model.frank_model import FrankModel
+from .icp_input import IcpOptions, prepare_cloud
 from .model_keypoints import keypoint_regressors, regress
 
 
@@ -51,6 +52,7 @@ class FitOptions:
     num_threads: int = 1
     log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)
     linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
+    icp: IcpOptions = field(default_factory=IcpOptions)   # used when fit_frame gets a cloud
 
 
 @dataclass
@@ -64,6 +66,8 @@ class FitResult:
     iterations: dict[str, int]              # per solver stage
     seconds: float
     stages: list = field(default_factory=list)
+    icp: Optional[dict] = None              # what ICP did (searches, pairs, timings), with a cloud
+    warnings: list = field(default_factory=list)   # e.g. a cloud that could not be used
 
     def block(self, model: FrankModel, name: str) -> np.ndarray:
         return self.params[model.block(name)]
@@ -101,9 +105,11 @@ def _check_keypoints(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> 
 
 
 def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: Optional[FitOptions] = None,
-              initial: Optional[np.ndarray] = None) -> FitResult:
+              initial: Optional[np.ndarray] = None, cloud=None) -> FitResult:
     """Fit one frame. `initial` (a previous frame's params) makes a warm start when
-    options.warm_start is set; otherwise the fit starts from the rest pose."""
+    options.warm_start is set; otherwise the fit starts from the rest pose. `cloud` (a
+    `PointCloud` or an (N, 3) array, metres) adds ICP after the keypoint stages (options.icp);
+    a cloud that cannot be used leaves the keypoint fit, with a warning in result.warnings."""
     from .. import _core
     opts = options or FitOptions()
     kp = _check_keypoints(model, keypoints)
@@ -122,10 +128,18 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
                      "weights": w, "targets": np.nan_to_num(a[:, :3], nan=0.0),
                      "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]), "torso": info["torso"]})
     o = asdict(opts)
+    o.pop("icp")
     x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
     t0 = time.perf_counter()
+    warnings: list[str] = []
+    core_cloud = None
+    if cloud is not None:
+        core_cloud, warnings, _ = prepare_cloud(cloud, kp, opts.icp)
     try:
-        r = core.fit(sets, x0, o)
+        if core_cloud is None:
+            r = core.fit(sets, x0, o)
+        else:
+            r = core.fit(sets, x0, o, cloud=core_cloud, icp=opts.icp.core_dict())
     except _core.FitError as e:
         raise FitError(f"keypoints: {e}") from None
     params = np.asarray(r["params"])
@@ -137,7 +151,8 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
                      missing={n: int(np.isnan(a[:, 0]).sum()) for n, a in kp.items()},
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
-                     seconds=time.perf_counter() - t0, stages=list(r["stages"]))
+                     seconds=time.perf_counter() - t0, stages=list(r["stages"]),
+                     icp=dict(r["icp"]) if "icp" in r else None, warnings=warnings)
 
 
 def model_keypoints(model: FrankModel, params: np.ndarray, conventions=None) -> dict[str, np.ndarray]:

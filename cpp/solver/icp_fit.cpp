@@ -1,0 +1,211 @@
+#include "solver/icp_fit.h"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <cmath>
+#include <stdexcept>
+
+#include "pointcloud/kd_tree.h"
+
+namespace tc {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+void check(const IcpOptions& o) {
+  if (o.searches < 1) throw std::invalid_argument("icp.searches: must be >= 1");
+  if (o.lm_iterations < 1) throw std::invalid_argument("icp.lm_iterations: must be >= 1");
+  if (!(o.start_distance_m > 0) || !(o.end_distance_m > 0) || o.end_distance_m > o.start_distance_m) {
+    throw std::invalid_argument("icp distances: need 0 < end_distance_m <= start_distance_m");
+  }
+  if (!(o.max_normal_angle_deg > 0 && o.max_normal_angle_deg <= 180)) {
+    throw std::invalid_argument("icp.max_normal_angle_deg: must be in (0, 180]");
+  }
+  if (o.max_model_points < 1) throw std::invalid_argument("icp.max_model_points: must be >= 1");
+  if (!(o.sigma_m > 0)) throw std::invalid_argument("icp.sigma_m: must be > 0");
+  for (double w : o.part_weights) {
+    if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("icp.part_weights: must be finite and >= 0");
+  }
+}
+
+/// Area-weighted vertex normals of the first `n` unified vertices.
+RowMatrixX3d vertex_normals(const RowMatrixX3d& v, const RowMatrixX3i& faces, int n) {
+  RowMatrixX3d normals = RowMatrixX3d::Zero(v.rows(), 3);
+  for (int f = 0; f < faces.rows(); ++f) {
+    const int a = faces(f, 0), b = faces(f, 1), c = faces(f, 2);
+    const Eigen::Vector3d cross = (v.row(b) - v.row(a)).transpose().cross((v.row(c) - v.row(a)).transpose());
+    normals.row(a) += cross.transpose();
+    normals.row(b) += cross.transpose();
+    normals.row(c) += cross.transpose();
+  }
+  for (int i = 0; i < n; ++i) {
+    const double len = normals.row(i).norm();
+    if (len > 0) normals.row(i) /= len;
+  }
+  return normals;
+}
+
+/// The part each unified vertex mostly comes from (its largest blend weight).
+std::vector<int> dominant_part(const FrankModel& m) {
+  std::vector<int> part(m.num_unified(), 0);
+  for (int u = 0; u < m.num_unified(); ++u) {
+    double best = -1.0;
+    for (int k = m.blend_indptr[u]; k < m.blend_indptr[u + 1]; ++k) {
+      if (m.blend_weights[k] <= best) continue;
+      best = m.blend_weights[k];
+      int p = 0;
+      while (p + 1 < FrankModel::kNumParts && m.blend_sources[k] >= m.source_offset(p + 1)) ++p;
+      part[u] = p;
+    }
+  }
+  return part;
+}
+
+}  // namespace
+
+FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
+                          const Eigen::VectorXd& initial, const FrankFitOptions& options,
+                          const PointCloud& cloud, const IcpOptions& icp, IcpReport* report) {
+  check(icp);
+  cloud.check();
+  IcpReport local_report;
+  IcpReport& rep = report != nullptr ? *report : local_report;
+  rep = IcpReport{};
+  FrameResult result = fit_frank(model, sets, initial, options);
+  if (cloud.size() == 0) {
+    rep.skipped_reason = "empty cloud";
+    return result;
+  }
+  const Clock::time_point t_tree = Clock::now();
+  const KdTree tree(cloud.points);
+  rep.kd_tree_seconds = since(t_tree);
+  CloudNormals cloud_normals(cloud, tree, icp.normals);
+  const bool oriented = cloud.has_normals() || !cloud.sensor_centres.empty();
+
+  // Skin vertices only: the eyeballs, teeth and tongue after them never face a sensor unseen.
+  const int skin = model->parts[FrankModel::kBody].num_vertices();
+  std::vector<std::int32_t> skin_ids(skin);
+  for (int i = 0; i < skin; ++i) skin_ids[i] = i;
+  const std::vector<int> part = dominant_part(*model);
+  // Which blocks move each skin vertex, as a bit set (the ICP terms are grouped by it).
+  std::vector<std::uint32_t> signature(skin, 0);
+  for (int i = 0; i < skin; ++i) {
+    for (int b : model->blocks_moving({i})) signature[i] |= 1u << b;
+  }
+  const double cos_max = std::cos(icp.max_normal_angle_deg * M_PI / 180.0);
+
+  FrankFitOptions warm = options;
+  warm.warm_start = true;
+  FrankProblem problem = build_frank_problem(model, sets, warm);
+  SolverStage stage = problem.solver.stages.back();  // the full refinement's free set
+  if (icp.body_only) {
+    stage.free = {BlockRange{"translation"}, BlockRange{"body_pose"}, BlockRange{"body_identity"}};
+    stage.all_free = false;
+  }
+  stage.name = "icp";
+  stage.max_iterations = icp.lm_iterations;
+  stage.cold_start_only = false;
+  problem.solver.stages = {stage};
+  problem.solver.rigid_init.enabled = false;
+  FrameSolver solver(model);
+
+  Eigen::VectorXd params = result.params;
+  std::vector<StageReport> stages = result.stages;
+  RowMatrixX3d posed(model->num_unified(), 3);
+  for (int s = 0; s < icp.searches; ++s) {
+    const double t = icp.searches == 1 ? 1.0 : static_cast<double>(s) / (icp.searches - 1);
+    const double threshold = icp.start_distance_m * std::pow(icp.end_distance_m / icp.start_distance_m, t);
+    IcpSearchReport sr;
+    sr.threshold_m = threshold;
+    const Clock::time_point t_q = Clock::now();
+    std::vector<std::int32_t> all_ids(model->num_unified());
+    for (int i = 0; i < model->num_unified(); ++i) all_ids[i] = i;
+    model->evaluate(params.data(), all_ids, posed.data(), nullptr);
+    const RowMatrixX3d normals = vertex_normals(posed, model->faces, skin);
+    std::vector<std::int32_t> candidates;
+    for (int i = 0; i < skin; ++i) {
+      if (icp.part_weights[part[i]] == 0.0) continue;
+      bool sees = cloud.sensor_centres.empty();
+      for (const Eigen::Vector3d& c : cloud.sensor_centres) {
+        if (normals.row(i).dot(c.transpose() - posed.row(i)) > 0) {
+          sees = true;
+          break;
+        }
+      }
+      if (sees) candidates.push_back(i);
+    }
+    if (static_cast<int>(candidates.size()) > icp.max_model_points) {
+      std::vector<std::int32_t> kept;
+      const double stride = static_cast<double>(candidates.size()) / icp.max_model_points;
+      for (int k = 0; k < icp.max_model_points; ++k) kept.push_back(candidates[static_cast<std::size_t>(k * stride)]);
+      candidates.swap(kept);
+    }
+    sr.candidates = static_cast<int>(candidates.size());
+    RowMatrixX3d queries(candidates.size(), 3);
+    for (std::size_t k = 0; k < candidates.size(); ++k) queries.row(k) = posed.row(candidates[k]);
+    std::vector<int> nn;
+    std::vector<double> d2;
+    tree.knn(queries.data(), static_cast<int>(candidates.size()), 1, &nn, &d2, options.num_threads);
+    // One term per set of blocks that move its vertices, so that the problem stays block
+    // sparse (torso points do not couple the face identity with the fingers).
+    std::map<std::uint32_t, PlaneTerm> terms;
+    int kept = 0;
+    for (std::size_t k = 0; k < candidates.size(); ++k) {
+      const int y = nn[k];
+      if (y < 0 || d2[k] > threshold * threshold) continue;
+      if (icp.reject_boundary && cloud_normals.on_boundary(y)) continue;
+      const Eigen::Vector3d ny = cloud_normals.normal(y);
+      const double c = normals.row(candidates[k]).dot(ny.transpose());
+      if ((oriented ? c : std::abs(c)) < cos_max) continue;
+      const double w = icp.part_weights[part[candidates[k]]] / (icp.sigma_m * icp.sigma_m);
+      PlaneTerm& term = terms[signature[candidates[k]]];
+      term.pairs.push_back(PlanePair{candidates[k], cloud.points.row(y).transpose(), ny, w});
+      ++kept;
+    }
+    problem.terms.planes.clear();
+    for (auto& kv : terms) {
+      kv.second.name = "icp_" + std::to_string(kv.first);
+      kv.second.loss = icp.loss;
+      kv.second.loss_scale = icp.loss_scale_sigmas * icp.sigma_m;
+      problem.terms.planes.push_back(std::move(kv.second));
+    }
+    rep.query_seconds += since(t_q);
+    sr.pairs = kept;
+    if (kept == 0) {
+      rep.searches.push_back(sr);
+      continue;
+    }
+    const Clock::time_point t_s = Clock::now();
+    FrameResult r = solver.solve(problem.terms, params, problem.solver);
+    rep.solve_seconds += since(t_s);
+    const double moved = (r.params - params).cwiseAbs().maxCoeff();
+    params = r.params;
+    for (StageReport st : r.stages) {
+      st.name = "icp" + std::to_string(s);
+      stages.push_back(st);
+      sr.iterations += st.iterations;
+    }
+    double sum = 0.0;
+    for (const PlaneTerm& term : problem.terms.planes) {
+      const PointToPlaneErrorFunction check_cost(model, term.pairs);
+      for (double d : check_cost.distances(params.data())) sum += d;
+    }
+    sr.mean_distance_m = sum / kept;
+    rep.searches.push_back(sr);
+    rep.applied = true;
+    rep.normals_computed = cloud_normals.computed();
+    result = std::move(r);
+    if (t >= 1.0 && moved < icp.stop_parameter_change) break;
+  }
+  if (!rep.applied && rep.skipped_reason.empty()) {
+    rep.skipped_reason = "no model vertex found a cloud point within the distance thresholds";
+  }
+  result.stages = stages;
+  return result;
+}
+
+}  // namespace tc

@@ -1,0 +1,62 @@
+// ICP on top of the keypoint fit (METHOD.md section 3, E_icp): after the
+// keypoint stages, alternate a correspondence search (each visible model
+// vertex to its nearest cloud point, rejected when too far, when the normals
+// disagree or when the point lies on the cloud's boundary) with a few LM
+// steps of keypoints + point-to-plane + seams + priors, under a shrinking
+// distance threshold, until the parameters stop moving. See docs/icp.md.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "pointcloud/normal_estimation.h"
+#include "pointcloud/point_cloud.h"
+#include "solver/frank_fit.h"
+
+namespace tc {
+
+struct IcpOptions {
+  int searches = 6;                  // correspondence searches (outer iterations)
+  int lm_iterations = 6;             // LM iterations after each search
+  double start_distance_m = 0.10;    // rejection threshold of the first search...
+  double end_distance_m = 0.02;      // ...shrinking geometrically to this one
+  double max_normal_angle_deg = 50;  // model vs cloud normal
+  bool reject_boundary = true;       // drop pairs whose cloud point is on a boundary
+  int max_model_points = 2500;       // visible model vertices used per search (even stride)
+  double sigma_m = 0.01;             // a point-to-plane residual of one sigma costs 1/2
+  RobustLoss loss = RobustLoss::kCauchy;
+  double loss_scale_sigmas = 2.0;
+  // Per part (body, face, left hand, right hand): vertices mostly of that part.
+  std::array<double, FrankModel::kNumParts> part_weights{{1.0, 0.0, 0.0, 0.0}};
+  double stop_parameter_change = 1e-4;  // stop when no parameter moves more than this (after the schedule)
+  /// Free during ICP: the body's blocks only (translation, body pose and
+  /// identity; hands and face keep their keypoint fit, and vertices of parts
+  /// whose weight is 0 are not matched), or every block the keypoint fit freed.
+  bool body_only = true;
+  NormalOptions normals;             // for clouds without normals
+};
+
+struct IcpSearchReport {
+  double threshold_m = 0.0;
+  int candidates = 0;   // visible model vertices queried
+  int pairs = 0;        // kept after rejection
+  double mean_distance_m = 0.0;  // |n^T (p - y)| over the pairs after the LM steps
+  int iterations = 0;
+};
+
+struct IcpReport {
+  bool applied = false;
+  std::string skipped_reason;
+  double kd_tree_seconds = 0.0, query_seconds = 0.0, solve_seconds = 0.0;  // query: search, normals, rejection
+  int normals_computed = 0;  // cloud normals estimated (on demand, for matched points only)
+  std::vector<IcpSearchReport> searches;
+};
+
+/// The keypoint fit, then ICP against `cloud`. Throws std::invalid_argument
+/// (bad cloud or options) and FitError (the keypoint fit's).
+FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
+                          const Eigen::VectorXd& initial, const FrankFitOptions& options,
+                          const PointCloud& cloud, const IcpOptions& icp, IcpReport* report);
+
+}  // namespace tc

@@ -1,0 +1,113 @@
+"""ICP after the keypoint fit (fit_frame with a cloud), on a synthetic studio capture of a person
+the model cannot fit exactly (shape outside the basis, clothes): it pulls the surface onto the
+data, clutter and floor do not pull it, and bad clouds leave the keypoint fit with a warning."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from totalcapture.fitting import FitOptions, IcpOptions, fit_frame
+from totalcapture.pointcloud.cloud import PointCloud
+
+ALL = ["body25", "hand21_left", "hand21_right", "face70"]
+SIGMA = {"body25": 0.01, "face70": 0.002}
+
+
+@pytest.fixture(scope="module")
+def frank(real_models):
+    from totalcapture.model.builder.build import build_models
+    from totalcapture.model.frank_model import FrankModel
+    return FrankModel.load(build_models(progress=False)["frank"])
+
+
+@pytest.fixture(scope="module")
+def capture(frank):
+    from totalcapture.assets.source import open_assets
+    from totalcapture.model.builder.asset_context import AssetContext
+    from totalcapture.studio.capture import CaptureOptions, Studio
+    from totalcapture.studio.ground_truth import make_person
+    person = make_person(frank, AssetContext(open_assets()), 2)
+    studio = Studio.default(n_colour=4, colour_scale=0.25, depth_scale=0.5)
+    cap = studio.capture(person, 2, CaptureOptions(colour_images=False, depth_colour=False))
+    rng = np.random.default_rng(7)
+    kp = {}
+    for c in ALL:
+        x = person.keypoints[c]
+        kp[c] = np.concatenate([x + rng.normal(scale=SIGMA.get(c, 0.005), size=x.shape), np.ones((len(x), 1))], axis=1)
+    return person, cap, kp
+
+
+def _person_cloud(cloud: PointCloud) -> PointCloud:
+    from totalcapture.studio.scene import is_person
+    keep = is_person(cloud.labels)
+    return PointCloud(points=cloud.points[keep], sensor_centre=cloud.sensor_centre,
+                      sensor_index=cloud.sensor_index[keep], source="person only")
+
+
+def _data_distance(vertices: np.ndarray, frank, cloud: PointCloud) -> float:
+    """Mean distance from the person's cloud points to the fitted surface (dense surface samples)."""
+    import trimesh
+    mesh = trimesh.Trimesh(vertices, frank.faces, process=False)
+    samples, _ = trimesh.sample.sample_surface(mesh, 200_000, seed=0)
+    d, _ = cKDTree(samples).query(cloud.points[::7])
+    return float(np.mean(d))
+
+
+def test_icp_pulls_the_surface_onto_the_data(frank, capture):
+    person, cap, kp = capture
+    base = fit_frame(frank, kp)
+    fit = fit_frame(frank, kp, cloud=cap.merged)
+    assert fit.icp is not None and fit.icp["applied"] and fit.icp["searches"]
+    assert all(s["pairs"] > 300 for s in fit.icp["searches"])
+    mine = _person_cloud(cap.merged)
+    before, after = _data_distance(base.vertices, frank, mine), _data_distance(fit.vertices, frank, mine)
+    assert after < 0.85 * before                      # closer to what the sensors saw
+    assert fit.icp["searches"][-1]["mean_distance_m"] < 0.006
+    # Keypoints still hold: the body keypoints move by less than their noise.
+    assert np.nanmean(np.linalg.norm(fit.keypoints["body25"] - person.keypoints["body25"], axis=1)) < 0.02
+    assert any(k.startswith("icp_") for k in fit.term_costs)
+
+
+def test_floor_and_clutter_do_not_pull_the_fit(frank, capture):
+    _, cap, kp = capture
+    with_clutter = fit_frame(frank, kp, cloud=cap.merged)
+    person_only = fit_frame(frank, kp, cloud=_person_cloud(cap.merged))
+    assert np.linalg.norm(with_clutter.vertices - person_only.vertices, axis=1).mean() < 0.002
+
+
+def test_bad_clouds_leave_the_keypoint_fit_with_a_warning(frank, capture):
+    _, cap, kp = capture
+    base = fit_frame(frank, kp)
+    cases = {
+        "empty": (np.zeros((0, 3)), "no usable points"),
+        "nan": (np.full((500, 3), np.nan), "no usable points"),
+        "millimetres": (cap.merged.points[::50] * 1000.0, "millimetres"),
+        "far away": (cap.merged.points[::50] + [30.0, 0.0, 0.0], "ICP skipped"),
+    }
+    for name, (pts, message) in cases.items():
+        r = fit_frame(frank, kp, cloud=pts)
+        assert r.icp is None, name
+        assert any(message in w for w in r.warnings), (name, r.warnings)
+        assert np.allclose(r.params, base.params), name        # deterministic keypoint fit, untouched
+    # Some NaN points among good ones: dropped, reported, ICP still runs.
+    pts = cap.merged.points.copy()
+    pts[::10] = np.nan
+    cloud = PointCloud(points=pts, sensor_centre=cap.merged.sensor_centre, sensor_index=cap.merged.sensor_index)
+    r = fit_frame(frank, kp, cloud=cloud)
+    assert r.icp["applied"] and any("NaN" in w for w in r.warnings)
+
+
+def test_huge_clouds_are_subsampled_with_a_warning(frank, capture):
+    _, cap, kp = capture
+    r = fit_frame(frank, kp, FitOptions(icp=IcpOptions(max_cloud_points=20_000, searches=2)), cloud=cap.merged)
+    assert r.icp["applied"]
+    assert any("subsampled" in w for w in r.warnings)
+
+
+def test_icp_options_are_checked(frank, capture):
+    _, cap, kp = capture
+    with pytest.raises(ValueError, match="searches"):
+        fit_frame(frank, kp, FitOptions(icp=IcpOptions(searches=0)), cloud=cap.merged)
+    with pytest.raises(ValueError, match="end_distance_m"):
+        fit_frame(frank, kp, FitOptions(icp=IcpOptions(start_distance_m=0.01, end_distance_m=0.05)), cloud=cap.merged)
