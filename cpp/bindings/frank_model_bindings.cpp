@@ -157,7 +157,7 @@ IcpOptions icp_options(const py::dict& d) {
   static const char* known[] = {"searches", "lm_iterations", "start_distance_m", "end_distance_m",
                                 "max_normal_angle_deg", "reject_boundary", "max_model_points", "sigma_m", "loss",
                                 "loss_scale_sigmas", "part_weights", "stop_parameter_change", "normal_neighbours",
-                                "boundary_ratio", "body_only"};
+                                "boundary_ratio", "body_only", "crop_margin_m", "max_cloud_points"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -175,6 +175,8 @@ IcpOptions icp_options(const py::dict& d) {
   o.loss_scale_sigmas = get_or(d, "loss_scale_sigmas", o.loss_scale_sigmas);
   o.stop_parameter_change = get_or(d, "stop_parameter_change", o.stop_parameter_change);
   o.body_only = get_or(d, "body_only", o.body_only);
+  o.preparation.crop_margin_m = get_or(d, "crop_margin_m", o.preparation.crop_margin_m);
+  o.preparation.max_points = get_or(d, "max_cloud_points", o.preparation.max_points);
   o.normals.neighbours = get_or(d, "normal_neighbours", o.normals.neighbours);
   o.normals.boundary_ratio = get_or(d, "boundary_ratio", o.normals.boundary_ratio);
   if (d.contains("loss")) o.loss = robust_loss_from_name(d["loss"].cast<std::string>());
@@ -219,6 +221,9 @@ py::dict icp_report_dict(const IcpReport& r) {
   py::dict d;
   d["applied"] = r.applied;
   d["skipped_reason"] = r.skipped_reason;
+  d["warnings"] = r.warnings;
+  d["points_in"] = r.points_in;
+  d["points_used"] = r.points_used;
   d["kd_tree_seconds"] = r.kd_tree_seconds;
   d["normals_computed"] = r.normals_computed;
   d["query_seconds"] = r.query_seconds;

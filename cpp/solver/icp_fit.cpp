@@ -69,15 +69,29 @@ std::vector<int> dominant_part(const FrankModel& m) {
 
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                           const Eigen::VectorXd& initial, const FrankFitOptions& options,
-                          const PointCloud& cloud, const IcpOptions& icp, IcpReport* report) {
+                          const PointCloud& input_cloud, const IcpOptions& icp, IcpReport* report) {
   check(icp);
-  cloud.check();
+  input_cloud.check();
   IcpReport local_report;
   IcpReport& rep = report != nullptr ? *report : local_report;
   rep = IcpReport{};
   FrameResult result = fit_frank(model, sets, initial, options);
+  std::vector<double> kp;
+  for (const FrankKeypointSet& s : sets) {
+    for (int k = 0; k < s.targets.rows(); ++k) {
+      if (k < s.confidences.size() && s.confidences[k] > 0 && s.targets.row(k).allFinite()) {
+        for (int c = 0; c < 3; ++c) kp.push_back(s.targets(k, c));
+      }
+    }
+  }
+  const RowMatrixX3d keypoints = Eigen::Map<const RowMatrixX3d>(kp.data(), static_cast<Eigen::Index>(kp.size() / 3), 3);
+  const PreparedCloud prepared = prepare_cloud(input_cloud, keypoints, icp.preparation);
+  rep.warnings = prepared.warnings;
+  rep.points_in = prepared.points_in;
+  rep.points_used = prepared.cloud.size();
+  const PointCloud& cloud = prepared.cloud;
   if (cloud.size() == 0) {
-    rep.skipped_reason = "empty cloud";
+    rep.skipped_reason = prepared.warnings.empty() ? "empty cloud" : prepared.warnings.back();
     return result;
   }
   const Clock::time_point t_tree = Clock::now();

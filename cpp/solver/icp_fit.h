@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "pointcloud/cloud_preparation.h"
 #include "pointcloud/normal_estimation.h"
 #include "pointcloud/point_cloud.h"
 #include "solver/frank_fit.h"
@@ -17,8 +18,8 @@
 namespace tc {
 
 struct IcpOptions {
-  int searches = 6;                  // correspondence searches (outer iterations)
-  int lm_iterations = 6;             // LM iterations after each search
+  int searches = 4;                  // correspondence searches (outer iterations)
+  int lm_iterations = 4;             // LM iterations after each search (6 x 6 fitted no better)
   double start_distance_m = 0.10;    // rejection threshold of the first search...
   double end_distance_m = 0.02;      // ...shrinking geometrically to this one
   double max_normal_angle_deg = 50;  // model vs cloud normal
@@ -35,6 +36,7 @@ struct IcpOptions {
   /// whose weight is 0 are not matched), or every block the keypoint fit freed.
   bool body_only = true;
   NormalOptions normals;             // for clouds without normals
+  CloudPreparation preparation;      // crop to the keypoints, subsample huge clouds
 };
 
 struct IcpSearchReport {
@@ -48,13 +50,17 @@ struct IcpSearchReport {
 struct IcpReport {
   bool applied = false;
   std::string skipped_reason;
+  std::vector<std::string> warnings;  // from the cloud's preparation
+  int points_in = 0, points_used = 0;
   double kd_tree_seconds = 0.0, query_seconds = 0.0, solve_seconds = 0.0;  // query: search, normals, rejection
   int normals_computed = 0;  // cloud normals estimated (on demand, for matched points only)
   std::vector<IcpSearchReport> searches;
 };
 
-/// The keypoint fit, then ICP against `cloud`. Throws std::invalid_argument
-/// (bad cloud or options) and FitError (the keypoint fit's).
+/// The keypoint fit, then ICP against `cloud` (prepared by prepare_cloud: a
+/// cloud that cannot be used leaves the keypoint fit, with a warning).
+/// Throws std::invalid_argument (bad options, non-finite points) and
+/// FitError (the keypoint fit's).
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                           const Eigen::VectorXd& initial, const FrankFitOptions& options,
                           const PointCloud& cloud, const IcpOptions& icp, IcpReport* report);

@@ -13,7 +13,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 from ..model.frank_model import FrankModel
-from .icp_input import IcpOptions, prepare_cloud
+from .icp_input import IcpOptions, cloud_arrays
 from .model_keypoints import keypoint_regressors, regress
 
 
@@ -134,7 +134,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     warnings: list[str] = []
     core_cloud = None
     if cloud is not None:
-        core_cloud, warnings, _ = prepare_cloud(cloud, kp, opts.icp)
+        core_cloud, warnings = cloud_arrays(cloud)
     try:
         if core_cloud is None:
             r = core.fit(sets, x0, o)
@@ -143,6 +143,14 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     except _core.FitError as e:
         raise FitError(f"keypoints: {e}") from None
     params = np.asarray(r["params"])
+    icp = None
+    if "icp" in r:
+        icp = dict(r["icp"])
+        warnings += list(icp["warnings"])
+        if not icp["applied"]:              # the keypoint fit stands; say why
+            if icp["skipped_reason"] and icp["skipped_reason"] not in warnings:
+                warnings.append(f"cloud: ICP not applied: {icp['skipped_reason']}")
+            icp = None
     verts = core.forward(params)
     fitted = {name: regress(regs[name], verts) for name in kp}
     resid = {name: np.where(np.isnan(kp[name][:, 0]), np.nan, np.linalg.norm(fitted[name] - kp[name][:, :3], axis=1))
@@ -152,7 +160,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
                      seconds=time.perf_counter() - t0, stages=list(r["stages"]),
-                     icp=dict(r["icp"]) if "icp" in r else None, warnings=warnings)
+                     icp=icp, warnings=warnings)
 
 
 def model_keypoints(model: FrankModel, params: np.ndarray, conventions=None) -> dict[str, np.ndarray]:
