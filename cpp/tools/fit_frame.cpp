@@ -2,7 +2,11 @@
 // Python needed. Same core and defaults as totalcapture.fit_frame, so both
 // give the same result on the same file.
 //
-//   fit_frame --model frank.tcm --frame F.json [--out R.json] [--mesh out.obj] [--threads N]
+//   fit_frame --model frank.tcm --frame F.json [--cloud C.ply] [--out R.json] [--mesh out.obj] [--threads N]
+//
+// With --cloud, the keypoint fit is followed by ICP against the cloud (same
+// defaults as totalcapture.fit_frame's IcpOptions); a cloud that cannot be
+// used leaves the keypoint fit, with a warning.
 //
 // Exit codes: 0 fitted, 2 bad arguments, 3 unreadable or invalid input,
 // 4 the frame cannot be fitted (too few keypoints).
@@ -21,8 +25,10 @@
 #include <nlohmann/json.hpp>
 
 #include "io/model_file.h"
+#include "io/ply_reader.h"
 #include "model/frank_model.h"
 #include "solver/frank_fit.h"
+#include "solver/icp_fit.h"
 
 namespace {
 
@@ -34,9 +40,10 @@ struct InputError : std::runtime_error {
 
 int usage(const std::string& why) {
   std::cerr << "fit_frame: " << why << "\n"
-            << "usage: fit_frame --model M.tcm --frame F.json [--out R.json] [--mesh OUT.obj] [--threads N]\n"
+            << "usage: fit_frame --model M.tcm --frame F.json [--cloud C.ply] [--out R.json] [--mesh OUT.obj] [--threads N]\n"
             << "Fits the stitched model to the frame's 3D keypoints (data_schema/frame.schema.json) and\n"
-            << "writes the fit result (data_schema/fit_result.schema.json), by default to F.fit.json.\n";
+            << "writes the fit result (data_schema/fit_result.schema.json), by default to F.fit.json.\n"
+            << "--cloud adds ICP against a PLY point cloud (metres; normals, sensor centres optional).\n";
   return 2;
 }
 
@@ -187,7 +194,7 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") return usage("help"), 0;
     if (a.rfind("--", 0) != 0 || i + 1 >= argc) return usage("unexpected argument " + a);
-    if (a != "--model" && a != "--frame" && a != "--out" && a != "--mesh" && a != "--threads") {
+    if (a != "--model" && a != "--frame" && a != "--out" && a != "--mesh" && a != "--threads" && a != "--cloud") {
       return usage("unknown option " + a);
     }
     args[a] = argv[++i];
@@ -212,9 +219,31 @@ int main(int argc, char** argv) {
   try {
     auto model = std::make_shared<tc::FrankModel>(tc::load_frank_model(args["--model"]));
     const std::vector<tc::FrankKeypointSet> sets = read_frame(frame_path, *model);
-    tc::FrameResult r = tc::fit_frank(model, sets, Eigen::VectorXd::Zero(model->num_params()), options);
+    tc::FrameResult r;
+    tc::IcpReport icp;
+    const bool with_cloud = args.count("--cloud") > 0;
+    if (with_cloud) {
+      tc::PointCloud cloud = tc::read_ply_cloud(args["--cloud"]);
+      r = tc::fit_frank_icp(model, sets, Eigen::VectorXd::Zero(model->num_params()), options, cloud,
+                            tc::IcpOptions{}, &icp);
+    } else {
+      r = tc::fit_frank(model, sets, Eigen::VectorXd::Zero(model->num_params()), options);
+    }
     std::vector<double> vertices;
-    const Json out = result_json(*model, r, sets, args["--model"], frame_path, &vertices);
+    Json out = result_json(*model, r, sets, args["--model"], frame_path, &vertices);
+    if (with_cloud) {
+      Json searches = Json::array();
+      for (const tc::IcpSearchReport& s : icp.searches) {
+        searches.push_back({{"threshold_m", s.threshold_m}, {"candidates", s.candidates}, {"pairs", s.pairs},
+                            {"mean_distance_m", s.mean_distance_m}, {"iterations", s.iterations}});
+      }
+      out["icp"] = {{"applied", icp.applied}, {"skipped_reason", icp.skipped_reason}, {"warnings", icp.warnings},
+                    {"points_in", icp.points_in}, {"points_used", icp.points_used},
+                    {"kd_tree_seconds", icp.kd_tree_seconds}, {"query_seconds", icp.query_seconds},
+                    {"solve_seconds", icp.solve_seconds}, {"searches", searches}};
+      for (const std::string& w : icp.warnings) std::cerr << "fit_frame: warning: " << w << "\n";
+      if (!icp.applied) std::cerr << "fit_frame: warning: ICP not applied: " << icp.skipped_reason << "\n";
+    }
     write_atomic(out_path, out.dump(1));
     std::cout << frame_path << ": fitted in " << static_cast<int>(r.total_seconds * 1000) << " ms; result "
               << out_path << "\n";

@@ -77,8 +77,24 @@ def _fit(args: argparse.Namespace) -> int:
     from .io.frame_file import fit_result_dict, read_frame, write_fit_result
     model, model_path = _load_frank(args)
     keypoints = read_frame(args.frame)
-    result = fit_frame(model, keypoints, FitOptions(num_threads=args.threads))
+    cloud = None
+    if args.cloud is not None:
+        from .io.point_cloud import read_point_cloud
+        cloud = read_point_cloud(args.cloud)
+    result = fit_frame(model, keypoints, FitOptions(num_threads=args.threads), cloud=cloud)
     data = fit_result_dict(result, model, str(model_path), frame=str(args.frame))
+    for w in result.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    if cloud is not None:
+        icp = result.icp
+        data["icp"] = {"applied": icp is not None, "warnings": list(result.warnings),
+                       "searches": [dict(s) for s in icp["searches"]] if icp else []}
+        if icp:
+            data["icp"].update({k: icp[k] for k in ("points_in", "points_used", "kd_tree_seconds", "query_seconds",
+                                                    "solve_seconds")})
+            last = icp["searches"][-1]
+            print(f"  ICP: {len(icp['searches'])} searches, {last['pairs']} pairs, mean point-to-plane "
+                  f"{last['mean_distance_m'] * 1e3:.1f} mm")
     out = args.out or args.frame.with_suffix(".fit.json")
     write_fit_result(out, data)
     print(f"{args.frame}: fitted in {result.seconds * 1e3:.0f} ms; result {out}")
@@ -101,6 +117,8 @@ def _fit_capture(args: argparse.Namespace) -> int:
         raise ValueError("--out: give the output folder for a capture")
     if args.mesh is not None:
         raise ValueError("--mesh is for --frame; a capture writes a mesh per fit into --out/meshes/")
+    if args.cloud is not None:
+        raise ValueError("--cloud is for --frame (one frame and its cloud)")
     if args.detections is not None and args.calibration is None:
         raise ValueError("--detections needs --calibration (the cameras the detections come from)")
     model, _ = _load_frank(args)
@@ -112,8 +130,9 @@ def _fit_capture(args: argparse.Namespace) -> int:
     tri = s.get("triangulation")
     if tri:
         excl = ", ".join(f"{e['camera']} ({e['reason']})" for e in tri["excluded_cameras"]) or "none"
+        med = tri["reprojection_median_px"]
         print(f"triangulation: {tri['people_frames']} people-frames, median reprojection "
-              f"{tri['reprojection_median_px']:.1f} px; cameras left out: {excl}")
+              + (f"{med:.1f} px" if med is not None else "- (nothing triangulated)") + f"; cameras left out: {excl}")
     rep = s.get("reprojection_median_px")
     print(f"fits: {s['fits']} ({s['failed']} failed) over {s['frames']} frames; median fit "
           f"{(s['fit_seconds_median'] or 0) * 1e3:.0f} ms"
@@ -173,6 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--frame", type=Path, metavar="F.json", help="one frame file of 3D keypoints")
     src.add_argument("--detections", metavar="PATH", help="2D detections of a capture (needs --calibration)")
     src.add_argument("--keypoints3d", metavar="PATH", help="3D keypoints of a capture (.trc, Panoptic folder, xyz csv, frame files)")
+    fit.add_argument("--cloud", type=Path, metavar="C.ply", help="--frame: a point cloud (PLY, PCD, XYZ; metres) for ICP after the keypoints")
     fit.add_argument("--calibration", metavar="PATH", help="cameras: Panoptic JSON, caliscope or Pose2Sim TOML, intri.yml, or ours")
     fit.add_argument("--layout", metavar="NAME", help="OpenPose body layout of --detections: body25, body25b or coco18")
     fit.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (also A:, :B or one frame A)")
@@ -208,8 +228,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as e:
+    except (ValueError, OSError, RuntimeError) as e:
         print(f"totalcapture: error: {e}", file=sys.stderr)
+        return 1
+    except ImportError as e:
+        hint = (" (the C++ module is missing: install the package, see README: bash scripts/setup.sh demo)"
+                if "_core" in str(e) else "")
+        print(f"totalcapture: error: {e}{hint}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("totalcapture: interrupted", file=sys.stderr)

@@ -111,3 +111,34 @@ def test_icp_options_are_checked(frank, capture):
         fit_frame(frank, kp, FitOptions(icp=IcpOptions(searches=0)), cloud=cap.merged)
     with pytest.raises(ValueError, match="end_distance_m"):
         fit_frame(frank, kp, FitOptions(icp=IcpOptions(start_distance_m=0.01, end_distance_m=0.05)), cloud=cap.merged)
+
+
+def test_cli_and_cpp_binary_agree_with_a_cloud(frank, capture, tmp_path):
+    """The same frame file and PLY cloud give the same fit from `totalcapture fit --cloud` and the
+    C++ fit_frame binary (the cloud's preparation lives in the core, shared by both)."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+    from totalcapture.io.frame_file import write_frame
+    from totalcapture.io.point_cloud import write_point_cloud
+    _, cap, kp = capture
+    frame, ply = tmp_path / "f.json", tmp_path / "c.ply"
+    write_frame(frame, kp)
+    sub = cap.merged.subset(np.arange(0, len(cap.merged.points), 4)) if hasattr(cap.merged, "subset") else cap.merged
+    write_point_cloud(ply, sub)
+    py_out, cpp_out = tmp_path / "py.json", tmp_path / "cpp.json"
+    subprocess.run([sys.executable, "-m", "totalcapture.cli", "fit", "--frame", str(frame), "--cloud", str(ply),
+                    "--out", str(py_out), "--model", frank.metadata["path"]], check=True, capture_output=True)
+    a = json.loads(py_out.read_text())
+    assert a["icp"]["applied"] and a["icp"]["searches"]
+    binary = shutil.which("fit_frame") or next(iter(Path(__file__).resolve().parents[2].glob("build/*/fit_frame")), None)
+    if binary is None:
+        pytest.skip("the C++ fit_frame binary is not built (cmake --build build)")
+    subprocess.run([str(binary), "--model", frank.metadata["path"], "--frame", str(frame), "--cloud", str(ply),
+                    "--out", str(cpp_out)], check=True, capture_output=True)
+    b = json.loads(cpp_out.read_text())
+    assert b["icp"]["applied"]
+    for block in a["parameters"]:
+        np.testing.assert_allclose(a["parameters"][block], b["parameters"][block], atol=1e-7)
