@@ -237,7 +237,7 @@ def test_source_ids_are_used_when_given():
     cams = camera_ring(4, jitter=0.1)
     gt = people_sequence(5, seed=5, centres=((-0.3, 0.0, 1.0), (0.4, 0.3, 1.0)))
     det = detect(cams, gt, noise_px=1.0, seed=5, ids=[7, 3])
-    r = triangulate_sequence(cams, det)
+    r = triangulate_sequence(cams, det, TriangulationOptions(use_source_ids=True))    # off by default
     assert all(sorted(p.id for p in r.frames[f]) == [3, 7] for f in gt)
     e = np.concatenate(list(errors_mm(r, gt, {0: 7, 1: 3}).values()))
     assert np.nanmean(e) < 3.0
@@ -374,3 +374,181 @@ def test_real_caliscope_4cam():
     err = np.concatenate([p.reprojection_px[c][p.views_used[c]] for ps in r.frames.values() for p in ps
                           for c in p.views_used])
     assert np.median(err) < 10.0
+
+
+# --- camera faults on the real rigs: every camera rotated by 5 degrees about x, y and z ------
+
+def _load_rig(name, step):
+    """(cameras, detections of every step-th frame, reference {frame: (N, 3)}, convention)."""
+    from totalcapture.io.calibration import read_calibration
+    if name == "pose2sim":
+        from totalcapture.io.detections_openpose import read_openpose_sequence
+        from totalcapture.io.trc_file import pose2sim_trc_keypoints, read_trc
+        root = _real("pose2sim_balancing")
+        cams = read_calibration(os.path.join(root, "Calib_qualisys.toml"))
+        det = read_openpose_sequence(os.path.join(root, "pose"), layout="BODY_25B", cameras=[c.name for c in cams])
+        trc = pose2sim_trc_keypoints(read_trc(glob.glob(os.path.join(root, "pose-3d", "*.trc"))[0]))
+        ref, conv = {f: v[0]["body25b"][:, :3] for f, v in trc.items()}, "body25b"
+    else:
+        from totalcapture.io.detections_holistic_csv import read_holistic_xy_csv, read_holistic_xyz_csv
+        root = _real("caliscope_4cam")
+        hol = os.path.join(root, "recordings", "recording_1", "HOLISTIC")
+        cams = read_calibration(os.path.join(root, "config.toml"))
+        det = read_holistic_xy_csv(os.path.join(hol, "xy_HOLISTIC.csv"), cameras=[c.name for c in cams],
+                                   face_mesh=False)
+        xyz = read_holistic_xyz_csv(os.path.join(hol, "xyz_HOLISTIC.csv"), face_mesh=False)
+        ref, conv = {f: v["mediapipe33"][:, :3] for f, v in xyz.items() if "mediapipe33" in v}, "mediapipe33"
+    frames = sorted(det.frames)[::step]
+    det = DetectionSequence(det.cameras, {f: det.frames[f] for f in frames})
+    return cams, det, ref, conv
+
+
+def _subject(result, ref, conv):
+    """frame -> keypoints (N, 3) of the person nearest the reference (within 0.3 m, median)."""
+    out = {}
+    for f, people in result.frames.items():
+        if f not in ref:
+            continue
+        best = None
+        for p in people:
+            if conv in p.keypoints:
+                d = np.linalg.norm(p.keypoints[conv][:, :3] - ref[f], axis=1)
+                if np.isfinite(d).any() and (best is None or np.nanmedian(d) < best[0]):
+                    best = (np.nanmedian(d), p.keypoints[conv][:, :3])
+        if best is not None and best[0] < 0.3:
+            out[f] = best[1]
+    return out
+
+
+def _without(det, name):
+    return DetectionSequence([c for c in det.cameras if c != name],
+                             {f: {c: v for c, v in views.items() if c != name} for f, views in det.frames.items()})
+
+
+_RIGS: dict = {}
+
+
+def _rig(name):
+    """Loaded once per test session: the rig, its unperturbed result and each camera removed."""
+    if name not in _RIGS:
+        cams, det, ref, conv = _load_rig(name, 2 if name == "pose2sim" else 4)
+        removed = {}
+        for c in cams:
+            r = triangulate_sequence([k for k in cams if k.name != c.name], _without(det, c.name))
+            removed[c.name] = _subject(r, ref, conv)
+        _RIGS[name] = (cams, det, ref, conv, removed)
+    return _RIGS[name]
+
+
+# caliscope's close-up webcams (subject at 0.7-1 m) disagree among themselves by 3-6 degrees of
+# roll against single camera pairs; cam_0 and cam_2 rolled by +5 degrees about their optical axes
+# agree *better* with cam_1 and cam_3 than unperturbed (leave-two-out roll 5.5 -> 0.6 degrees for
+# cam_2), so no reference-free rule tells them from sound. See docs/triangulation.md, Limits.
+_UNDETECTABLE = {("caliscope", "cam_0", "z"), ("caliscope", "cam_2", "z")}
+
+
+@pytest.mark.parametrize("rig, index, axis", [(r, i, a) for r in ("pose2sim", "caliscope") for i in range(4)
+                                              for a in "xyz"])
+def test_real_camera_rotated_5_degrees_is_excluded(rig, index, axis):
+    cams, det, ref, conv, removed = _rig(rig)
+    name = cams[index].name
+    if (rig, name, axis) in _UNDETECTABLE:
+        pytest.xfail(f"{rig} {name} rolled +5 degrees: not distinguishable from the rig's own roll disagreement")
+    bad = list(cams)
+    bad[index] = rotate_camera(cams[index], 5.0, axis={"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}[axis])
+    r = triangulate_sequence(bad, det)
+    assert r.excluded_cameras == [name], (r.excluded_cameras, r.camera_check.excluded)
+    assert not any(p.views_used[c][:, index].any() for ps in r.frames.values() for p in ps for c in p.views_used)
+    # The rest triangulate as if the bad camera had never been there.
+    got, without = _subject(r, ref, conv), removed[name]
+    both = sorted(set(got) & set(without))
+    assert len(both) >= 0.95 * len(without)
+    diff = np.concatenate([np.linalg.norm(got[f] - without[f], axis=1) for f in both])
+    assert 1000 * np.nanmedian(diff) < 5.0
+    stat = np.nanmean if rig == "pose2sim" else np.nanmedian
+    d_got = stat(np.concatenate([np.linalg.norm(got[f] - ref[f], axis=1) for f in both]))
+    d_without = stat(np.concatenate([np.linalg.norm(without[f] - ref[f], axis=1) for f in both]))
+    assert d_got <= 1.3 * d_without
+
+
+@pytest.mark.parametrize("rig", ["pose2sim", "caliscope"])
+def test_real_unperturbed_rigs_keep_every_camera(rig):
+    cams, det, ref, conv, _ = _rig(rig)
+    r = triangulate_sequence(cams, det)
+    assert r.excluded_cameras == [] and r.warnings == [] and not r.camera_check.unjudged
+    assert all(r.camera_check.points[c.name] >= 500 for c in cams)
+    assert max(r.camera_check.rotation_deg.values()) < 6.0      # leave-one-out; confirmed faults need all subsets
+
+
+def test_unjudged_cameras_are_reported():
+    cams = camera_ring(4, jitter=0.1)
+    gt = people_sequence(10, conventions=["body25b"], seed=11)
+    det = detect(cams, gt, noise_px=1.0, seed=11)
+    for f in det.frames:
+        det.frames[f]["cam3"] = []                     # sees no one
+    r = triangulate_sequence(cams, det)
+    assert r.camera_check.unjudged.keys() == {"cam3"} and not r.excluded_cameras
+    assert any("cam3" in w and "no detections" in w for w in r.warnings)
+    two = triangulate_sequence(cams[:2], DetectionSequence(["cam0", "cam1"], {f: {c: v[c] for c in ("cam0", "cam1")}
+                                                                              for f, v in det.frames.items()}))
+    assert any("at least 3 cameras" in w for w in two.warnings)
+
+
+def test_far_off_camera_matching_no_one_is_excluded():
+    cams = camera_ring(5, jitter=0.1)
+    gt = people_sequence(20, conventions=["body25b"], seed=12, centres=((-0.3, -0.3, 1.0), (0.5, 0.4, 1.0)))
+    det = detect(cams, gt, noise_px=1.0, seed=12)
+    bad = list(cams)
+    bad[1] = rotate_camera(cams[1], 25.0, axis=(0, 1, 0))          # its people land far from any detection
+    r = triangulate_sequence(bad, det)
+    assert r.excluded_cameras == ["cam1"]
+    assert all(len(r.frames[f]) == 2 for f in gt)
+
+
+def test_per_video_source_ids_are_not_trusted():
+    """OpenPose --tracking ids are per video: the same number is not the same person in two cameras."""
+    cams = camera_ring(4, jitter=0.1)
+    gt = people_sequence(8, conventions=["body25b"], seed=13, centres=((-0.4, 0.0, 1.0), (0.5, 0.3, 1.0)))
+    det = detect(cams, gt, noise_px=1.0, seed=13, ids=[0, 1])
+    for f in det.frames:
+        for p in det.frames[f]["cam1"]:
+            p.id = 1 - p.id                              # cam1's tracker numbered them the other way
+    for opts in (TriangulationOptions(), TriangulationOptions(use_source_ids=True)):
+        r = triangulate_sequence(cams, det, opts)
+        assert not r.excluded_cameras and all(len(r.frames[f]) == 2 for f in gt)
+        assert all(len(p.sources) == 4 for f in gt for p in r.frames[f])
+        ids = {(int(np.argmin([np.linalg.norm(p.keypoints["body25b"][:, :3].mean(0) - np.array(c))
+                               for c in ((-0.4, 0.0, 1.0), (0.5, 0.3, 1.0))])), p.id) for f in gt for p in r.frames[f]}
+        assert len(ids) == 2                          # one id per person, all along
+
+
+def test_real_pose2sim_ids_and_reversed_source_ids():
+    from totalcapture.io.calibration import read_calibration
+    from totalcapture.io.detections_openpose import read_openpose_sequence
+    import copy
+    root = _real("pose2sim_balancing")
+    cams = read_calibration(os.path.join(root, "Calib_qualisys.toml"))
+    det = read_openpose_sequence(os.path.join(root, "pose"), layout="BODY_25B", cameras=[c.name for c in cams])
+    r = triangulate_sequence(cams, det)
+    # Two people all along: the subject (4 cameras) and a background person (cam_01, cam_02),
+    # whose visible keypoints change from frame to frame (frames 83 -> 84 moved the centroid
+    # of what was triangulated by 0.65 m and used to give them a new id).
+    assert {p.id for ps in r.frames.values() for p in ps} == {0, 1}
+    assert all(len({p.id for p in ps}) == len(ps) for ps in r.frames.values())
+    background = {f: next(p.id for p in ps if len(p.sources) == 2) for f, ps in r.frames.items()
+                  if any(len(p.sources) == 2 for p in ps)}
+    assert len(background) >= 90 and set(background.values()) == {1}
+    # A caller triangulating frames 85:100 numbers people by first appearance there: the same here.
+    part = triangulate_sequence(cams, DetectionSequence(det.cameras, {f: det.frames[f] for f in range(85, 100)}))
+    assert all(sorted((p.id, len(p.sources)) for p in part.frames[f]) ==
+               sorted((p.id, len(p.sources)) for p in r.frames[f]) for f in range(85, 100))
+    # Per-video ids, numbered the other way round in cam_01 only: nothing excluded, both people kept.
+    rev = copy.deepcopy(det)
+    for f, views in rev.frames.items():
+        for cam, people in views.items():
+            for k, p in enumerate(people):
+                p.id = len(people) - 1 - k if cam == "cam_01" else k
+    for opts in (TriangulationOptions(), TriangulationOptions(use_source_ids=True)):
+        q = triangulate_sequence(cams, rev, opts)
+        assert q.excluded_cameras == []
+        assert all(len(q.frames[f]) == len(r.frames[f]) for f in r.frames)

@@ -1,9 +1,10 @@
 """Which detections are the same person: across views in a frame, and across frames.
 
 Across views (per frame):
-  * source ids: when `use_source_ids` is set and every detection of the frame has an id, the
-    detections sharing an id are one person (ids from a multi-view tracker or a single-person
-    file); a view listing one id twice falls back to geometry.
+  * source ids (off by default: 2D trackers' ids are per video): when `use_source_ids` is set
+    and every detection of the frame has an id, the detections sharing an id are one person (ids
+    from a multi-view tracker); a view listing one id twice, or an id group whose views' rays do
+    not meet (affinity below association_min_affinity), falls back to geometry.
   * one detection per view: all of them are one person (RANSAC per keypoint copes with a view
     that is wrong); this keeps a badly calibrated camera's detections in for the camera check.
   * otherwise geometry: the affinity of detections i (view a) and j (view b) is the mean, over
@@ -15,8 +16,9 @@ Across views (per frame):
     must agree with every other one (the cycle-consistency check: A~B and B~C but A!~C fails).
     Groups seen by a single view cannot be triangulated and are dropped.
 Across frames (`assign_identities`): with source ids the id is the person's; otherwise a person
-takes the id of the nearest previous 3D centroid within track_max_distance_m (Hungarian matching
-on centroid distance against tracks seen in the last track_max_gap_frames frames), else a new id.
+takes the id of the nearest track within track_max_distance_m, the distance being between the
+centroids of the body keypoints both have (Hungarian matching against tracks seen in the last
+track_max_gap_frames frames), else a new id, numbered in order of first appearance.
 """
 from __future__ import annotations
 
@@ -89,6 +91,18 @@ def _by_ids(views: list[list[Detection]], active: np.ndarray) -> Optional[list[t
     return [(groups[k], k) for k in sorted(groups)]
 
 
+def _consistent(geom: ViewGeometry, views: list[list[Detection]], group: dict[int, int], body: Sequence[str],
+                sizes: dict[str, int], options: TriangulationOptions) -> bool:
+    """Do the detections of one source-id group look like one person (every pair of views that
+    shares keypoints at association_min_affinity or more)?"""
+    nodes = sorted(group.items())
+    uv, ok = _body_points([views[v][i] for v, i in nodes], body, sizes)
+    A = ray_affinity(geom, np.array([v for v, _ in nodes]), uv, ok, options.association_ray_distance_m,
+                     options.association_min_common)
+    vals = A[np.triu_indices(len(nodes), 1)]
+    return bool(np.all(~np.isfinite(vals) | (vals >= options.association_min_affinity)))
+
+
 def associate_frame(geom: ViewGeometry, views: list[list[Detection]], body: Sequence[str],
                     sizes: dict[str, int], options: TriangulationOptions,
                     active: np.ndarray) -> list[tuple[dict[int, int], Optional[int]]]:
@@ -98,7 +112,9 @@ def associate_frame(geom: ViewGeometry, views: list[list[Detection]], body: Sequ
     if options.use_source_ids and all_dets and all(d.id is not None for d in all_dets):
         groups = _by_ids(views, active)
         if groups is not None:
-            return [(g, k) for g, k in groups if len(g) >= 2]
+            groups = [(g, k) for g, k in groups if len(g) >= 2]
+            if all(_consistent(geom, views, g, body, sizes, options) for g, _ in groups):
+                return groups
     if all(len(views[v]) == 1 for v in live):
         return [({v: 0 for v in live}, None)] if len(live) >= 2 else []
     nodes = [(v, i) for v in live for i in range(len(views[v]))]
@@ -151,15 +167,31 @@ def associate_sequence(prep: PreparedSequence, options: TriangulationOptions,
     return out
 
 
-def assign_identities(frames: Sequence[int], centroids: Sequence[np.ndarray],
-                      source_ids: Sequence[Optional[int]], options: TriangulationOptions) -> list[int]:
-    """Person ids for persons given in frame order (frame, centroid (3,) or NaN, source id).
+def track_distance(a: np.ndarray, b: np.ndarray, min_common: int = 3) -> float:
+    """Distance between two people given as body keypoints (L, 3) with NaN rows: between the
+    centroids of the keypoints both have (a centroid of whatever was triangulated jumps when the
+    visible subset changes: 0.65 m in Pose2Sim's demo when a person's legs come and go); inf
+    with fewer than min_common shared."""
+    ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+    if ok.sum() < min_common:
+        return float("inf")
+    return float(np.linalg.norm(a[ok].mean(axis=0) - b[ok].mean(axis=0)))
 
-    Source ids are kept as the identity; persons without one are tracked by centroid and get ids
-    after the largest source id."""
+
+def assign_identities(frames: Sequence[int], keypoints: Sequence[np.ndarray],
+                      source_ids: Sequence[Optional[int]], options: TriangulationOptions) -> list[int]:
+    """Person ids for persons given in frame order (frame, body keypoints (L, 3) with NaN rows,
+    source id or None).
+
+    Source ids are kept as the identity; the others are tracked: Hungarian matching on
+    `track_distance` to the tracks seen in the last track_max_gap_frames frames, accepted within
+    track_max_distance_m. A track remembers each keypoint's last position, so a keypoint missing
+    in one frame still counts in the next. New ids are numbered in the order people first
+    appear in the frames given, after the largest source id: a caller triangulating a sub-range
+    of frames may number the same people differently."""
     ids = [-1] * len(frames)
     next_id = 1 + max([s for s in source_ids if s is not None], default=-1)
-    tracks: dict[int, tuple[int, np.ndarray]] = {}     # id -> (last frame, centroid)
+    tracks: dict[int, tuple[int, np.ndarray]] = {}     # id -> (last frame, last known keypoints)
     i = 0
     while i < len(frames):
         f = frames[i]
@@ -175,7 +207,8 @@ def assign_identities(frames: Sequence[int], centroids: Sequence[np.ndarray],
         alive = [t for t, (lf, _) in tracks.items()
                  if f - lf <= options.track_max_gap_frames and t not in ids[i:j]]
         if todo and alive:
-            C = np.array([[np.linalg.norm(centroids[k] - tracks[t][1]) for t in alive] for k in todo])
+            C = np.array([[track_distance(keypoints[k], tracks[t][1], options.association_min_common)
+                           for t in alive] for k in todo])
             C = np.where(np.isfinite(C), C, 1e9)
             rows, cols = linear_sum_assignment(C)
             for r, c in zip(rows, cols):
@@ -186,9 +219,9 @@ def assign_identities(frames: Sequence[int], centroids: Sequence[np.ndarray],
                 ids[k] = next_id
                 next_id += 1
         for k in range(i, j):
-            if np.isfinite(centroids[k]).all() or ids[k] not in tracks:
-                tracks[ids[k]] = (f, centroids[k])
-            else:
-                tracks[ids[k]] = (f, tracks[ids[k]][1])
+            X = np.asarray(keypoints[k], float)
+            if ids[k] in tracks and tracks[ids[k]][1].shape == X.shape:
+                X = np.where(np.isfinite(X).all(axis=1, keepdims=True), X, tracks[ids[k]][1])
+            tracks[ids[k]] = (f, X)
         i = j
     return ids

@@ -33,9 +33,12 @@ class TriangulationOptions:
     """Scale of the reprojection error in the output confidence: c_err = 1 / (1 + (rms/this)^2)."""
 
     # --- association of people across views -------------------------------------------------
-    use_source_ids: bool = True
-    """When every detection of a frame has an id (a multi-view tracker's, shared by all cameras),
-    group by id instead of by geometry."""
+    use_source_ids: bool = False
+    """When every detection of a frame has an id, group by id instead of by geometry. Off by
+    default: OpenPose's --tracking ids, like most 2D trackers', are per video, not shared by the
+    cameras. Only for ids from a multi-view tracker; even then each id group is checked by ray
+    affinity (every pair of its views must reach association_min_affinity where they share
+    keypoints) and a frame with a group that fails falls back to geometry."""
     association_ray_distance_m: float = 0.15
     """Two views' rays of one keypoint of one person pass within a few cm; the affinity of a pair
     of detections is the mean over shared keypoints of max(0, 1 - distance / this)."""
@@ -47,7 +50,8 @@ class TriangulationOptions:
 
     # --- identities over frames -------------------------------------------------------------
     track_max_distance_m: float = 0.5
-    """A person keeps the id of the nearest previous 3D centroid within this distance."""
+    """A person keeps the id of the nearest track within this distance (between the centroids of
+    the body keypoints both have)."""
     track_max_gap_frames: int = 10
     """An id unseen for more frames than this is retired."""
 
@@ -72,11 +76,27 @@ class TriangulationOptions:
     """Frames (evenly spread) the camera check triangulates; it costs one triangulation per
     camera, so long sequences are subsampled."""
     camera_check_min_points: int = 20
-    """Points a camera needs (seen by it and by >= 2 others) to be judged."""
+    """Matched keypoint detections a camera needs (of points >= 2 other cameras agree on) to be
+    judged by its error and rotation."""
+    camera_max_rotation_deg: float = 3.0
+    """A camera is excluded when the rotation that best aligns its rays with the points of the
+    other cameras (robust fit, leave-one-out, confirmed against the others without one more
+    camera each when >= 4 cameras are active; with 3, rotations are not judged). Measured:
+    sound Pose2Sim cameras 0.4-1.8 degrees, a camera rotated by 5 degrees about any axis 4.0-5.8
+    (roll included); caliscope's close-up webcams disagree among themselves by up to 3.5 degrees
+    in roll against some pairs, hence 3 rather than 2."""
+    camera_check_match_fraction: float = 0.2
+    """The check matches a camera's detections to people of the other cameras within this
+    fraction of its image diagonal (median keypoint distance; loose, so a camera a few degrees
+    off is still matched and judged)."""
+    camera_max_unmatched: float = 0.5
+    """A camera whose detections matched no one in more than this fraction of the frames where
+    the other cameras see someone in its image is excluded."""
 
     def __post_init__(self) -> None:
         for name in ("inlier_threshold_px", "association_ray_distance_m", "track_max_distance_m",
-                     "camera_max_median_px", "camera_max_ratio", "confidence_error_px"):
+                     "camera_max_median_px", "camera_max_ratio", "confidence_error_px",
+                     "camera_max_rotation_deg", "camera_check_match_fraction", "camera_max_unmatched"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"options.{name}: must be > 0, got {getattr(self, name)!r}")
         if not 0 <= self.min_confidence < 1:

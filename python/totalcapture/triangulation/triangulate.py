@@ -11,7 +11,8 @@ Steps (each in its own module):
   5. swap mislabelled hands per view against the body's (or the hands' own) wrists (hand_sides);
   6. triangulate everything (robust); check the hands once more, whole hand against whole hand,
      and triangulate them again if a view swapped;
-  7. give people ids stable over frames (associate.assign_identities).
+  7. give people ids stable over frames (associate.assign_identities, on the body keypoints
+     two frames share; numbered in order of first appearance in the frames given).
 The output per person is {convention: (N, 4) x, y, z metres, confidence} as fit_frame takes it,
 with per-point diagnostics.
 """
@@ -27,7 +28,7 @@ from ..cameras.camera import Camera
 from ..cameras.detections import DetectionSequence
 from .associate import assign_identities, associate_sequence, body_conventions
 from .batch import PointBatch, build_batch, prepare
-from .camera_check import CameraCheck, check_cameras_batch
+from .camera_check import CameraCheck, check_cameras_prepared
 from .hand_sides import fix_body_sides, fix_hand_sides, hand_conventions, hand_wrist_rows, recheck_hand_sides
 from .options import TriangulationOptions
 from .robust import PointEstimates, triangulate_points
@@ -55,6 +56,8 @@ class TriangulationResult:
     excluded_cameras: list[str]                    # left out of the triangulation (camera_check)
     options: TriangulationOptions
     seconds: float
+    warnings: list[str] = field(default_factory=list)   # what the caller should be told: cameras the
+    #                                                      check could not judge (camera_check.unjudged)
 
     def person(self, frame: int, person_id: int) -> Optional[Person3D]:
         return next((p for p in self.frames.get(frame, []) if p.id == person_id), None)
@@ -137,7 +140,7 @@ def triangulate_sequence(cameras: Union[Sequence[Camera], Mapping[str, Camera]],
     first = _first_pass(batch, prep, opts, active, body)
     check = None
     if opts.check_cameras and V >= 3:
-        check = check_cameras_batch(prep.geom, batch, opts, active, body)
+        check = check_cameras_prepared(prep, batch, opts, active, body)
         if check.excluded:
             for n in check.excluded_names:
                 active[names.index(n)] = False
@@ -146,21 +149,18 @@ def triangulate_sequence(cameras: Union[Sequence[Camera], Mapping[str, Camera]],
             first = _first_pass(batch, prep, opts, active, body)
     est = _final_pass(batch, prep, opts, active, body, first)
 
-    # Identities: centroid of each person's triangulated body points (all points without a body).
+    # Identities: tracked on each person's triangulated body keypoints (all conventions without a body).
     per_person: dict[int, list] = {}
     for g in batch.groups:
         per_person.setdefault(g.person, []).append(g)
-    centroids = []
+    track_convs = [c for c in body if c in prep.sizes]
+    tracked = []
     for p_i in range(len(batch.persons)):
-        gs = per_person.get(p_i, [])
-        rows = [np.arange(g.rows.start, g.rows.stop) for g in gs if g.convention in body] or \
-               [np.arange(g.rows.start, g.rows.stop) for g in gs]
-        X = est.X[np.concatenate(rows)] if rows else np.full((1, 3), np.nan)
-        ok = np.isfinite(X).all(axis=1)
-        centroids.append(X[ok].mean(axis=0) if ok.any() else np.full(3, np.nan))
-    ids = assign_identities([p.frame for p in batch.persons], centroids,
+        by_conv = {g.convention: g.rows for g in per_person.get(p_i, [])}
+        tracked.append(np.concatenate([est.X[by_conv[c]] if c in by_conv else np.full((prep.sizes[c], 3), np.nan)
+                                       for c in track_convs]) if track_convs else np.full((1, 3), np.nan))
+    ids = assign_identities([p.frame for p in batch.persons], tracked,
                             [p.source_id for p in batch.persons], opts)
-
     frames: dict[int, list[Person3D]] = {f: [] for f in sorted(prep.frames)}
     for p_i, ref in enumerate(batch.persons):
         kp, used, err = {}, {}, {}
@@ -181,5 +181,8 @@ def triangulate_sequence(cameras: Union[Sequence[Camera], Mapping[str, Camera]],
     for v, n in enumerate(names):
         e = est.errors_px[:, v][est.used[:, v]]
         cam_med[n] = float(np.median(e)) if len(e) else float("nan")
+    warnings = check.warnings() if check is not None else []
+    if opts.check_cameras and V < 3:
+        warnings.append(f"camera check: not done, it needs at least 3 cameras ({V} given)")
     return TriangulationResult(names, frames, cam_med, check, [n for n in names if not active[names.index(n)]],
-                               opts, time.perf_counter() - t0)
+                               opts, time.perf_counter() - t0, warnings)
