@@ -255,3 +255,61 @@ def test_trc_capture(frank, tmp_path):
     assert s["fits"] == 5 and s["failed"] == 0
     rec = json.loads((out / "frames" / "000003.json").read_text())
     assert rec["people"][0]["keypoint_residual_mm"]["body25b"] < 40.0   # real markers vs our definitions
+
+
+def test_resume_refuses_other_inputs_and_restart_clears(frank, synthetic_capture, tmp_path, capsys):
+    root, cams, _ = synthetic_capture
+    out = tmp_path / "out"
+    base = ["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+            "--layout", "body25b", "--out", str(out), "--model", str(frank.metadata["path"]), "--quiet"]
+    assert cli_main(base + ["--no-meshes", "--frames", "0:2"]) == 0
+    # Meshes asked for now: the frames done without them are redone, not skipped.
+    assert cli_main(base + ["--frames", "0:2"]) == 0
+    assert json.loads((out / "summary.json").read_text())["frames_resumed"] == 0
+    assert len(list((out / "meshes").glob("*.ply"))) == 2
+    # Other inputs into the same folder (a camera left out) are refused.
+    assert cli_main(base + ["--no-meshes", "--exclude-camera", cams[0].name]) == 1
+    assert "--restart" in capsys.readouterr().err
+    assert cli_main(base + ["--restart", "--exclude-camera", cams[0].name]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["frames_resumed"] == 0 and s["fits"] == 4
+    assert sorted(s["reprojection_per_camera_median_px"]) == sorted(c.name for c in cams[1:])
+    assert len(list((out / "meshes").glob("*.ply"))) == 4
+    tri = json.loads((out / "triangulation.json").read_text())
+    assert cams[0].name not in tri["cameras"]
+
+
+def test_frame_file_folder_keeps_frames_and_people(frank, synthetic_capture, tmp_path):
+    """The triangulated/ folder a run writes is itself a valid --keypoints3d input."""
+    root, _, truth = synthetic_capture
+    out = tmp_path / "out"
+    common = ["--model", str(frank.metadata["path"]), "--quiet", "--no-meshes"]
+    assert cli_main(["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+                     "--layout", "body25b", "--out", str(out)] + common) == 0
+    out2 = tmp_path / "again"
+    assert cli_main(["fit", "--keypoints3d", str(out / "triangulated"), "--out", str(out2)] + common) == 0
+    s = json.loads((out2 / "summary.json").read_text())
+    assert s["fits"] == 4
+    assert sorted(p.name for p in (out2 / "fits").glob("*.json")) == [f"{f:06d}_p0.json" for f in range(4)]
+
+
+@pytest.mark.skipif(not P2S.is_dir(), reason=f"real data not here: {P2S} (CI has ../shared/data/real)")
+def test_real_camera_left_out_and_videos_checked_first(frank, tmp_path, capsys):
+    common = ["--calibration", str(P2S / "Calib_qualisys.toml"), "--detections", str(P2S / "pose"),
+              "--layout", "body25b", "--frames", "0:3", "--no-meshes", "--quiet", "--model", str(frank.metadata["path"])]
+    out = tmp_path / "x"
+    assert cli_main(["fit", "--exclude-camera", "cam_02", "--out", str(out)] + common) == 0
+    tri = json.loads((out / "triangulation.json").read_text())
+    assert tri["cameras"] == ["cam_01", "cam_03", "cam_04"]
+    # Videos that match no camera are refused before anything is fitted.
+    vids = tmp_path / "vids"
+    vids.mkdir()
+    (vids / "left.mp4").write_bytes(b"")
+    out2 = tmp_path / "y"
+    assert cli_main(["fit", "--videos", str(vids), "--out", str(out2)] + common) == 1
+    assert "--videos" in capsys.readouterr().err
+    assert not (out2 / "fits").exists()
+    # An existing file as --out is named, not a traceback.
+    (tmp_path / "file").write_text("x")
+    assert cli_main(["fit", "--out", str(tmp_path / "file")] + common) == 1
+    assert "not a folder" in capsys.readouterr().err

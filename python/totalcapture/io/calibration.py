@@ -52,8 +52,9 @@ def detect_calibration_format(path: str | os.PathLike) -> str:
                          f"(format: {FORMAT!r}) nor a Panoptic one (a cameras list)")
     try:
         data = read_toml(path)
-    except ValueError:
-        raise ValueError(f"{path}: not a known calibration format (expected OpenCV YAML, JSON or TOML)") from None
+    except ValueError as e:
+        raise ValueError(f"{path}: not a known calibration format (expected OpenCV YAML, JSON or TOML; "
+                         f"as TOML: {str(e).replace(f'{path}: ', '')})") from None
     try:
         return toml_calibration_kind(data)
     except ValueError as e:

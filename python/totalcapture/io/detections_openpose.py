@@ -55,8 +55,8 @@ def infer_layout(num_points: int, where: str) -> str:
         return matches[0]
     if len(matches) > 1:
         raise ValueError(f"{where}: {num_points} body points fit {' and '.join(matches)}, which differ in "
-                         f"order: pass layout={matches[0]!r} or layout={matches[1]!r} "
-                         "(Pose2Sim's demo data is BODY_25B)")
+                         f"order: say which (layout={matches[0]!r} or {matches[1]!r}; "
+                         "on the command line --layout body25 or --layout body25b; Pose2Sim's demo data is BODY_25B)")
     sizes = ", ".join(f"{name} {_body_points(name)}" for name in BODY_LAYOUTS)
     raise ValueError(f"{where}: {num_points} body points is no supported layout ({sizes})")
 

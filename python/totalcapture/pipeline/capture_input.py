@@ -10,7 +10,9 @@ Inputs:
 """
 from __future__ import annotations
 
+import json
 import os
+import re
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -64,12 +66,12 @@ def people_from_detections(cameras: Sequence[Camera], detections: DetectionSeque
     """Triangulate; returns the people per frame and the triangulation result (diagnostics)."""
     from ..triangulation import triangulate_sequence
     keep = set(frame_range(detections.frame_ids(), frames))
-    det = DetectionSequence(cameras=detections.cameras,
-                            frames={f: v for f, v in detections.frames.items() if f in keep},
-                            source=detections.source)
+    # The whole sequence is triangulated whatever --frames says: people's ids (tracked over
+    # frames) and the camera check must not depend on the range a run asks for.
+    det = detections
     tri = triangulate_sequence(cameras, det, options)
     out: dict[int, list[PersonFrame]] = {}
-    for frame in sorted(tri.frames):
+    for frame in sorted(f for f in tri.frames if f in keep):
         views = det.frames.get(frame, {})
         people = []
         for p in tri.frames[frame]:
@@ -117,6 +119,7 @@ def triangulation_summary(tri) -> dict:
         "excluded_cameras": [{"camera": c, "reason": r} for c, r in (check.excluded if check else [])],
         "camera_check_median_px": ({c: (float(v) if np.isfinite(v) else None) for c, v in check.median_px.items()}
                                    if check else {}),
+        "warnings": [str(w) for w in getattr(tri, "warnings", [])],
         "seconds": float(tri.seconds),
     }
 
@@ -141,8 +144,12 @@ def people_from_keypoints3d(path: str | os.PathLike, frames: Optional[str] = Non
         if not files:
             raise ValueError(f"--keypoints3d {path}: no frame files (*.json) in this folder")
         people = {}
-        for i, f in enumerate(files):
-            people[i] = {0: read_frame(f)}
+        for f in files:
+            frame, person = frame_file_ids(f)
+            if person in people.setdefault(frame, {}):
+                raise ValueError(f"--keypoints3d {path}: two files for frame {frame}, person {person} "
+                                 f"(the second is {f.name})")
+            people[frame][person] = read_frame(f)
     elif not path.exists():
         raise ValueError(f"--keypoints3d {path}: no such file or folder")
     else:
@@ -152,6 +159,25 @@ def people_from_keypoints3d(path: str | os.PathLike, frames: Optional[str] = Non
     out = {f: [PersonFrame(person=pid, keypoints=_fittable(kp)) for pid, kp in sorted(ps.items())]
            for f, ps in people.items() if f in keep}
     return PeopleFrames(frames=out, source=str(path))
+
+
+def frame_file_ids(path: Path) -> tuple[int, int]:
+    """(frame, person) of a frame file: from a name like 000042_p1.json (what `totalcapture fit`
+    writes into triangulated/), else the file's `frame` field and person 0, else the last
+    number in the name."""
+    m = re.search(r"(\d+)_p(\d+)$", path.stem)
+    if m:
+        return int(m.group(1)), int(m.group(2))
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if isinstance(data, dict) and isinstance(data.get("frame"), int):
+            return int(data["frame"]), 0
+    except (OSError, ValueError):
+        pass                                  # read_frame names the problem when it reads the file
+    runs = re.findall(r"\d+", path.stem)
+    if not runs:
+        raise ValueError(f"{path}: no frame number (a 'frame' field or digits in the name)")
+    return int(runs[-1]), 0
 
 
 def _fittable(kp: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -13,6 +13,7 @@ interrupted run leaves only whole files; a frame is done when its summary exists
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
@@ -85,10 +86,14 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     """Fit all frames; returns the summary (also written to out_dir/summary.json)."""
     opts = options or CaptureFitOptions()
     out = Path(out_dir)
-    (out / "frames").mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a folder")
     run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
            "model": str(model.metadata.get("path", "")), "source": people.source,
            "frames": len(people), "fit_options": asdict(opts.fit), **(run_info or {})}
+    run["fingerprint"] = run_fingerprint(model, run)
+    _check_or_clear_previous_run(out, run["fingerprint"], opts.resume)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
     write_json(out / "run.json", run, "capture_run")
     cameras = people.cameras or []
     previous: dict[int, tuple[int, np.ndarray]] = {}       # person -> (frame, params)
@@ -101,6 +106,8 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
         summary_path = out / "frames" / f"{name}.json"
         if opts.resume:
             done = _load_done(summary_path)
+            if done is not None and not _outputs_complete(out, name, done, opts):
+                done = None                     # a fit or mesh file is missing: redo the frame
             if done is not None:
                 for p in done["people"]:
                     fit_path = out / "fits" / f"{name}_p{p['person']}.json"
@@ -165,6 +172,64 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     summary["frames_resumed"] = skipped
     write_json(out / "summary.json", summary, "capture_summary")
     return summary
+
+
+def run_fingerprint(model: FrankModel, run: dict) -> str:
+    """What makes two runs the same: the model file, the inputs (paths, sizes, times) and the
+    options. A resumed run must match it, or finished frames would come from other data."""
+    def stamp(path) -> list:
+        p = Path(path)
+        if p.is_file():
+            st = p.stat()
+            return [str(p.resolve()), st.st_size, int(st.st_mtime)]
+        if p.is_dir():
+            files = sorted(q for q in p.rglob("*") if q.is_file())
+            return [str(p.resolve()), len(files), sum(q.stat().st_size for q in files),
+                    max((int(q.stat().st_mtime) for q in files), default=0)]
+        return [str(path)]
+    inputs = run.get("inputs", {})
+    key = {"model": stamp(run["model"]) if run["model"] else "",
+           "inputs": {k: stamp(v) for k, v in sorted(inputs.items()) if v and k in ("calibration", "detections", "keypoints3d")},
+           "layout": inputs.get("layout"), "exclude": inputs.get("exclude_cameras"),
+           "fit_options": {k: v for k, v in run["fit_options"].items() if k not in ("num_threads", "log_progress")},
+           "triangulation_options": run.get("triangulation_options")}
+    return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _check_or_clear_previous_run(out: Path, fingerprint: str, resume: bool) -> None:
+    """Resume only what this run would have written; --restart clears the old results."""
+    previous = out / "run.json"
+    if not previous.exists():
+        return
+    if resume:
+        try:
+            old = json.loads(previous.read_text(encoding="utf-8")).get("fingerprint")
+        except (OSError, ValueError):
+            old = None
+        if old != fingerprint:
+            raise ValueError(f"--out {out}: holds results of a run with other inputs, model or options "
+                             f"(run.json); pass --restart to replace them, or choose another --out")
+        return
+    for sub in ("frames", "fits", "meshes", "triangulated", "overlays"):
+        folder = out / sub
+        if folder.is_dir():
+            for f in folder.iterdir():
+                if f.is_file():
+                    f.unlink()
+    for f in ("summary.json", "triangulation.json"):
+        (out / f).unlink(missing_ok=True)
+
+
+def _outputs_complete(out: Path, name: str, done: dict, opts: CaptureFitOptions) -> bool:
+    for p in done["people"]:
+        if p["status"] != "fitted":
+            continue
+        stem = f"{name}_p{p['person']}"
+        if not (out / "fits" / f"{stem}.json").exists():
+            return False
+        if opts.write_meshes and not (out / "meshes" / f"{stem}.{opts.mesh_format}").exists():
+            return False
+    return True
 
 
 def _nanmean_mm(r: np.ndarray) -> Optional[float]:

@@ -5,12 +5,13 @@ import json
 import os
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
 
+from ..cameras import DetectionSequence
 from ..model.frank_model import FrankModel
 from .capture_input import people_from_detections, people_from_keypoints3d, read_detections, triangulation_summary
 from .fit_capture import CaptureFitOptions, fit_capture, frame_name, write_json
@@ -28,7 +29,12 @@ def match_videos(folder: str | os.PathLike, cameras: Sequence[str]) -> dict[str,
     files = {p.stem: p for p in sorted(folder.iterdir()) if p.suffix.lower() in VIDEO_SUFFIXES}
     if not files:
         raise ValueError(f"--videos {folder}: no video files ({', '.join(VIDEO_SUFFIXES)})")
-    mapping = match_camera_folders(list(files), list(cameras))
+    try:
+        mapping = match_camera_folders(list(files), list(cameras))
+    except ValueError:
+        raise ValueError(f"--videos {folder}: the videos ({', '.join(sorted(files))}) do not each match one "
+                         f"calibration camera ({', '.join(cameras)}); name them after the cameras "
+                         f"(cam01.mp4 matches cam_01)") from None
     return {cam: files[stem] for stem, cam in mapping.items()}
 
 
@@ -40,59 +46,80 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
                 exclude_cameras: Sequence[str] = ()) -> dict:
     """The whole job; returns the summary (out_dir/summary.json)."""
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a folder")
     opts = options or CaptureFitOptions()
     t0 = time.perf_counter()
     inputs = {"calibration": calibration, "detections": detections, "layout": layout,
-              "keypoints3d": keypoints3d, "frames": frames, "videos": videos}
+              "keypoints3d": keypoints3d, "frames": frames, "videos": videos,
+              "exclude_cameras": sorted(exclude_cameras)}
     tri_summary = None
-    if detections is not None:
-        if calibration is None:
-            raise ValueError("--detections needs --calibration (the cameras the detections come from)")
+    tri_options = None
+    cameras = None
+    if calibration is not None:
         from ..io.calibration import read_calibration
         cameras = read_calibration(calibration)
-        unknown = [c for c in exclude_cameras if c not in {cam.name for cam in cameras}]
+        names = {cam.name for cam in cameras}
+        unknown = [c for c in exclude_cameras if c not in names]
         if unknown:
             raise ValueError(f"--exclude-camera: {', '.join(unknown)} not in the calibration "
-                             f"({', '.join(c.name for c in cameras)})")
-        cameras = [c for c in cameras if c.name not in set(exclude_cameras)]
+                             f"({', '.join(sorted(names))})")
+    elif exclude_cameras:
+        raise ValueError("--exclude-camera needs --calibration")
+    video_files = None
+    if videos:
+        if cameras is None:
+            raise ValueError("--videos needs --calibration (overlays project the fit into the cameras)")
+        video_files = match_videos(videos, [c.name for c in cameras])   # checked before any fitting
+    if detections is not None:
+        if cameras is None:
+            raise ValueError("--detections needs --calibration (the cameras the detections come from)")
         det = read_detections(detections, cameras, layout)
+        # Cameras left out: read like the others (their files must still match), then dropped.
+        dropped = set(exclude_cameras)
+        if dropped:
+            det = DetectionSequence(cameras=[c for c in det.cameras if c not in dropped],
+                                    frames={f: {c: v for c, v in views.items() if c not in dropped}
+                                            for f, views in det.frames.items()}, source=det.source)
+        used = [c for c in cameras if c.name not in dropped]
         if opts.progress:
             print(f"read {len(det)} frames of detections from {len(det.cameras)} cameras; triangulating",
                   file=sys.stderr, flush=True)
         t_tri = time.perf_counter()
-        people, tri = people_from_detections(cameras, det, triangulation_options, frames)
+        people, tri = people_from_detections(used, det, triangulation_options, frames)
+        tri_options = asdict(tri.options) if is_dataclass(tri.options) else None
         tri_summary = triangulation_summary(tri)
         if opts.progress:
             excl = ", ".join(f"{e['camera']} ({e['reason']})" for e in tri_summary["excluded_cameras"])
             print(f"triangulated in {time.perf_counter() - t_tri:.1f} s"
                   + (f"; left out cameras: {excl}" if excl else ""), file=sys.stderr, flush=True)
+            for w in tri_summary.get("warnings", []):
+                print(f"warning: {w}", file=sys.stderr, flush=True)
     elif keypoints3d is not None:
         people = people_from_keypoints3d(keypoints3d, frames)
-        if calibration is not None:
-            from ..io.calibration import read_calibration
-            people.cameras = read_calibration(calibration)
+        people.cameras = cameras
     else:
         raise ValueError("give --detections (with --calibration) or --keypoints3d")
     if not len(people):
         raise ValueError("the input has no frames to fit")
-    out.mkdir(parents=True, exist_ok=True)
+    summary = fit_capture(model, people, out, opts,
+                          run_info={"inputs": inputs, "triangulation_options": tri_options})
     if tri_summary is not None:
         write_json(out / "triangulation.json", tri_summary, "capture_triangulation")
-    summary = fit_capture(model, people, out, opts, run_info={"inputs": inputs})
-    if tri_summary is not None:
         summary["triangulation"] = tri_summary
     summary["seconds_total"] = time.perf_counter() - t0
-    if videos and overlays > 0 and people.cameras:
-        summary["overlays"] = draw_overlays(model, people, out, videos, overlays)
+    if video_files and overlays > 0:
+        summary["overlays"] = draw_overlays(model, people, out, video_files, overlays)
     write_json(out / "summary.json", summary, "capture_summary")
     return summary
 
 
-def draw_overlays(model: FrankModel, people: PeopleFrames, out: Path, videos: str, count: int) -> list[str]:
+def draw_overlays(model: FrankModel, people: PeopleFrames, out: Path, files: dict[str, Path],
+                  count: int) -> list[str]:
     """Fitted meshes and keypoints over `count` evenly spaced frames of every camera's video."""
     from .overlay import draw_keypoints, draw_mesh, read_video_frame, write_image
     cams = {c.name: c for c in people.cameras}
-    files = match_videos(videos, list(cams))
+    files = {c: f for c, f in files.items() if c in cams}
     ids = people.frame_ids()
     picks = [ids[int(round(i))] for i in np.linspace(0, len(ids) - 1, min(count, len(ids)))]
     written = []
