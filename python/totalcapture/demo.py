@@ -115,6 +115,21 @@ def fit_synthetic_frames(frank_path, ctx_assets, out_dir: Path, say, seeds=(0, 1
     return out
 
 
+def studio_silhouettes(frank_path, out_dir: Path, say) -> dict[str, list[str]]:
+    """A small synthetic studio capture (depth sensors, clothes, clutter) fitted body-only, with
+    keypoints and with keypoints + ICP: the silhouette table and overlap picture (the paper's
+    comparison; bench/bench_silhouettes.py runs the full 50 frames)."""
+    from .evaluation.studio_comparison import BenchConfig, markdown_table, run_bench, write_outputs
+    from .model.frank_model import FrankModel
+    cfg = BenchConfig(frames=2, n_colour=8, colour_scale=0.15, n_depth=6, depth_scale=0.5, picture_cameras=4)
+    say("studio: 2 frames, 8 colour cameras, 6 depth sensors; fitting body-only, Frank, Frank + ICP")
+    report = run_bench(cfg, model=FrankModel.load(frank_path), log=lambda m: say("  " + m))
+    write_outputs(report, out_dir, "totalcapture demo (studio part: 2 frames; the 50-frame table is in "
+                                   "docs/silhouettes.md)")
+    say("studio silhouette accuracy:\n" + markdown_table(report))
+    return {"pictures": [str(out_dir / "overlap.png")], "tables": [str(out_dir / "silhouettes.md")]}
+
+
 def run_demo(out_dir: Path = Path("demo_output"), assets: Optional[str] = None,
              progress: bool = True) -> dict[str, list[str]]:
     from .assets.source import open_assets
@@ -169,7 +184,10 @@ def run_demo(out_dir: Path = Path("demo_output"), assets: Optional[str] = None,
     render_meshes(hitems, pic, views=((0, 0), (90, 0)), size_px=800,
                   title="left hand: " + ", ".join(dp.HAND_SHAPES))
     written["pictures"].append(str(pic))
-    written.update(fit_synthetic_frames(paths["frank"], ctx_assets=assets, out_dir=out_dir, say=say))
+    for part in (fit_synthetic_frames(paths["frank"], ctx_assets=assets, out_dir=out_dir, say=say),
+                 studio_silhouettes(paths["frank"], out_dir=out_dir / "studio", say=say)):
+        for key, files in part.items():
+            written.setdefault(key, []).extend(files)
     (out_dir / "demo_summary.json").write_text(json.dumps(written, indent=1))
     say(f"wrote {len(written['meshes'])} meshes and {len(written['pictures'])} pictures to {out_dir}")
     return written

@@ -3,7 +3,6 @@ three-colour overlap picture, and a tiny run of the silhouette benchmark."""
 from __future__ import annotations
 
 import importlib.util
-import sys
 from pathlib import Path
 
 import cv2
@@ -197,11 +196,17 @@ def test_overlap_picture_colours(tmp_path):
 
 @pytest.fixture(scope="module")
 def bench():
+    from totalcapture.evaluation import studio_comparison
+    return studio_comparison
+
+
+def test_bench_script_runs_the_package_comparison():
+    """bench/bench_silhouettes.py is the command line of evaluation.studio_comparison."""
     spec = importlib.util.spec_from_file_location("bench_silhouettes", BENCH)
     mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod          # dataclasses look their module up while being made
     spec.loader.exec_module(mod)
-    return mod
+    from totalcapture.evaluation import studio_comparison
+    assert mod.run_bench is studio_comparison.run_bench
 
 
 @pytest.fixture(scope="module")
