@@ -36,15 +36,15 @@ struct FrankFitOptions {
   double body_pose_sigma_rad = 0.3;   // pull towards the rest pose (root rotation exempt); 1.5 left flat valleys that cost LM 3x the iterations
   double hand_pose_sigma_rad = 1.0;
   double face_pose_sigma_rad = 0.3;
-  double limit_sigma_rad = 0.02;      // how soft the joint limits are
+  double limit_sigma_rad = 0.1;       // how soft the joint limits are (0.02: LM crawled along the walls)
   double finger_coupling_sigma_rad = 0.2;  // DIP ~ ratio * PIP flexion (0: off)
   double finger_coupling_ratio = 0.67;
-  double identity_sigma = 1.0;        // identities are standard normal
+  double identity_sigma = 2.0;        // identities are standard normal; a looser prior lets the keypoints speak
   double expression_sigma = 1.0;
-  double expression_bound_weight = 100.0;
+  double expression_bound_weight = 30.0;  // expressions kept in [0, 1] (100 made LM crawl)
   int rigid_iterations = 10, body_iterations = 25, parts_iterations = 0,  // 0: no separate hands+face stage (it did not help)
       all_iterations = 60;
-  double function_tolerance = 1e-6;        // final stage: relative cost change to stop at
+  double function_tolerance = 1e-4;        // final stage: relative cost change to stop at
   double body_function_tolerance = 1e-4;   // body stage
   double trust_region_radius = 1e4;        // LM's first trust region in the parts and final stages
   int face_identity_components = 40;  // free face identity components (-1: all)
