@@ -157,7 +157,7 @@ IcpOptions icp_options(const py::dict& d) {
   static const char* known[] = {"searches", "lm_iterations", "start_distance_m", "end_distance_m",
                                 "max_normal_angle_deg", "reject_boundary", "max_model_points", "sigma_m", "loss",
                                 "loss_scale_sigmas", "part_weights", "stop_parameter_change", "normal_neighbours",
-                                "boundary_ratio", "body_only", "crop_margin_m", "max_cloud_points"};
+                                "boundary_ratio", "body_only", "crop_margin_m", "max_cloud_points", "reverse_points", "hold_hands"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -175,6 +175,8 @@ IcpOptions icp_options(const py::dict& d) {
   o.loss_scale_sigmas = get_or(d, "loss_scale_sigmas", o.loss_scale_sigmas);
   o.stop_parameter_change = get_or(d, "stop_parameter_change", o.stop_parameter_change);
   o.body_only = get_or(d, "body_only", o.body_only);
+  o.reverse_points = get_or(d, "reverse_points", o.reverse_points);
+  o.hold_hands = get_or(d, "hold_hands", o.hold_hands);
   o.preparation.crop_margin_m = get_or(d, "crop_margin_m", o.preparation.crop_margin_m);
   o.preparation.max_points = get_or(d, "max_cloud_points", o.preparation.max_points);
   o.normals.neighbours = get_or(d, "normal_neighbours", o.normals.neighbours);
@@ -234,6 +236,7 @@ py::dict icp_report_dict(const IcpReport& r) {
     e["threshold_m"] = s.threshold_m;
     e["candidates"] = s.candidates;
     e["pairs"] = s.pairs;
+    e["reverse_pairs"] = s.reverse_pairs;
     e["mean_distance_m"] = s.mean_distance_m;
     e["iterations"] = s.iterations;
     searches.append(e);

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
+
+#include <Eigen/Geometry>
 #include <stdexcept>
 
 namespace tc {
@@ -21,6 +24,47 @@ double quantile(const RowMatrixX3d& p, int c, double q, int step) {
   const std::size_t k = static_cast<std::size_t>(q * (v.size() - 1));
   std::nth_element(v.begin(), v.begin() + k, v.end());
   return v[k];
+}
+
+/// Points (of `ids`) of the largest plane, if it is a floor or wall: >= 5% of
+/// the points, and every keypoint on one side of it (not through the person).
+std::vector<int> largest_plane(const RowMatrixX3d& p, const std::vector<int>& ids, const RowMatrixX3d& keypoints,
+                               double tol) {
+  if (ids.size() < 200) return {};
+  std::mt19937 rng(12345);  // deterministic
+  std::uniform_int_distribution<std::size_t> pick(0, ids.size() - 1);
+  const std::size_t probe_step = std::max<std::size_t>(1, ids.size() / 20000);
+  Eigen::Vector3d best_n = Eigen::Vector3d::Zero();
+  double best_d = 0.0;
+  std::size_t best_count = 0;
+  for (int it = 0; it < 150; ++it) {
+    const Eigen::Vector3d a = p.row(ids[pick(rng)]).transpose(), b = p.row(ids[pick(rng)]).transpose(),
+                          c = p.row(ids[pick(rng)]).transpose();
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() < 1e-9) continue;
+    n.normalize();
+    const double d = -n.dot(a);
+    std::size_t count = 0;
+    for (std::size_t k = 0; k < ids.size(); k += probe_step) count += std::abs(n.dot(p.row(ids[k]).transpose()) + d) < tol;
+    if (count > best_count) {
+      best_count = count;
+      best_n = n;
+      best_d = d;
+    }
+  }
+  if (best_count * probe_step < ids.size() / 20) return {};
+  double lo = 1e9, hi = -1e9;
+  for (int k = 0; k < keypoints.rows(); ++k) {
+    const double s = best_n.dot(keypoints.row(k).transpose()) + best_d;
+    lo = std::min(lo, s);
+    hi = std::max(hi, s);
+  }
+  if (lo < -0.03 && hi > 0.03) return {};  // keypoints on both sides: the plane cuts the person
+  std::vector<int> out;
+  for (int i : ids) {
+    if (std::abs(best_n.dot(p.row(i).transpose()) + best_d) < tol) out.push_back(i);
+  }
+  return out;
 }
 
 }  // namespace
@@ -62,6 +106,19 @@ PreparedCloud prepare_cloud(const PointCloud& cloud, const RowMatrixX3d& keypoin
     out.warnings.push_back(fmt("cloud: only %.0f points within %.2f m of the keypoints' box (the cloud is elsewhere, "
                                "or in other units); ICP skipped", static_cast<double>(keep.size()), o.crop_margin_m));
     return out;
+  }
+  if (o.remove_plane) {
+    const std::vector<int> plane = largest_plane(cloud.points, keep, keypoints, o.plane_distance_m);
+    if (!plane.empty()) {
+      std::vector<char> drop(cloud.size(), 0);
+      for (int i : plane) drop[i] = 1;
+      std::vector<int> rest;
+      for (int i : keep) {
+        if (!drop[i]) rest.push_back(i);
+      }
+      out.plane_points = static_cast<int>(keep.size() - rest.size());
+      keep.swap(rest);
+    }
   }
   if (static_cast<int>(keep.size()) > o.max_points) {
     std::vector<int> sub(o.max_points);

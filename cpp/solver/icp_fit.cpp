@@ -26,6 +26,7 @@ void check(const IcpOptions& o) {
     throw std::invalid_argument("icp.max_normal_angle_deg: must be in (0, 180]");
   }
   if (o.max_model_points < 1) throw std::invalid_argument("icp.max_model_points: must be >= 1");
+  if (o.reverse_points < 0) throw std::invalid_argument("icp.reverse_points: must be >= 0");
   if (!(o.sigma_m > 0)) throw std::invalid_argument("icp.sigma_m: must be > 0");
   for (double w : o.part_weights) {
     if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("icp.part_weights: must be finite and >= 0");
@@ -119,6 +120,12 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   if (icp.body_only) {
     stage.free = {BlockRange{"translation"}, BlockRange{"body_pose"}, BlockRange{"body_identity"}};
     stage.all_free = false;
+  } else if (icp.hold_hands) {
+    std::vector<BlockRange> kept;
+    for (const BlockRange& r : stage.free) {
+      if (r.block != "left_hand_pose" && r.block != "right_hand_pose" && r.block != "hand_identity") kept.push_back(r);
+    }
+    stage.free = kept;
   }
   stage.name = "icp";
   stage.max_iterations = icp.lm_iterations;
@@ -179,6 +186,44 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
       PlaneTerm& term = terms[signature[candidates[k]]];
       term.pairs.push_back(PlanePair{candidates[k], cloud.points.row(y).transpose(), ny, w});
       ++kept;
+    }
+    // Cloud -> model: an even subset of the cloud, each point to its nearest allowed skin vertex
+    // that faces the sensor which saw it.
+    if (icp.reverse_points > 0) {
+      std::vector<std::int32_t> allowed;
+      for (int i = 0; i < skin; ++i) {
+        if (icp.part_weights[part[i]] > 0.0) allowed.push_back(i);
+      }
+      RowMatrixX3d model_points(allowed.size(), 3);
+      for (std::size_t k = 0; k < allowed.size(); ++k) model_points.row(k) = posed.row(allowed[k]);
+      const KdTree model_tree(model_points);
+      const int m = std::min(icp.reverse_points, cloud.size());
+      const double stride = static_cast<double>(cloud.size()) / m;
+      RowMatrixX3d picks(m, 3);
+      std::vector<int> pick_ids(m);
+      for (int k = 0; k < m; ++k) {
+        pick_ids[k] = static_cast<int>(k * stride);
+        picks.row(k) = cloud.points.row(pick_ids[k]);
+      }
+      std::vector<int> vn;
+      std::vector<double> vd2;
+      model_tree.knn(picks.data(), m, 1, &vn, &vd2, options.num_threads);
+      for (int k = 0; k < m; ++k) {
+        if (vn[k] < 0 || vd2[k] > threshold * threshold) continue;
+        const int y = pick_ids[k];
+        const int v = allowed[vn[k]];
+        if (icp.reject_boundary && cloud_normals.on_boundary(y)) continue;
+        const Eigen::Vector3d ny = cloud_normals.normal(y);
+        const double c = normals.row(v).dot(ny.transpose());
+        if ((oriented ? c : std::abs(c)) < cos_max) continue;
+        if (const Eigen::Vector3d* centre = cloud.centre_of(y)) {
+          if (normals.row(v).dot(*centre - posed.row(v).transpose()) <= 0) continue;  // faces away
+        }
+        const double w = icp.part_weights[part[v]] / (icp.sigma_m * icp.sigma_m);
+        terms[signature[v]].pairs.push_back(PlanePair{v, cloud.points.row(y).transpose(), ny, w});
+        ++kept;
+        ++sr.reverse_pairs;
+      }
     }
     problem.terms.planes.clear();
     for (auto& kv : terms) {

@@ -234,7 +234,7 @@ int main(int argc, char** argv) {
     if (with_cloud) {
       Json searches = Json::array();
       for (const tc::IcpSearchReport& s : icp.searches) {
-        searches.push_back({{"threshold_m", s.threshold_m}, {"candidates", s.candidates}, {"pairs", s.pairs},
+        searches.push_back({{"threshold_m", s.threshold_m}, {"candidates", s.candidates}, {"pairs", s.pairs}, {"reverse_pairs", s.reverse_pairs},
                             {"mean_distance_m", s.mean_distance_m}, {"iterations", s.iterations}});
       }
       out["icp"] = {{"applied", icp.applied}, {"skipped_reason", icp.skipped_reason}, {"warnings", icp.warnings},

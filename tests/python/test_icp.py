@@ -70,10 +70,17 @@ def test_icp_pulls_the_surface_onto_the_data(frank, capture):
 
 
 def test_floor_and_clutter_do_not_pull_the_fit(frank, capture):
+    """The issue's check: with the floor and clutter points vs without them (the person's points and
+    the sensor's flying pixels at the person's edges stay: they are the person's data)."""
+    from totalcapture.studio.scene import Label
     _, cap, kp = capture
-    with_clutter = fit_frame(frank, kp, cloud=cap.merged)
-    person_only = fit_frame(frank, kp, cloud=_person_cloud(cap.merged))
-    assert np.linalg.norm(with_clutter.vertices - person_only.vertices, axis=1).mean() < 0.002
+    m = cap.merged
+    keep = ~np.isin(m.labels, [int(Label.FLOOR), int(Label.CLUTTER)])
+    without = PointCloud(points=m.points[keep], sensor_centre=m.sensor_centre, sensor_index=m.sensor_index[keep])
+    with_clutter = fit_frame(frank, kp, cloud=m)
+    clean = fit_frame(frank, kp, cloud=without)
+    assert with_clutter.icp["points_used"] < len(m.points)          # cropped, and the floor plane dropped
+    assert np.linalg.norm(with_clutter.vertices - clean.vertices, axis=1).mean() < 0.002
 
 
 def test_bad_clouds_leave_the_keypoint_fit_with_a_warning(frank, capture):

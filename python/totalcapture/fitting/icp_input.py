@@ -18,18 +18,20 @@ from ..pointcloud.cloud import PointCloud
 @dataclass
 class IcpOptions:
     """Documented defaults of the ICP stage (docs/icp.md)."""
-    searches: int = 4                 # correspondence searches
-    lm_iterations: int = 4            # LM iterations after each search (6 x 6 fitted no better)
+    searches: int = 3                 # correspondence searches
+    lm_iterations: int = 3            # LM iterations after each search (6 x 6 fitted no better)
     start_distance_m: float = 0.10    # rejection distance of the first search, shrinking to...
     end_distance_m: float = 0.02      # ...this one (geometrically)
     max_normal_angle_deg: float = 50.0
     reject_boundary: bool = True      # pairs whose cloud point is on a depth edge or hole rim
     max_model_points: int = 2500      # visible model vertices per search
+    reverse_points: int = 0           # cloud points matched to the model per search (0: off; flying pixels and floor then pull too)
     sigma_m: float = 0.01             # expected point-to-plane residual (sensor noise + clothing)
     loss: str = "cauchy"
     loss_scale_sigmas: float = 2.0
-    body_only: bool = True            # free only translation, body pose and identity during ICP
-    part_weights: tuple = (1.0, 0.0, 0.0, 0.0)   # body, face, left hand, right hand vertices
+    body_only: bool = False           # True: free only translation, body pose and identity during ICP
+    hold_hands: bool = True           # keep the hands' keypoint fit (fingers would flip between clouds)
+    part_weights: tuple = (1.0, 1.0, 0.0, 0.0)   # body, face, left hand, right hand vertices (hands: keypoints pin them better)
     stop_parameter_change: float = 1e-4
     normal_neighbours: int = 12       # k of the normal estimate (clouds without normals)
     boundary_ratio: float = 0.35
