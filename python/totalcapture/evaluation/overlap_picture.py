@@ -6,7 +6,6 @@ grid (rows = methods, columns = cameras) with a caption per tile, and `write_png
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -87,8 +86,8 @@ def overlap_sheet(tiles: Sequence[Sequence[np.ndarray]], captions: Sequence[Sequ
 
 def write_png(path: str | Path, rgb: np.ndarray) -> None:
     """Write an RGB picture atomically (a temporary file, then rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp.png")
-    if not cv2.imwrite(str(tmp), np.ascontiguousarray(rgb[..., ::-1])):
-        raise OSError(f"{path}: cannot write the picture")
-    os.replace(tmp, path)
+    from ..io.atomic_file import write_bytes
+    ok, data = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]))
+    if not ok:
+        raise OSError(f"{path}: cannot encode the picture")
+    write_bytes(path, data.tobytes())

@@ -8,7 +8,7 @@ evenly, with a warning, so memory and time stay bounded (cpp/pointcloud/cloud_pr
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Mapping, Optional, Union
+from typing import Optional, Union
 
 import numpy as np
 

@@ -4,13 +4,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from ..schemas import validate
+from .atomic_file import write_text
+from .text_files import read_versioned_json
 
 UNIT_SCALE = {"metre": 1.0, "centimetre": 0.01, "millimetre": 0.001}
 FRAME_VERSION = (1, 0)
@@ -19,15 +20,7 @@ FRAME_VERSION = (1, 0)
 def read_frame(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """convention -> (N, 4) x, y, z (metres), confidence; missing points are NaN rows."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read: {e.strerror or e}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON: {e}") from None
-    validate(data, "frame", str(path))
-    if tuple(data["format_version"]) > FRAME_VERSION:
-        raise ValueError(f"{path}: format_version: {data['format_version']} is newer than this reader")
+    data = read_versioned_json(path, "frame", FRAME_VERSION)
     scale = UNIT_SCALE[data["units"]]
     out = {}
     for conv, rows in data["keypoints"].items():
@@ -42,17 +35,7 @@ def read_frame(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text(path, text)
 
 
 def _num(v: float) -> Optional[float]:

@@ -9,13 +9,13 @@ file are reported with a PointCloudWarning, never a crash.
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
+from .atomic_file import write_bytes
 from ..pointcloud.cloud import PointCloud, merge_clouds
 from .pcd_file import format_pcd, parse_pcd
 from .ply_file import format_ply, parse_ply
@@ -101,12 +101,4 @@ def write_point_cloud(path: str | os.PathLike, cloud: PointCloud, file_format: O
         payload = format_pcd(cloud, pcd_data or ("binary" if binary else "ascii"))
     else:
         payload = format_xyz(cloud)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(payload)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_bytes(path, payload)

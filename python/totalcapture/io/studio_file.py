@@ -14,6 +14,7 @@ import numpy as np
 
 from ..cameras.camera import Camera
 from ..schemas import validate
+from .text_files import read_versioned_json
 from ..studio.rig import StudioRig
 from ..studio.scene import SceneOptions
 from ..studio.sensor_noise import DepthNoise
@@ -78,15 +79,7 @@ def read_studio(path: str | os.PathLike) -> tuple[StudioRig, Optional[DepthNoise
     """(rig, depth noise or None, scene options or None). Malformed files raise ValueError
     naming the file and the field."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read: {e.strerror or e}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON: {e}") from None
-    validate(data, "studio", str(path))
-    if tuple(data["format_version"]) > STUDIO_VERSION:
-        raise ValueError(f"{path}: format_version: {data['format_version']} is newer than this reader")
+    data = read_versioned_json(path, "studio", STUDIO_VERSION)
     colour, depth = [], []
     for i, c in enumerate(data["cameras"]):
         try:

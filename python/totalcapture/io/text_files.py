@@ -25,6 +25,17 @@ def read_json(path: str | os.PathLike) -> Any:
         raise ValueError(f"{path}: not valid JSON: {e}") from None
 
 
+def read_versioned_json(path: str | os.PathLike, schema: str, newest: tuple[int, int]) -> dict[str, Any]:
+    """A JSON file of one of our formats: checked against data_schema/<schema>.schema.json and
+    refused when its format_version is newer than this reader (`newest`)."""
+    from ..schemas import validate
+    data = read_json(path)
+    validate(data, schema, str(path))
+    if tuple(data["format_version"]) > tuple(newest):
+        raise ValueError(f"{path}: format_version: {data['format_version']} is newer than this reader")
+    return data
+
+
 def read_toml(path: str | os.PathLike) -> dict[str, Any]:
     try:
         return tomllib.loads(read_text(path))

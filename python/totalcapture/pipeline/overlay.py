@@ -82,11 +82,9 @@ def draw_keypoints(image: np.ndarray, camera: Camera, fitted: Mapping[str, np.nd
 
 def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
     """PNG/JPEG written through a temporary file, so no half-written picture is left behind."""
+    from ..io.atomic_file import write_bytes
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     ok, data = cv2.imencode(path.suffix or ".png", image)
     if not ok:
         raise ValueError(f"{path}: OpenCV cannot encode an image of this type")
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data.tobytes())
-    os.replace(tmp, path)
+    write_bytes(path, data.tobytes())

@@ -37,11 +37,10 @@ def save_figure(fig, path: str | os.PathLike, title: Optional[str] = None) -> No
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path = str(path)
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp)
+    from ..io.atomic_file import atomic_path
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def render_meshes(items: Sequence[MeshItem], path: str | os.PathLike,

@@ -11,12 +11,10 @@ import hashlib
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 
 from ... import __version__
 from ...assets.source import open_assets
@@ -39,10 +37,8 @@ def cache_root() -> Path:
 
 
 def _write_json_atomic(path: Path, data: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=1)
-    os.replace(tmp, path)
+    from ...io.atomic_file import write_text
+    write_text(path, json.dumps(data, indent=1))
 
 
 def folder_digest(folder: Path) -> str:
