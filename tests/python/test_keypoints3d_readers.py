@@ -211,7 +211,7 @@ def test_small_trc_with_a_blank_line_and_cut_trailing_fields(tmp_path):
 @pytest.mark.parametrize("line, text, message", [
     (2, "100\t100\t2\t3\tmm\t100\t1\t2", r"NumMarkers: 3, but line 4 names 2 markers"),
     (2, "100\t100\t5\t2\tmm\t100\t1\t2", r"NumFrames: 5, but the file has 2 frame lines"),
-    (2, "100\t100\t2\t2\tinch\t100\t1\t2", r"Units: expected one of m, cm, mm, got 'inch'"),
+    (2, "100\t100\t2\t2\tinch\t100\t1\t2", r"header \(lines 2-3\): Units: 'inch' is not one of \['m', 'cm', 'mm'\]"),
     (6, "1\t0.01\t1\t2\tthree\t4\t5\t6", r"line 7: column 5: expected a number, got 'three'"),
     (6, "1\t0.01\t1\t2\t3\t4\t5\t6\t7", r"line 7: 9 fields, expected 8"),
     (3, "Frame\tTime\tA\t\t\tB\t\t", r"line 4: expected 'Frame#' and 'Time' first"),

@@ -24,6 +24,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from ..schemas import validate
+
 from ..cameras.detections import DetectionSequence, Person2D
 from .keypoint_mapping import convention_size
 
@@ -45,7 +47,7 @@ def _block_sizes() -> list[int]:
     return [FACE_MESH_POINTS if conv == FACE_MESH else convention_size(conv) for _, conv in BLOCKS]
 
 
-def _columns(path: Path, names: Sequence[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def _columns(path: Path, names: Sequence[str], schema: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(file line of each data row, the named columns as float arrays); errors name line and column."""
     try:
         with open(path, newline="", encoding="utf-8") as f:
@@ -60,6 +62,7 @@ def _columns(path: Path, names: Sequence[str]) -> tuple[np.ndarray, dict[str, np
     missing = [n for n in names if n not in header]
     if missing:
         raise ValueError(f"{path}: header: no column {', '.join(missing)} (expected {', '.join(names)})")
+    validate(header, schema, f"{path}: header")   # data_schema/<schema>.schema.json documents the format
     lines = [i + 2 for i, r in enumerate(rows[1:]) if r]   # file line of each data row (blank lines skipped)
     body = [r for r in rows[1:] if r]
     if min(map(len, body), default=len(header)) < len(header):
@@ -158,7 +161,7 @@ def read_holistic_xy_csv(path: str | os.PathLike, cameras: Optional[Sequence[str
     obj_loc_*) are not read. See the module doc for the point ids.
     """
     path = Path(path)
-    lines, cols = _columns(path, XY_COLUMNS)
+    lines, cols = _columns(path, XY_COLUMNS, "holistic_xy_csv")
     if lines.size == 0:
         raise ValueError(f"{path}: no data rows")
     ints = _integers(path, lines, cols, ("sync_index", "port", "point_id"))
@@ -187,7 +190,7 @@ def read_holistic_xyz_csv(path: str | os.PathLike, face_mesh: bool = True) -> di
     """caliscope's xyz_<TRACKER>.csv (its own triangulation, metres, calibration world frame):
     sync_index -> {convention: (N, 4) x, y, z, confidence 1; NaN rows missing}."""
     path = Path(path)
-    lines, cols = _columns(path, XYZ_COLUMNS)
+    lines, cols = _columns(path, XYZ_COLUMNS, "holistic_xyz_csv")
     if lines.size == 0:
         raise ValueError(f"{path}: no data rows")
     ints = _integers(path, lines, cols, ("sync_index", "point_id"))

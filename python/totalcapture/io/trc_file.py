@@ -22,6 +22,7 @@ import numpy as np
 
 from .frame_file import _atomic_write_text
 from .keypoint_mapping import load_keypoint_mapping
+from ..schemas import validate
 from .text_files import read_text
 
 HEADER_KEYS = ("DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate",
@@ -81,12 +82,8 @@ def read_trc(path: str | os.PathLike) -> TrcData:
         raise ValueError(f"{path}: line 1: expected 'PathFileType', got {lines[0][:40]!r}")
     keys, values = _fields(lines[1]), _fields(lines[2])
     header = dict(zip(keys, values))
-    missing = [k for k in ("DataRate", "NumFrames", "NumMarkers", "Units") if k not in header]
-    if missing:
-        raise ValueError(f"{path}: line 2: no {', '.join(missing)} (expected {' '.join(HEADER_KEYS)})")
+    validate(header, "trc_header", f"{path}: header (lines 2-3)")   # data_schema/trc_header.schema.json
     units = header["Units"]
-    if units not in UNITS:
-        raise ValueError(f"{path}: Units: expected one of {', '.join(UNITS)}, got {units!r}")
     rate = _number(header["DataRate"], f"{path}: DataRate")
     num_frames = _number(header["NumFrames"], f"{path}: NumFrames")
     num_markers = _number(header["NumMarkers"], f"{path}: NumMarkers")
