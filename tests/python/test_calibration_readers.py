@@ -369,3 +369,17 @@ def test_unknown_files_are_refused_by_name(tmp_path):
             read_calibration(tmp_path / name)
     with pytest.raises(ValueError, match="format: expected one of"):
         read_calibration(tmp_path / "a.json", format="vicon")
+
+
+def test_opencv_yaml_layout_checked_against_its_schema(tmp_path):
+    """A node of the wrong kind (K_ as text) is named through data_schema/opencv_calibration."""
+    import cv2
+    fs = cv2.FileStorage(str(tmp_path / "intri.yml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("names", ["a"])
+    fs.write("K_a", "not a matrix")
+    fs.release()
+    fs = cv2.FileStorage(str(tmp_path / "extri.yml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("T_a", np.zeros((3, 1)))
+    fs.release()
+    with pytest.raises(ValueError, match=r"intri\.yml: K_a: 'matrix' was expected"):
+        read_calibration(tmp_path)

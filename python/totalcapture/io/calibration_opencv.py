@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from ..cameras.camera import Camera, cameras_by_name
+from ..schemas import validate
 from .frame_file import UNIT_SCALE
 
 INTRI_FILE = "intri.yml"
@@ -30,6 +31,25 @@ class _Storage:
             raise ValueError(f"{path}: not an OpenCV FileStorage file: {e.err}") from None
         if not self.fs.isOpened():
             raise ValueError(f"{path}: not an OpenCV FileStorage file")
+        validate(self.layout(), "opencv_calibration", str(path))
+
+    def layout(self) -> dict[str, str]:
+        """Top-level node -> kind (matrix, sequence, string, number, map), for the schema."""
+        out = {}
+        root = self.fs.root()
+        for key in root.keys():
+            node = root.getNode(key)
+            if node.isSeq():
+                out[key] = "sequence"
+            elif node.isString():
+                out[key] = "string"
+            elif node.isInt() or node.isReal():
+                out[key] = "number"
+            elif node.isMap():
+                out[key] = "matrix" if node.mat() is not None else "map"
+            else:
+                out[key] = "none"
+        return out
 
     def has(self, key: str) -> bool:
         node = self.fs.getNode(key)
