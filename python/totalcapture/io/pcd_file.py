@@ -14,6 +14,8 @@ from typing import Optional
 
 import numpy as np
 
+from ..schemas import validate
+
 from ..pointcloud.cloud import PointCloud
 from .lzf import LZFError, lzf_compress, lzf_decompress
 
@@ -101,6 +103,7 @@ def _record_dtype(names, dtypes, counts) -> np.dtype:
 
 def parse_pcd(data: bytes, where: str) -> PointCloud:
     fields, comments, pos = _header(data, where)
+    validate(fields, "pcd_header", f"{where}: header")
     names, dtypes, counts, n, (width, height) = _layout(fields, where)
     kind = fields["DATA"][0].lower() if fields["DATA"] else ""
     if kind not in DATA_KINDS:

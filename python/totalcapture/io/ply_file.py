@@ -11,6 +11,8 @@ from typing import Optional
 
 import numpy as np
 
+from ..schemas import validate
+
 from ..pointcloud.cloud import PointCloud
 
 PLY_TYPES = {
@@ -74,6 +76,9 @@ def _parse_header(data: bytes, where: str):
             raise ValueError(f"{where}: header line {lineno}: unknown keyword {key!r}")
     if fmt is None:
         raise ValueError(f"{where}: header: format: missing")
+    validate({"format": fmt, "comments": comments,
+              "elements": [{"name": e.name, "count": e.count, "properties": [p[0] for p in e.props]} for e in elements]},
+             "ply_header", f"{where}: header")
     return fmt, elements, comments, body_start
 
 
