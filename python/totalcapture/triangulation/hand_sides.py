@@ -150,6 +150,14 @@ def hand_wrist_rows(batch: PointBatch) -> np.ndarray:
     return np.array(rows, dtype=np.int64)
 
 
+def _groups_by_person(batch: PointBatch) -> dict[int, dict[str, object]]:
+    """person -> convention -> its group of rows in the batch."""
+    per: dict[int, dict[str, object]] = {}
+    for g in batch.groups:
+        per.setdefault(g.person, {})[g.convention] = g
+    return per
+
+
 def fix_hand_sides(batch: PointBatch, geom: ViewGeometry, X: np.ndarray, threshold_px: float,
                    ratio: float, active: np.ndarray) -> list[tuple[int, int]]:
     """Swap a view's left/right hand detections where they fit the other wrist. X: (M, 3) with
@@ -157,10 +165,8 @@ def fix_hand_sides(batch: PointBatch, geom: ViewGeometry, X: np.ndarray, thresho
     hands = hand_conventions()
     if not hands:
         return []
-    per: dict[int, dict[str, object]] = {}
-    for g in batch.groups:
-        per.setdefault(g.person, {})[g.convention] = g
-    P_list, refs, hl_obs, hr_obs, groups = [], [], [], [], []
+    per = _groups_by_person(batch)
+    P_list, refs, groups = [], [], []
     o = batch.obs
     for p, gs in per.items():
         if hands[0] not in gs or hands[1] not in gs:
@@ -235,9 +241,7 @@ def recheck_hand_sides(batch: PointBatch, geom: ViewGeometry, X: np.ndarray, thr
     hands = hand_conventions()
     if not hands:
         return []
-    per: dict[int, dict[str, object]] = {}
-    for g in batch.groups:
-        per.setdefault(g.person, {})[g.convention] = g
+    per = _groups_by_person(batch)
     pairs = [(p, gs[hands[0]], gs[hands[1]]) for p, gs in per.items() if hands[0] in gs and hands[1] in gs]
     if not pairs:
         return []
