@@ -24,9 +24,12 @@ examples:
   totalcapture model info ~/.cache/totalcapture/models/<key>/body.tcm
   totalcapture fit --frame frame.json --mesh fit.obj
                                            fit one frame of 3D keypoints
+  totalcapture fit --frame frame.json --cloud scan.ply
+                                           the same, then ICP against a point cloud
   totalcapture fit --calibration Calib.toml --detections pose/ --layout body25b --out fit_out/
                                            triangulate and fit a multi-camera capture
-  totalcapture demo --out demo_output      pose the parts and render pictures
+  totalcapture demo --out demo_output      pose the parts, fit synthetic frames and a synthetic
+                                           studio capture (with and without ICP), render pictures
 """
 
 
@@ -209,9 +212,11 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
     fit.set_defaults(func=_fit)
 
-    demo = sub.add_parser("demo", help="build the models, pose them, write meshes and pictures",
+    demo = sub.add_parser("demo", help="build the models, pose them, fit synthetic data, write meshes and pictures",
                           description="Build (or reuse) the part models, pose them with a few plausible poses "
-                                      "and expressions, and write OBJ/PLY/GLB meshes and PNG pictures.")
+                                      "and expressions, fit synthetic keypoint frames and a small synthetic studio "
+                                      "capture (body only, keypoints, keypoints + ICP: the silhouette table), and "
+                                      "write OBJ/PLY/GLB meshes and PNG pictures.")
     demo.add_argument("--out", type=Path, default=Path("demo_output"), metavar="DIR", help="output folder (default demo_output)")
     demo.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder")
     demo.set_defaults(func=_demo)
