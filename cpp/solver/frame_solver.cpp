@@ -341,8 +341,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       if (!in_problem[b]) continue;
       for (char f : free[b]) free_count += f;
     }
-    so.linear_solver_type = stage.dense_linear_solver || free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY
-                                                                                  : options.linear_solver;
+    so.linear_solver_type = free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;
     so.function_tolerance = stage.function_tolerance;

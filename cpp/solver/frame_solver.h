@@ -87,9 +87,6 @@ struct SolverStage {
   /// LM's first trust region (Ceres' default is 1e4: far too trusting for a
   /// strongly non-linear pose problem, whose first steps then get rejected).
   double initial_trust_region_radius = 1e4;
-  /// Overrides SolverOptions::linear_solver for this stage (small stages are
-  /// faster dense).
-  bool dense_linear_solver = false;
 };
 
 /// Closed-form cold start: Kabsch on the chosen keypoints of one keypoint

@@ -166,7 +166,6 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   rigid.max_iterations = o.rigid_iterations;
   rigid.function_tolerance = 1e-5;
   rigid.cold_start_only = true;
-  rigid.dense_linear_solver = true;  // 6 unknowns
   SolverStage body;
   body.name = "body";
   body.free = {BlockRange{"body_pose"}, BlockRange{"body_identity"}, BlockRange{"translation"}};
@@ -175,7 +174,6 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   // relative change of 1e-4 changes the result by far less than the noise.
   body.function_tolerance = o.body_function_tolerance;
   body.cold_start_only = true;
-  body.dense_linear_solver = true;  // 89 unknowns: dense Cholesky is ~2x faster than sparse here
   for (const std::string& t : limb_terms) body.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) body.weight_multipliers[t] = 0.0;
   // Hands and face on the fitted body: small, well-conditioned problems that curl the
