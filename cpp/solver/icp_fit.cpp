@@ -106,10 +106,26 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   std::vector<std::int32_t> skin_ids(skin);
   for (int i = 0; i < skin; ++i) skin_ids[i] = i;
   const std::vector<int> part = dominant_part(*model);
-  // Which blocks move each skin vertex, as a bit set (the ICP terms are grouped by it).
+  // Which blocks move each skin vertex, as a bit set (the ICP terms are grouped by it). The
+  // blocks follow from the parts a vertex blends, so blocks_moving runs once per part set.
   std::vector<std::uint32_t> signature(skin, 0);
-  for (int i = 0; i < skin; ++i) {
-    for (int b : model->blocks_moving({i})) signature[i] |= 1u << b;
+  {
+    std::map<int, std::uint32_t> of_parts;
+    for (int i = 0; i < skin; ++i) {
+      int parts = 0;
+      for (int k = model->blend_indptr[i]; k < model->blend_indptr[i + 1]; ++k) {
+        int p = 0;
+        while (p + 1 < FrankModel::kNumParts && model->blend_sources[k] >= model->source_offset(p + 1)) ++p;
+        parts |= 1 << p;
+      }
+      auto it = of_parts.find(parts);
+      if (it == of_parts.end()) {
+        std::uint32_t bits = 0;
+        for (int b : model->blocks_moving({i})) bits |= 1u << b;
+        it = of_parts.emplace(parts, bits).first;
+      }
+      signature[i] = it->second;
+    }
   }
   const double cos_max = std::cos(icp.max_normal_angle_deg * M_PI / 180.0);
 
