@@ -68,11 +68,10 @@ def people_from_detections(cameras: Sequence[Camera], detections: DetectionSeque
     keep = set(frame_range(detections.frame_ids(), frames))
     # The whole sequence is triangulated whatever --frames says: people's ids (tracked over
     # frames) and the camera check must not depend on the range a run asks for.
-    det = detections
-    tri = triangulate_sequence(cameras, det, options)
+    tri = triangulate_sequence(cameras, detections, options)
     out: dict[int, list[PersonFrame]] = {}
     for frame in sorted(f for f in tri.frames if f in keep):
-        views = det.frames.get(frame, {})
+        views = detections.frames.get(frame, {})
         people = []
         for p in tri.frames[frame]:
             dets = {cam: views[cam][i] for cam, i in p.sources.items() if cam in views and i < len(views[cam])}
@@ -156,7 +155,7 @@ def people_from_keypoints3d(path: str | os.PathLike, frames: Optional[str] = Non
         raise ValueError(f"--keypoints3d {path}: expected a .trc file, a caliscope xyz_*.csv, a CMU Panoptic "
                          f"sequence folder or a folder of frame files")
     keep = set(frame_range(list(people), frames))
-    out = {f: [PersonFrame(person=pid, keypoints=_fittable(kp)) for pid, kp in sorted(ps.items())]
+    out = {f: [PersonFrame(person=pid, keypoints=kp) for pid, kp in sorted(ps.items())]
            for f, ps in people.items() if f in keep}
     return PeopleFrames(frames=out, source=str(path))
 
@@ -178,16 +177,3 @@ def frame_file_ids(path: Path) -> tuple[int, int]:
     if not runs:
         raise ValueError(f"{path}: no frame number (a 'frame' field or digits in the name)")
     return int(runs[-1]), 0
-
-
-def _fittable(kp: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Conventions the model has keypoints for (a reader may add others, e.g. a face mesh)."""
-    from ..io.keypoint_mapping import convention_size
-    out = {}
-    for conv, a in kp.items():
-        try:
-            convention_size(conv)
-        except (ValueError, KeyError, FileNotFoundError):
-            continue
-        out[conv] = a
-    return out

@@ -111,8 +111,9 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
             if done is not None:
                 for p in done["people"]:
                     fit_path = out / "fits" / f"{name}_p{p['person']}.json"
-                    if p["status"] == "fitted" and fit_path.exists():
-                        params = _params_from_fit(model, fit_path)
+                    data = read_fit(fit_path) if p["status"] == "fitted" else None
+                    if data is not None:
+                        params = params_from_fit(model, data)
                         if params is not None:
                             previous[p["person"]] = (frame, params)
                 skipped += 1
@@ -237,14 +238,21 @@ def _nanmean_mm(r: np.ndarray) -> Optional[float]:
     return float(np.nanmean(r) * 1e3) if np.isfinite(r).any() else None
 
 
-def _params_from_fit(model: FrankModel, path: Path) -> Optional[np.ndarray]:
+def read_fit(path: Path) -> Optional[dict]:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def params_from_fit(model: FrankModel, data: dict) -> Optional[np.ndarray]:
+    """The parameter vector of a fit result (data_schema/fit_result), None if it lacks a block."""
+    try:
         x = model.zero_params()
         for b in model.blocks:
             x[model.block(b["name"])] = data["parameters"][b["name"]]
         return x
-    except (OSError, ValueError, KeyError):
+    except (KeyError, ValueError):
         return None
 
 

@@ -1,7 +1,6 @@
 """`totalcapture fit` on a whole capture: read, triangulate (2D input), fit, summarise, draw overlays."""
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
@@ -14,7 +13,7 @@ import numpy as np
 from ..cameras import DetectionSequence
 from ..model.frank_model import FrankModel
 from .capture_input import people_from_detections, people_from_keypoints3d, read_detections, triangulation_summary
-from .fit_capture import CaptureFitOptions, fit_capture, frame_name, write_json
+from .fit_capture import CaptureFitOptions, fit_capture, frame_name, params_from_fit, read_fit, write_json
 from .people_frames import PeopleFrames
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
@@ -129,10 +128,10 @@ def draw_overlays(model: FrankModel, people: PeopleFrames, out: Path, files: dic
             path = out / "fits" / f"{frame_name(frame)}_p{pf.person}.json"
             if not path.exists():
                 continue
-            data = json.loads(path.read_text(encoding="utf-8"))
-            x = model.zero_params()
-            for b in model.blocks:
-                x[model.block(b["name"])] = data["parameters"][b["name"]]
+            data = read_fit(path)
+            x = params_from_fit(model, data) if data is not None else None
+            if x is None:
+                continue
             fitted = {c: np.asarray(k["fitted"]) for c, k in data["keypoints"].items()}
             fits.append((pf, model.forward(x), fitted))
         if not fits:
