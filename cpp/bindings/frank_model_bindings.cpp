@@ -86,7 +86,8 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
                                 "linear_solver", "trust_region_radius", "face_identity_components", "finger_coupling_sigma_rad",
-                                "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start"};
+                                "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start",
+                                "warm_start_hold_identity", "warm_trust_region_radius", "warm_function_tolerance"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -120,6 +121,9 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.log_progress = get_or(d, "log_progress", o.log_progress);
   o.body_function_tolerance = get_or(d, "body_function_tolerance", o.body_function_tolerance);
   o.trust_region_radius = get_or(d, "trust_region_radius", o.trust_region_radius);
+  o.warm_start_hold_identity = get_or(d, "warm_start_hold_identity", o.warm_start_hold_identity);
+  o.warm_trust_region_radius = get_or(d, "warm_trust_region_radius", o.warm_trust_region_radius);
+  o.warm_function_tolerance = get_or(d, "warm_function_tolerance", o.warm_function_tolerance);
   if (d.contains("linear_solver")) {
     const std::string ls = d["linear_solver"].cast<std::string>();
     if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;

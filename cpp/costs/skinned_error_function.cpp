@@ -1,6 +1,7 @@
 #include "costs/skinned_error_function.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <exception>
 #include <sstream>
@@ -176,6 +177,36 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
   } catch (const std::exception&) {
     return false;
   }
+}
+
+std::vector<std::vector<char>> SkinnedErrorFunction::columns_moving() const {
+  const std::vector<ParameterBlock>& blocks = model_->blocks();
+  std::vector<std::vector<char>> used(active_blocks_.size());
+  int columns = 0;
+  for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+    used[i].assign(blocks[active_blocks_[i]].size, 0);
+    columns += blocks[active_blocks_[i]].size;
+  }
+  if (points_.empty() || columns == 0) return used;
+  std::vector<double> probe(model_->num_params());
+  std::vector<double> positions(3 * points_.size());
+  std::vector<double> jacobian(3 * points_.size() * static_cast<std::size_t>(columns));
+  for (int trial = 0; trial < 2; ++trial) {
+    // Generic values (no zero angles, no symmetric identity): an entry that is zero at both is
+    // a structural zero of the model.
+    for (std::size_t k = 0; k < probe.size(); ++k) {
+      probe[k] = 0.3 * std::sin(1.7 * static_cast<double>(k) + 0.5 + 1.3 * trial);
+    }
+    model_->evaluate_blocks(probe.data(), points_, active_blocks_, positions.data(), jacobian.data());
+    for (std::size_t r = 0; r < 3 * points_.size(); ++r) {
+      const double* row = jacobian.data() + r * static_cast<std::size_t>(columns);
+      int c = 0;
+      for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+        for (char& u : used[i]) u = static_cast<char>(u | (row[c++] != 0.0));
+      }
+    }
+  }
+  return used;
 }
 
 void SkinnedErrorFunction::evaluate_full(const double* params, double* residuals,

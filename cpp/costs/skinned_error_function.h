@@ -51,6 +51,13 @@ class SkinnedErrorFunction : public ceres::CostFunction {
   /// Model block indices that are this cost's parameter blocks, in order.
   const std::vector<int>& active_blocks() const { return active_blocks_; }
 
+  /// Per active block, which of its columns can move any of points() (1) and
+  /// which cannot (0): joints outside the points' chains, blendshapes that are
+  /// zero there. Found by differentiating the model at two generic parameter
+  /// vectors (structural zeros are zero everywhere); a solver uses it to give
+  /// Ceres only the pieces of a block this cost depends on.
+  std::vector<std::vector<char>> columns_moving() const;
+
   /// Ceres entry point. Blocks whose jacobian pointer is null (constant
   /// blocks) are skipped; with jacobians == nullptr no Jacobian is computed
   /// at all. Returns false (Ceres rejects the step) if the model throws.

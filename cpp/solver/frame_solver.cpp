@@ -1,6 +1,7 @@
 #include "solver/frame_solver.h"
 
 #include "solver/rigid_fit.h"
+#include "solver/sub_block_cost.h"
 
 #include <ceres/loss_function.h>
 #include <ceres/manifold.h>
@@ -9,6 +10,7 @@
 
 #include <Eigen/Geometry>
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <sstream>
@@ -55,6 +57,16 @@ struct Term {
   std::shared_ptr<ceres::CostFunction> cost;
   std::vector<int> blocks;  // model block indices, in the cost's parameter order
   const KeypointErrorFunction* keypoints = nullptr;
+  // What Ceres sees: the cost over the pieces it depends on (indices into the pieces list).
+  std::unique_ptr<SubBlockCost> ceres_cost;
+  std::vector<int> pieces;
+};
+
+/// Components [begin, begin + size) of model block `block`: one Ceres parameter block.
+struct Piece {
+  int block = 0;
+  int begin = 0;
+  int size = 0;
 };
 
 double multiplier(const SolverStage& stage, const std::string& name) {
@@ -82,6 +94,106 @@ Eigen::Matrix3d rotation_from_vector(const Eigen::Vector3d& r) {
 Eigen::Vector3d vector_from_rotation(const Eigen::Matrix3d& m) {
   const Eigen::AngleAxisd aa(m);
   return aa.angle() * aa.axis();
+}
+
+
+/// Which columns of each of its blocks can move `term` (all, for a prior).
+std::vector<std::vector<char>> columns_used(const SkinnedPoints& model, const Term& term) {
+  if (const auto* skinned = dynamic_cast<const SkinnedErrorFunction*>(term.cost.get())) {
+    return skinned->columns_moving();
+  }
+  std::vector<std::vector<char>> used;
+  for (int b : term.blocks) used.emplace_back(model.blocks()[b].size, 1);
+  return used;
+}
+
+/// Cuts the model blocks into Ceres parameter blocks and wraps every term over the pieces it
+/// depends on. Blocks are cut at each edge of a range that a stage frees (or the rigid start
+/// rotates), so that every piece is wholly free or wholly held in each stage (no subset
+/// manifolds; held pieces get no Jacobian columns), and at the model's joint boundaries where
+/// the terms that depend on the joints on either side differ: a face landmark then spans the
+/// spine and neck, not the legs, and the normal equations stay small.
+std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& options, std::vector<Term>* terms) {
+  const std::vector<ParameterBlock>& blocks = model.blocks();
+  std::vector<std::set<int>> hard(blocks.size()), soft(blocks.size());
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    hard[b] = {0, blocks[b].size};
+    for (int c : model.block_cuts(static_cast<int>(b))) {
+      if (c > 0 && c < blocks[b].size) soft[b].insert(c);
+    }
+  }
+  auto add_range = [&](const BlockRange& r) {
+    const auto range = resolve_range(model, r);
+    const std::size_t b = static_cast<std::size_t>(&find_block(model, r.block) - blocks.data());
+    hard[b].insert(range.first);
+    hard[b].insert(range.second);
+  };
+  for (const SolverStage& stage : options.stages) {
+    if (stage.all_free) continue;
+    for (const BlockRange& r : stage.free) add_range(r);
+  }
+  if (options.rigid_init.enabled) add_range(options.rigid_init.rotation);
+
+  // Per column of the parameter vector: the terms that depend on it.
+  std::vector<std::vector<int>> users(model.num_params());
+  for (std::size_t t = 0; t < terms->size(); ++t) {
+    const Term& term = (*terms)[t];
+    const std::vector<std::vector<char>> used = columns_used(model, term);
+    for (std::size_t i = 0; i < term.blocks.size(); ++i) {
+      const ParameterBlock& blk = blocks[term.blocks[i]];
+      for (int c = 0; c < blk.size; ++c) {
+        if (used[i][c]) users[blk.offset + c].push_back(static_cast<int>(t));
+      }
+    }
+  }
+  // Joint pieces, merged with the next one when the same terms use both.
+  std::vector<Piece> pieces;
+  std::vector<std::vector<int>> piece_users;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    std::set<int> all = hard[b];
+    all.insert(soft[b].begin(), soft[b].end());
+    int begin = 0;
+    for (int c : all) {
+      if (c == 0) continue;
+      std::vector<int> who;  // terms that use any column of [begin, c)
+      for (int k = begin; k < c; ++k) who.insert(who.end(), users[blocks[b].offset + k].begin(), users[blocks[b].offset + k].end());
+      std::sort(who.begin(), who.end());
+      who.erase(std::unique(who.begin(), who.end()), who.end());
+      const bool joins = !pieces.empty() && pieces.back().block == static_cast<int>(b) && !hard[b].count(begin) &&
+                         piece_users.back() == who;
+      if (joins) {
+        pieces.back().size += c - begin;
+      } else {
+        pieces.push_back(Piece{static_cast<int>(b), begin, c - begin});
+        piece_users.push_back(who);
+      }
+      begin = c;
+    }
+  }
+  // Each term over the pieces it uses, in its own block order.
+  std::vector<std::vector<std::vector<BlockPiece>>> shown(terms->size());
+  for (std::size_t t = 0; t < terms->size(); ++t) shown[t].resize((*terms)[t].blocks.size());
+  for (std::size_t id = 0; id < pieces.size(); ++id) {
+    for (int t : piece_users[id]) {
+      Term& term = (*terms)[t];
+      for (std::size_t i = 0; i < term.blocks.size(); ++i) {
+        if (term.blocks[i] == pieces[id].block) shown[t][i].push_back(BlockPiece{pieces[id].begin, pieces[id].size});
+      }
+    }
+  }
+  for (std::size_t t = 0; t < terms->size(); ++t) {
+    Term& term = (*terms)[t];
+    term.pieces.clear();
+    for (std::size_t i = 0; i < term.blocks.size(); ++i) {
+      for (const BlockPiece& bp : shown[t][i]) {
+        for (std::size_t id = 0; id < pieces.size(); ++id) {
+          if (pieces[id].block == term.blocks[i] && pieces[id].begin == bp.begin) term.pieces.push_back(static_cast<int>(id));
+        }
+      }
+    }
+    term.ceres_cost = std::make_unique<SubBlockCost>(term.cost.get(), std::move(shown[t]));
+  }
+  return pieces;
 }
 
 }  // namespace
@@ -208,20 +320,20 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     result.missing_keypoints[kt.name] = cost->num_missing();
     result.total_missing += cost->num_missing();
     if (cost->num_residuals() == 0) continue;
-    Term t{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), cost->active_blocks(), cost.get()};
+    Term t{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), cost->active_blocks(), cost.get(), {}, {}};
     terms.push_back(std::move(t));
   }
   for (const SeamTerm& st : frame.seams) {
     claim(st.name);
     auto cost = std::make_shared<SeamErrorFunction>(model_, st.pairs, st.weight);
     if (cost->num_residuals() == 0) continue;
-    terms.push_back(Term{st.name, cost, cost->active_blocks(), nullptr});
+    terms.push_back(Term{st.name, cost, cost->active_blocks(), nullptr, {}, {}});
   }
   for (const PlaneTerm& pt : frame.planes) {
     claim(pt.name);
     auto cost = std::make_shared<PointToPlaneErrorFunction>(model_, pt.pairs, pt.loss, pt.loss_scale);
     if (cost->num_residuals() == 0) continue;
-    terms.push_back(Term{pt.name, cost, cost->active_blocks(), nullptr});
+    terms.push_back(Term{pt.name, cost, cost->active_blocks(), nullptr, {}, {}});
   }
   for (const PriorTerm& pt : frame.priors) {
     claim(pt.name);
@@ -232,7 +344,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       throw std::invalid_argument("prior '" + pt.name + "': expects one parameter block of size " +
                                   std::to_string(blocks[b].size) + " (block '" + pt.block + "')");
     }
-    terms.push_back(Term{pt.name, pt.cost, {b}, nullptr});
+    terms.push_back(Term{pt.name, pt.cost, {b}, nullptr, {}, {}});
   }
   for (const SolverStage& stage : options.stages) {
     for (const auto& m : stage.weight_multipliers) {
@@ -246,6 +358,8 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       }
     }
   }
+
+  const std::vector<Piece> pieces = make_pieces(model, options, &terms);
 
   Eigen::VectorXd params = initial;
 
@@ -275,7 +389,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       result.stages.push_back(report);
       continue;
     }
-    // Free mask per component of each block.
+    // Free mask per component of each block; pieces are wholly free or wholly held.
     std::vector<std::vector<char>> free(num_blocks);
     for (int b = 0; b < num_blocks; ++b) free[b].assign(blocks[b].size, stage.all_free ? 1 : 0);
     if (!stage.all_free) {
@@ -285,31 +399,29 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
         for (int i = range.first; i < range.second; ++i) free[b][i] = 1;
       }
     }
-    std::vector<char> block_has_free(num_blocks, 0);
-    for (int b = 0; b < num_blocks; ++b) {
-      for (char f : free[b]) block_has_free[b] |= f;
-    }
+    std::vector<char> piece_free(pieces.size(), 0);
+    for (std::size_t id = 0; id < pieces.size(); ++id) piece_free[id] = free[pieces[id].block][pieces[id].begin];
 
     ceres::Problem::Options problem_options;
     problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
     problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
     ceres::Problem problem(problem_options);
-    std::vector<char> in_problem(num_blocks, 0);
+    std::vector<char> in_problem(pieces.size(), 0);
     int added = 0;
     for (const Term& t : terms) {
       const double m = multiplier(stage, t.name);
       if (m == 0.0) continue;
       bool touches_free = false;
-      for (int b : t.blocks) touches_free |= block_has_free[b] != 0;
+      for (int id : t.pieces) touches_free |= piece_free[id] != 0;
       if (!touches_free) continue;  // constant cost: nothing to gain
       std::vector<double*> ptrs;
-      for (int b : t.blocks) {
-        ptrs.push_back(params.data() + blocks[b].offset);
-        in_problem[b] = 1;
+      for (int id : t.pieces) {
+        ptrs.push_back(params.data() + blocks[pieces[id].block].offset + pieces[id].begin);
+        in_problem[id] = 1;
       }
       ceres::LossFunction* loss = m == 1.0 ? nullptr : new ceres::ScaledLoss(nullptr, m, ceres::TAKE_OWNERSHIP);
-      problem.AddResidualBlock(t.cost.get(), loss, ptrs);
+      problem.AddResidualBlock(t.ceres_cost.get(), loss, ptrs);
       ++added;
     }
     if (added == 0) {
@@ -318,17 +430,13 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       result.stages.push_back(report);
       continue;
     }
-    for (int b = 0; b < num_blocks; ++b) {
-      if (!in_problem[b]) continue;
-      double* ptr = params.data() + blocks[b].offset;
-      std::vector<int> constant;
-      for (int i = 0; i < blocks[b].size; ++i) {
-        if (!free[b][i]) constant.push_back(i);
-      }
-      if (static_cast<int>(constant.size()) == blocks[b].size) {
-        problem.SetParameterBlockConstant(ptr);
-      } else if (!constant.empty()) {
-        problem.SetManifold(ptr, new ceres::SubsetManifold(blocks[b].size, constant));
+    int free_count = 0;
+    for (std::size_t id = 0; id < pieces.size(); ++id) {
+      if (!in_problem[id]) continue;
+      if (piece_free[id]) {
+        free_count += pieces[id].size;
+      } else {
+        problem.SetParameterBlockConstant(params.data() + blocks[pieces[id].block].offset + pieces[id].begin);
       }
     }
 
@@ -336,11 +444,6 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
     // Few unknowns (a body-only problem): dense Cholesky beats the sparse one's bookkeeping.
-    int free_count = 0;
-    for (int b = 0; b < num_blocks; ++b) {
-      if (!in_problem[b]) continue;
-      for (char f : free[b]) free_count += f;
-    }
     so.linear_solver_type = free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;

@@ -199,6 +199,8 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   // landmarks can tell apart (the prior keeps the rest at the mean).
   for (const ParameterBlock& b : model->blocks()) {
     if (is_part_block(b.name) && !seen_blocks.count(static_cast<int>(&b - model->blocks().data()))) continue;
+    const bool identity = b.name == "body_identity" || b.name == "face_identity" || b.name == "hand_identity";
+    if (identity && o.warm_start && o.warm_start_hold_identity) continue;
     if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
       if (o.face_identity_components > 0) all.free.push_back(BlockRange{b.name, 0, o.face_identity_components});
     } else {
@@ -206,8 +208,8 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     }
   }
   all.max_iterations = o.all_iterations;
-  all.function_tolerance = o.function_tolerance;
-  all.initial_trust_region_radius = o.trust_region_radius;
+  all.function_tolerance = o.warm_start ? o.warm_function_tolerance : o.function_tolerance;
+  all.initial_trust_region_radius = o.warm_start ? o.warm_trust_region_radius : o.trust_region_radius;
   for (const std::string& t : limb_terms) rigid.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) rigid.weight_multipliers[t] = 0.0;
   so.stages = {rigid, body};

@@ -49,6 +49,12 @@ struct FrankFitOptions {
   double trust_region_radius = 1e4;        // LM's first trust region in the parts and final stages
   int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;
+  // Tracking (METHOD.md 5): a warm start keeps the person's identities (body, face, hands) from
+  // the previous frame and fits only pose, expression and translation.
+  bool warm_start_hold_identity = true;
+  double warm_trust_region_radius = 0.3;   // LM's first trust region in a warm start (1e4 wasted 5 rejected steps)
+  double warm_function_tolerance = 3e-3;   // warm start: relative cost change to stop at (1e-4 crept on for 15 more
+                                           // iterations along the spine/hip valley for 0.02 mm)
   bool closed_form_start = true;  // limbs and fingers from the keypoints' bone directions (cold start)
   int num_threads = 1;
   bool log_progress = false;  // Ceres prints each iteration (for diagnosis)

@@ -131,6 +131,10 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
 
   FrankFitOptions warm = options;
   warm.warm_start = true;
+  // The surface is what tells girth: ICP refines the identities too, unlike a tracking warm start.
+  warm.warm_start_hold_identity = false;
+  warm.warm_trust_region_radius = options.trust_region_radius;
+  warm.warm_function_tolerance = options.function_tolerance;
   FrankProblem problem = build_frank_problem(model, sets, warm);
   SolverStage stage = problem.solver.stages.back();  // the full refinement's free set
   if (icp.body_only) {

@@ -14,6 +14,7 @@
 #include "model/skinning.h"
 #include "random_model.h"
 #include "solver/frame_solver.h"
+#include "solver/sub_block_cost.h"
 #include "test_harness.h"
 
 namespace {
@@ -228,3 +229,110 @@ TC_TEST(bad_input_is_refused) {
 }
 
 }  // namespace
+
+// A cost shown to Ceres over pieces of its blocks (solver/sub_block_cost) and the columns a
+// cost on model points depends on (SkinnedErrorFunction::columns_moving).
+namespace {
+
+tc::LbsModel chain_model() {
+  tc_test::RandomModelSpec spec;
+  spec.num_vertices = 120;
+  spec.parents = tc_test::body_like_parents();
+  return tc_test::make_random_model(spec, 5);
+}
+
+}  // namespace
+
+TC_TEST(columns_moving_are_the_ancestors_of_the_skinning_joints) {
+  const auto points = std::make_shared<const tc::LbsSkinnedPoints>(chain_model());
+  const tc::LbsModel& m = points->model();
+  for (std::int32_t v : {0, 17, 119}) {
+    tc::KeypointRegressor reg;
+    reg.add_row({v}, {1.0});
+    const tc::KeypointErrorFunction cost(points, reg, tc::KeypointErrorFunction::Targets::Zero(1, 3),
+                                         Eigen::VectorXd::Ones(1));
+    std::vector<char> expected(m.num_joints(), 0);
+    for (int e = m.skin_indptr[v]; e < m.skin_indptr[v + 1]; ++e) {
+      for (int j = m.skin_joints[e]; j >= 0; j = m.parents[j]) expected[j] = 1;
+    }
+    const auto used = cost.columns_moving();
+    TC_REQUIRE(used.size() == cost.active_blocks().size());
+    for (std::size_t i = 0; i < used.size(); ++i) {
+      const tc::ParameterBlock& b = points->blocks()[cost.active_blocks()[i]];
+      for (int c = 0; c < b.size; ++c) {
+        const char want = b.name == "pose" ? expected[c / 3] : 1;
+        TC_CHECK(used[i][c] == want);
+      }
+    }
+  }
+}
+
+TC_TEST(sub_block_cost_matches_the_whole_cost_on_its_pieces) {
+  const auto points = std::make_shared<const tc::LbsSkinnedPoints>(chain_model());
+  const tc::LbsModel& m = points->model();
+  std::mt19937 rng(9);
+  tc::KeypointRegressor reg;
+  reg.add_row({3, 40}, {0.5, 0.5});
+  reg.add_row({77}, {1.0});
+  const Eigen::VectorXd x = tc_test::random_parameters(m, 0.3, rng).to_vector();
+  const tc::KeypointErrorFunction cost(points, reg, tc::KeypointErrorFunction::Targets::Constant(2, 3, 0.1),
+                                       Eigen::VectorXd::Ones(2));
+  const auto used = cost.columns_moving();
+  // Pieces: the used joints of the pose block one by one, other blocks whole, and one held piece.
+  std::vector<std::vector<tc::BlockPiece>> pieces(cost.active_blocks().size());
+  std::vector<const double*> piece_values;
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    const tc::ParameterBlock& b = points->blocks()[cost.active_blocks()[i]];
+    if (b.name == "pose") {
+      for (int j = 0; j < m.num_joints(); ++j) {
+        if (used[i][3 * j]) pieces[i].push_back({3 * j, 3});
+      }
+    } else {
+      pieces[i].push_back({0, b.size});
+    }
+    for (const tc::BlockPiece& p : pieces[i]) piece_values.push_back(x.data() + b.offset + p.begin);
+  }
+  const tc::SubBlockCost wrapped(&cost, pieces);
+  TC_REQUIRE(wrapped.num_residuals() == cost.num_residuals());
+  const int rows = cost.num_residuals();
+  // Whole cost at x.
+  std::vector<const double*> whole;
+  std::vector<std::vector<double>> whole_jac;
+  std::vector<double*> whole_ptrs;
+  for (int b : cost.active_blocks()) {
+    whole.push_back(x.data() + points->blocks()[b].offset);
+    whole_jac.emplace_back(rows * points->blocks()[b].size);
+  }
+  for (auto& j : whole_jac) whole_ptrs.push_back(j.data());
+  std::vector<double> r_whole(rows), r_wrapped(rows);
+  TC_REQUIRE(cost.Evaluate(whole.data(), r_whole.data(), whole_ptrs.data()));
+  // Wrapped, with the Jacobian of the first piece not asked for (a held piece).
+  std::vector<std::vector<double>> piece_jac;
+  std::vector<double*> piece_ptrs;
+  for (std::size_t i = 0, k = 0; i < pieces.size(); ++i) {
+    for (const tc::BlockPiece& p : pieces[i]) {
+      piece_jac.emplace_back(rows * p.size, 7.0);
+      piece_ptrs.push_back(k++ == 0 ? nullptr : piece_jac.back().data());
+    }
+  }
+  TC_REQUIRE(wrapped.Evaluate(piece_values.data(), r_wrapped.data(), piece_ptrs.data()));
+  for (int r = 0; r < rows; ++r) TC_CHECK_NEAR(r_wrapped[r], r_whole[r], 1e-14);
+  for (std::size_t i = 0, k = 0; i < pieces.size(); ++i) {
+    const int size = points->blocks()[cost.active_blocks()[i]].size;
+    for (const tc::BlockPiece& p : pieces[i]) {
+      if (piece_ptrs[k] != nullptr) {
+        for (int r = 0; r < rows; ++r) {
+          for (int c = 0; c < p.size; ++c) TC_CHECK(piece_jac[k][r * p.size + c] == whole_jac[i][r * size + p.begin + c]);
+        }
+      } else {
+        TC_CHECK(piece_jac[k][0] == 7.0);  // untouched
+      }
+      ++k;
+    }
+  }
+  // Bad pieces are refused.
+  TC_CHECK_THROWS(tc::SubBlockCost(&cost, {}), std::invalid_argument, "one list per block");
+  auto overlapping = pieces;
+  overlapping[0] = {{0, 6}, {3, 3}};
+  TC_CHECK_THROWS(tc::SubBlockCost(&cost, overlapping), std::invalid_argument, "ascending, disjoint");
+}

@@ -50,6 +50,36 @@ def test_noiseless_all_keypoints(frank, ctx):
     assert mpjpe < 3.5e-3 and vert < 10e-3
 
 
+def test_warm_start_tracks_the_next_frame_with_the_identity_held(frank, ctx):
+    """A warm start (tracking, METHOD.md 5) keeps the previous frame's identities and
+    reaches the moved pose in fewer iterations than a cold fit; with the hold off they move."""
+    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 4, ALL, missing=0.1, ctx=ctx)
+    cold = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
+    rng = np.random.default_rng(5)
+    x = f.params.copy()
+    for b in frank.blocks:
+        if b["name"].endswith("pose"):
+            x[frank.block(b["name"])] += rng.normal(scale=np.radians(2), size=b["size"])
+    x[frank.block("translation")] += [0.02, 0.0, 0.0]
+    regs = keypoint_regressors(frank)
+    v = frank.forward(x)
+    clean = {c: regress(regs[c], v) for c in ALL}
+    kp = {c: np.concatenate([clean[c] + rng.normal(scale={"body25": 0.01, "face70": 0.002}.get(c, 0.005),
+                                                     size=clean[c].shape), np.ones((len(clean[c]), 1))], axis=1)
+          for c in ALL}
+    warm = fit_frame(frank, kp, FitOptions(warm_start=True), initial=cold.params)
+    assert set(warm.iterations) >= {"all"} and warm.iterations["rigid"] == 0 and warm.iterations["body"] == 0
+    for name in ("body_identity", "face_identity", "hand_identity"):
+        assert np.array_equal(warm.block(frank, name), cold.block(frank, name))
+    err = np.concatenate([np.linalg.norm(warm.keypoints[c] - clean[c], axis=1) for c in ALL]).mean()
+    assert err < 6e-3
+    assert sum(warm.iterations.values()) < sum(cold.iterations.values())
+    free = fit_frame(frank, kp, FitOptions(warm_start=True, warm_start_hold_identity=False), initial=cold.params)
+    assert not np.array_equal(free.block(frank, "body_identity"), cold.block(frank, "body_identity"))
+
+
 def test_noisy_all_keypoints_with_missing(frank, ctx):
     from totalcapture.synthetic.frames import make_frame
     errs, face = [], []

@@ -48,6 +48,9 @@ class FitOptions:
     trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
+    warm_start_hold_identity: bool = True   # tracking: keep the previous frame's identities (METHOD.md 5)
+    warm_trust_region_radius: float = 0.3   # LM's first trust region in a warm start
+    warm_function_tolerance: float = 3e-3   # warm start: stop at this relative cost change
     closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
     num_threads: int = 1
     log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)

@@ -1,0 +1,93 @@
+#include "solver/sub_block_cost.h"
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+namespace tc {
+namespace {
+
+struct Scratch {
+  std::vector<double> values;
+  std::vector<double> jacobian;
+  std::vector<const double*> blocks;
+  std::vector<double*> jacobians;
+};
+
+Scratch& thread_scratch() {
+  thread_local Scratch scratch;
+  return scratch;
+}
+
+}  // namespace
+
+SubBlockCost::SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces)
+    : cost_(cost), pieces_(std::move(pieces)) {
+  if (cost_ == nullptr) throw std::invalid_argument("cost: null");
+  const std::vector<int>& sizes = cost_->parameter_block_sizes();
+  if (pieces_.size() != sizes.size()) {
+    throw std::invalid_argument("pieces: one list per block of the cost (" + std::to_string(sizes.size()) +
+                                "), got " + std::to_string(pieces_.size()));
+  }
+  set_num_residuals(cost_->num_residuals());
+  for (std::size_t i = 0; i < sizes.size(); ++i) {
+    block_start_.push_back(packed_size_);
+    int end = 0;
+    for (const BlockPiece& p : pieces_[i]) {
+      if (p.size <= 0 || p.begin < end || p.begin + p.size > sizes[i]) {
+        throw std::invalid_argument("pieces of block " + std::to_string(i) + ": must be ascending, disjoint and inside it");
+      }
+      end = p.begin + p.size;
+      mutable_parameter_block_sizes()->push_back(p.size);
+    }
+    packed_size_ += sizes[i];
+  }
+  if (parameter_block_sizes().empty()) throw std::invalid_argument("pieces: the cost would have no parameters");
+}
+
+bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  Scratch& s = thread_scratch();
+  const std::vector<int>& sizes = cost_->parameter_block_sizes();
+  const int rows = num_residuals();
+  s.values.assign(packed_size_, 0.0);
+  s.blocks.resize(sizes.size());
+  s.jacobians.assign(sizes.size(), nullptr);
+  bool any_jacobian = false;
+  int k = 0;
+  for (std::size_t i = 0; i < sizes.size(); ++i) {
+    double* block = s.values.data() + block_start_[i];
+    s.blocks[i] = block;
+    for (const BlockPiece& p : pieces_[i]) {
+      std::memcpy(block + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size));
+      if (jacobians != nullptr && jacobians[k] != nullptr) {
+        s.jacobians[i] = s.values.data();  // marked; pointed at the scratch below
+        any_jacobian = true;
+      }
+      ++k;
+    }
+  }
+  if (any_jacobian) {
+    s.jacobian.resize(static_cast<std::size_t>(rows) * packed_size_);
+    for (std::size_t i = 0; i < sizes.size(); ++i) {
+      if (s.jacobians[i] != nullptr) s.jacobians[i] = s.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
+    }
+  }
+  if (!cost_->Evaluate(s.blocks.data(), residuals, any_jacobian ? s.jacobians.data() : nullptr)) return false;
+  if (!any_jacobian) return true;
+  k = 0;
+  for (std::size_t i = 0; i < sizes.size(); ++i) {
+    for (const BlockPiece& p : pieces_[i]) {
+      double* dst = jacobians[k++];
+      if (dst == nullptr) continue;
+      const double* src = s.jacobians[i];
+      for (int r = 0; r < rows; ++r) {
+        std::memcpy(dst + static_cast<std::size_t>(r) * p.size, src + static_cast<std::size_t>(r) * sizes[i] + p.begin,
+                    sizeof(double) * static_cast<std::size_t>(p.size));
+      }
+    }
+  }
+  return true;
+}
+
+}  // namespace tc

@@ -1,0 +1,40 @@
+// A cost shown to Ceres over pieces of the model's parameter blocks.
+//
+// FrameSolver cuts each model block into pieces (the joints of a pose block,
+// the free and held ranges of the stages) and gives each cost only the pieces
+// that can move it: a face landmark then spans the joints of the spine and
+// neck, not all 22 of the body, and Ceres' normal equations shrink to match.
+// The wrapped cost still sees whole blocks: pieces it does not depend on are
+// passed as zeros (they cannot change its value), and its block Jacobians are
+// copied, column range by column range, into the pieces Ceres asks for.
+#pragma once
+
+#include <ceres/cost_function.h>
+
+#include <vector>
+
+namespace tc {
+
+/// Components [begin, begin + size) of one block of the wrapped cost.
+struct BlockPiece {
+  int begin = 0;
+  int size = 0;
+};
+
+class SubBlockCost final : public ceres::CostFunction {
+ public:
+  /// `pieces[i]`: the pieces of the wrapped cost's block i that Ceres sees,
+  /// ascending and disjoint (may be empty); Ceres' parameter blocks are all of
+  /// them, block after block. The wrapped cost must outlive this one.
+  SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces);
+
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  const ceres::CostFunction* cost_;
+  std::vector<std::vector<BlockPiece>> pieces_;
+  std::vector<int> block_start_;  // offset of each wrapped block in one packed vector
+  int packed_size_ = 0;
+};
+
+}  // namespace tc
