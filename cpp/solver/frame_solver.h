@@ -73,8 +73,8 @@ struct FrameTerms {
 
 struct SolverStage {
   std::string name;
-  /// Free parameters; everything else is held constant (whole blocks through
-  /// SetParameterBlockConstant, parts of a block through ceres::SubsetManifold).
+  /// Free parameters; everything else is held constant. The solver cuts blocks at the
+  /// edges of these ranges, so held pieces are constant Ceres blocks (no Jacobian columns).
   std::vector<BlockRange> free;
   bool all_free = false;  // every block free (ignores `free`)
   /// Per-term weight multipliers (by term name; absent = 1, 0 drops the term).

@@ -43,7 +43,7 @@ class FitOptions:
     body_iterations: int = 25
     parts_iterations: int = 0         # >0 adds a hands+face stage before the full refinement
     all_iterations: int = 60
-    function_tolerance: float = 1e-4      # final stage: stop at this relative cost change
+    function_tolerance: float = 1e-3      # final stage: stop at this relative cost change
     body_function_tolerance: float = 1e-4  # body stage
     trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
     face_identity_components: int = 40  # free face identity components (-1: all 150)
