@@ -87,7 +87,8 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
                                 "linear_solver", "trust_region_radius", "face_identity_components", "finger_coupling_sigma_rad",
                                 "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start",
-                                "warm_start_hold_identity", "warm_trust_region_radius", "warm_function_tolerance"};
+                                "warm_start_hold_identity", "warm_trust_region_radius", "warm_function_tolerance",
+                                "nonmonotonic_steps"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -119,6 +120,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.finger_coupling_sigma_rad = get_or(d, "finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);
   o.finger_coupling_ratio = get_or(d, "finger_coupling_ratio", o.finger_coupling_ratio);
   o.log_progress = get_or(d, "log_progress", o.log_progress);
+  o.nonmonotonic_steps = get_or(d, "nonmonotonic_steps", o.nonmonotonic_steps);
   o.body_function_tolerance = get_or(d, "body_function_tolerance", o.body_function_tolerance);
   o.trust_region_radius = get_or(d, "trust_region_radius", o.trust_region_radius);
   o.warm_start_hold_identity = get_or(d, "warm_start_hold_identity", o.warm_start_hold_identity);
@@ -161,7 +163,8 @@ IcpOptions icp_options(const py::dict& d) {
   static const char* known[] = {"searches", "lm_iterations", "start_distance_m", "end_distance_m",
                                 "max_normal_angle_deg", "reject_boundary", "max_model_points", "sigma_m", "loss",
                                 "loss_scale_sigmas", "part_weights", "stop_parameter_change", "normal_neighbours",
-                                "boundary_ratio", "body_only", "crop_margin_m", "max_cloud_points", "reverse_points", "hold_hands"};
+                                "boundary_ratio", "body_only", "crop_margin_m", "max_cloud_points", "reverse_points", "hold_hands",
+                                "reverse_voxel_m", "plane_distance_m"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -182,6 +185,8 @@ IcpOptions icp_options(const py::dict& d) {
   o.reverse_points = get_or(d, "reverse_points", o.reverse_points);
   o.hold_hands = get_or(d, "hold_hands", o.hold_hands);
   o.preparation.crop_margin_m = get_or(d, "crop_margin_m", o.preparation.crop_margin_m);
+  o.preparation.plane_distance_m = get_or(d, "plane_distance_m", o.preparation.plane_distance_m);
+  o.reverse_voxel_m = get_or(d, "reverse_voxel_m", o.reverse_voxel_m);
   o.preparation.max_points = get_or(d, "max_cloud_points", o.preparation.max_points);
   o.normals.neighbours = get_or(d, "normal_neighbours", o.normals.neighbours);
   o.normals.boundary_ratio = get_or(d, "boundary_ratio", o.normals.boundary_ratio);

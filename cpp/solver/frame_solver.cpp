@@ -443,6 +443,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     ceres::Solver::Options so;
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    so.use_nonmonotonic_steps = options.nonmonotonic_steps;
     // Few unknowns (a body-only problem): dense Cholesky beats the sparse one's bookkeeping.
     so.linear_solver_type = free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
     so.initial_trust_region_radius = stage.initial_trust_region_radius;

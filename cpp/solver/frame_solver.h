@@ -111,6 +111,9 @@ struct SolverOptions {
   // Measured (bench_solver, P = 89): normal Cholesky is 2.5x faster than QR.
   ceres::LinearSolverType linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
   bool log_progress = false;
+  /// Let LM accept steps that raise the cost a little if the recent ones fell enough
+  /// (Ceres' use_nonmonotonic_steps): fewer iterations crawling along curved valleys.
+  bool nonmonotonic_steps = false;
 };
 
 /// Default stages (docs/solver.md): "rigid" (root rotation + translation,

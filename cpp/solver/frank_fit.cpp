@@ -133,6 +133,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   so.num_threads = o.num_threads;
   so.linear_solver = o.linear_solver;
   so.log_progress = o.log_progress;
+  so.nonmonotonic_steps = o.nonmonotonic_steps;
   so.warm_start = o.warm_start;
   if (!rigid_term.empty()) {
     so.rigid_init.enabled = true;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <map>
+#include <unordered_map>
 #include <cmath>
 #include <stdexcept>
 
@@ -27,6 +28,9 @@ void check(const IcpOptions& o) {
   }
   if (o.max_model_points < 1) throw std::invalid_argument("icp.max_model_points: must be >= 1");
   if (o.reverse_points < 0) throw std::invalid_argument("icp.reverse_points: must be >= 0");
+  if (!(o.reverse_voxel_m > 0) || !std::isfinite(o.reverse_voxel_m)) {
+    throw std::invalid_argument("icp.reverse_voxel_m: must be > 0");
+  }
   if (!(o.sigma_m > 0)) throw std::invalid_argument("icp.sigma_m: must be > 0");
   for (double w : o.part_weights) {
     if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("icp.part_weights: must be finite and >= 0");
@@ -64,6 +68,35 @@ std::vector<int> dominant_part(const FrankModel& m) {
     }
   }
   return part;
+}
+
+/// One point per voxel of side `voxel`: the one nearest the voxel's centre. Chosen voxel by
+/// voxel, so the person's points are the same whatever else the cloud holds (floor, clutter),
+/// which an even stride over the whole cloud does not give.
+std::vector<int> voxel_representatives(const RowMatrixX3d& points, double voxel) {
+  std::unordered_map<std::uint64_t, std::pair<int, double>> best;
+  best.reserve(static_cast<std::size_t>(points.rows() / 4 + 1));
+  for (int i = 0; i < points.rows(); ++i) {
+    std::uint64_t key = 0;
+    double d2 = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      const double q = points(i, c) / voxel;
+      const double cell = std::floor(q);
+      d2 += (q - cell - 0.5) * (q - cell - 0.5);
+      key = key * 2097152u + static_cast<std::uint64_t>(static_cast<std::int64_t>(cell) + 1048576) % 2097152u;
+    }
+    auto it = best.find(key);
+    if (it == best.end()) {
+      best.emplace(key, std::make_pair(i, d2));
+    } else if (d2 < it->second.second) {
+      it->second = std::make_pair(i, d2);
+    }
+  }
+  std::vector<int> out;
+  out.reserve(best.size());
+  for (const auto& kv : best) out.push_back(kv.second.first);
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 }  // namespace
@@ -156,6 +189,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
 
   Eigen::VectorXd params = result.params;
   std::vector<StageReport> stages = result.stages;
+  std::vector<int> reverse_pool;  // cloud points that may pair towards the model
   RowMatrixX3d posed(model->num_unified(), 3);
   for (int s = 0; s < icp.searches; ++s) {
     const double t = icp.searches == 1 ? 1.0 : static_cast<double>(s) / (icp.searches - 1);
@@ -217,14 +251,14 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
       RowMatrixX3d model_points(allowed.size(), 3);
       for (std::size_t k = 0; k < allowed.size(); ++k) model_points.row(k) = posed.row(allowed[k]);
       const KdTree model_tree(model_points);
-      const int m = std::min(icp.reverse_points, cloud.size());
-      const double stride = static_cast<double>(cloud.size()) / m;
+      // Voxel representatives (once per frame), capped by an even stride over them.
+      if (reverse_pool.empty()) reverse_pool = voxel_representatives(cloud.points, icp.reverse_voxel_m);
+      std::vector<int> pick_ids;
+      const int m = std::min(icp.reverse_points, static_cast<int>(reverse_pool.size()));
+      const double stride = static_cast<double>(reverse_pool.size()) / std::max(m, 1);
+      for (int k = 0; k < m; ++k) pick_ids.push_back(reverse_pool[static_cast<std::size_t>(k * stride)]);
       RowMatrixX3d picks(m, 3);
-      std::vector<int> pick_ids(m);
-      for (int k = 0; k < m; ++k) {
-        pick_ids[k] = static_cast<int>(k * stride);
-        picks.row(k) = cloud.points.row(pick_ids[k]);
-      }
+      for (int k = 0; k < m; ++k) picks.row(k) = cloud.points.row(pick_ids[k]);
       std::vector<int> vn;
       std::vector<double> vd2;
       model_tree.knn(picks.data(), m, 1, &vn, &vd2, options.num_threads);

@@ -80,6 +80,9 @@ def test_floor_and_clutter_do_not_pull_the_fit(frank, capture):
     with_clutter = fit_frame(frank, kp, cloud=m)
     clean = fit_frame(frank, kp, cloud=without)
     assert with_clutter.icp["points_used"] < len(m.points)          # cropped, and the floor plane dropped
+    # Reverse pairs (cloud -> model) are on by default; their points are picked voxel by voxel,
+    # so the person's points are the same ones with or without the clutter.
+    assert all(s["reverse_pairs"] > 100 for s in with_clutter.icp["searches"])
     assert np.linalg.norm(with_clutter.vertices - clean.vertices, axis=1).mean() < 0.002
 
 
@@ -116,6 +119,8 @@ def test_icp_options_are_checked(frank, capture):
     _, cap, kp = capture
     with pytest.raises(ValueError, match="searches"):
         fit_frame(frank, kp, FitOptions(icp=IcpOptions(searches=0)), cloud=cap.merged)
+    with pytest.raises(ValueError, match="reverse_voxel_m"):
+        fit_frame(frank, kp, FitOptions(icp=IcpOptions(reverse_voxel_m=0.0)), cloud=cap.merged)
     with pytest.raises(ValueError, match="end_distance_m"):
         fit_frame(frank, kp, FitOptions(icp=IcpOptions(start_distance_m=0.01, end_distance_m=0.05)), cloud=cap.merged)
 

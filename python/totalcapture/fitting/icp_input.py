@@ -25,7 +25,8 @@ class IcpOptions:
     max_normal_angle_deg: float = 50.0
     reject_boundary: bool = True      # pairs whose cloud point is on a depth edge or hole rim
     max_model_points: int = 2500      # visible model vertices per search
-    reverse_points: int = 0           # cloud points matched to the model per search (0: off; flying pixels and floor then pull too)
+    reverse_points: int = 4000        # cloud points matched to the model per search (0: off)
+    reverse_voxel_m: float = 0.03     # ...one per voxel of this side (nearest its centre)
     sigma_m: float = 0.01             # expected point-to-plane residual (sensor noise + clothing)
     loss: str = "cauchy"
     loss_scale_sigmas: float = 2.0
@@ -36,6 +37,7 @@ class IcpOptions:
     normal_neighbours: int = 12       # k of the normal estimate (clouds without normals)
     boundary_ratio: float = 0.35
     crop_margin_m: float = 0.3        # keep cloud points within the keypoints' box grown by this
+    plane_distance_m: float = 0.02    # points this close to the floor plane (RANSAC) are dropped
     max_cloud_points: int = 300_000   # more are subsampled evenly, with a warning
 
     def core_dict(self) -> dict:
