@@ -191,19 +191,15 @@ std::vector<std::vector<char>> SkinnedErrorFunction::columns_moving() const {
   std::vector<double> probe(model_->num_params());
   std::vector<double> positions(3 * points_.size());
   std::vector<double> jacobian(3 * points_.size() * static_cast<std::size_t>(columns));
-  for (int trial = 0; trial < 2; ++trial) {
-    // Generic values (no zero angles, no symmetric identity): an entry that is zero at both is
-    // a structural zero of the model.
-    for (std::size_t k = 0; k < probe.size(); ++k) {
-      probe[k] = 0.3 * std::sin(1.7 * static_cast<double>(k) + 0.5 + 1.3 * trial);
-    }
-    model_->evaluate_blocks(probe.data(), points_, active_blocks_, positions.data(), jacobian.data());
-    for (std::size_t r = 0; r < 3 * points_.size(); ++r) {
-      const double* row = jacobian.data() + r * static_cast<std::size_t>(columns);
-      int c = 0;
-      for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
-        for (char& u : used[i]) u = static_cast<char>(u | (row[c++] != 0.0));
-      }
+  // Generic values (no zero angle, no symmetric identity, no two alike): an entry that is zero
+  // there is a structural zero of the model, not a coincidence.
+  for (std::size_t k = 0; k < probe.size(); ++k) probe[k] = 0.3 * std::sin(1.7 * static_cast<double>(k) + 0.5);
+  model_->evaluate_blocks(probe.data(), points_, active_blocks_, positions.data(), jacobian.data());
+  for (std::size_t r = 0; r < 3 * points_.size(); ++r) {
+    const double* row = jacobian.data() + r * static_cast<std::size_t>(columns);
+    int c = 0;
+    for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+      for (char& u : used[i]) u = static_cast<char>(u | (row[c++] != 0.0));
     }
   }
   return used;

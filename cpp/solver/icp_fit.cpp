@@ -139,9 +139,12 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   std::vector<std::int32_t> skin_ids(skin);
   for (int i = 0; i < skin; ++i) skin_ids[i] = i;
   const std::vector<int> part = dominant_part(*model);
-  // Which blocks move each skin vertex, as a bit set (the ICP terms are grouped by it). The
-  // blocks follow from the parts a vertex blends, so blocks_moving runs once per part set.
-  std::vector<std::uint32_t> signature(skin, 0);
+  // ICP terms group their pairs by which blocks move the vertex (a bit set; it follows from
+  // the parts a vertex blends, so blocks_moving runs once per part set) and by the body joint
+  // that moves it most: a term then spans one limb's chain of joints, not the whole body, and
+  // its share of the normal equations shrinks with the square of that.
+  std::vector<std::uint64_t> signature(skin, 0);
+  const LbsModel& body_part = model->parts[FrankModel::kBody];
   {
     std::map<int, std::uint32_t> of_parts;
     for (int i = 0; i < skin; ++i) {
@@ -157,7 +160,27 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
         for (int b : model->blocks_moving({i})) bits |= 1u << b;
         it = of_parts.emplace(parts, bits).first;
       }
-      signature[i] = it->second;
+      // The body source with the largest blend weight, and its strongest skinning joint.
+      int body_vertex = -1;
+      double best = 0.0;
+      for (int k = model->blend_indptr[i]; k < model->blend_indptr[i + 1]; ++k) {
+        const int src = model->blend_sources[k];
+        if (src < model->source_offset(1) && model->blend_weights[k] > best) {
+          best = model->blend_weights[k];
+          body_vertex = src - model->source_offset(FrankModel::kBody);
+        }
+      }
+      int joint = -1;
+      if (body_vertex >= 0) {
+        double w = 0.0;
+        for (int e = body_part.skin_indptr[body_vertex]; e < body_part.skin_indptr[body_vertex + 1]; ++e) {
+          if (body_part.skin_weights[e] > w) {
+            w = body_part.skin_weights[e];
+            joint = body_part.skin_joints[e];
+          }
+        }
+      }
+      signature[i] = static_cast<std::uint64_t>(it->second) | (static_cast<std::uint64_t>(joint + 1) << 32);
     }
   }
   const double cos_max = std::cos(icp.max_normal_angle_deg * M_PI / 180.0);
@@ -227,7 +250,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     tree.knn(queries.data(), static_cast<int>(candidates.size()), 1, &nn, &d2, options.num_threads);
     // One term per set of blocks that move its vertices, so that the problem stays block
     // sparse (torso points do not couple the face identity with the fingers).
-    std::map<std::uint32_t, PlaneTerm> terms;
+    std::map<std::uint64_t, PlaneTerm> terms;
     int kept = 0;
     for (std::size_t k = 0; k < candidates.size(); ++k) {
       const int y = nn[k];
