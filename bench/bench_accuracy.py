@@ -24,7 +24,7 @@ def main() -> None:
                     help="comma-separated subset of the settings")
     args = ap.parse_args()
     from totalcapture.assets.source import open_assets
-    from totalcapture.fitting import fit_frame
+    from totalcapture.fitting import FitError, fit_frame
     from totalcapture.model.builder.asset_context import AssetContext
     from totalcapture.model.builder.build import build_models
     from totalcapture.model.frank_model import FrankModel
@@ -41,10 +41,14 @@ def main() -> None:
         if name not in settings:
             ap.error(f"--settings: unknown setting {name!r}; known: {', '.join(settings)}")
         conv, sigma, missing = settings[name]
-        mpjpe, vert, tips, face, ms = [], [], [], [], []
+        mpjpe, vert, tips, face, ms, refused = [], [], [], [], [], []
         for seed in range(args.frames):
             f = make_frame(model, seed, conv, sigma_m=sigma, missing=missing, ctx=ctx)
-            r = fit_frame(model, {c: f.keypoints[c] for c in conv})
+            try:
+                r = fit_frame(model, {c: f.keypoints[c] for c in conv})
+            except FitError as e:          # reported, not averaged
+                refused.append(f"seed {seed}: {e}")
+                continue
             mpjpe.append(np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in conv])))
             vert.append(np.linalg.norm(r.vertices - f.vertices, axis=1).mean())
             ms.append(r.seconds * 1e3)
@@ -53,7 +57,8 @@ def main() -> None:
                 tips.append(np.mean([np.linalg.norm(r.keypoints[h][TIPS] - f.clean[h][TIPS], axis=1)
                                      for h in ("hand21_left", "hand21_right")]))
         report[name] = {"frames": args.frames, "mpjpe_mm": float(np.mean(mpjpe) * 1e3),
-                        "vertex_mm": float(np.mean(vert) * 1e3), "median_ms": float(np.median(ms))}
+                        "vertex_mm": float(np.mean(vert) * 1e3), "median_ms": float(np.median(ms)),
+                        "refused": refused}
         if face:
             report[name].update(fingertips_mm=float(np.mean(tips) * 1e3), face_mm=float(np.mean(face) * 1e3))
         print(name, json.dumps(report[name]), flush=True)

@@ -194,17 +194,29 @@ void FrankModel::evaluate_blocks(const double* params, const std::vector<std::in
     }
   }
   const bool want_jac = jacobian != nullptr;
+  // Scratch reused across calls on this thread: the source Jacobians run to megabytes, which
+  // malloc would hand out fresh (and the kernel would page in) on every evaluation.
+  struct Scratch {
+    std::vector<int> column, slot, slot_part, slot_index;
+    std::vector<double> src_pos, src_jac, pos, jac;
+  };
+  thread_local Scratch scratch;
   // Full parameter index -> column of the compact Jacobian (-1: not asked for).
-  std::vector<int> column(num_params_, -1);
+  std::vector<int>& column = scratch.column;
+  column.assign(num_params_, -1);
   int nc = 0;
   for (int b : block_ids) {
     if (b < 0 || b >= static_cast<int>(parameter_blocks.size())) throw std::invalid_argument("blocks: index out of range");
     for (int k = 0; k < parameter_blocks[b].size; ++k) column[parameter_blocks[b].offset + k] = nc++;
   }
   // 1. Which source vertices are needed, per part, and where each one lands.
-  std::vector<int> slot(num_sources(), -1);
+  std::vector<int>& slot = scratch.slot;
+  slot.assign(num_sources(), -1);
   std::array<std::vector<std::int32_t>, kNumParts> local;
-  std::vector<int> slot_part, slot_index;
+  std::vector<int>& slot_part = scratch.slot_part;
+  std::vector<int>& slot_index = scratch.slot_index;
+  slot_part.clear();
+  slot_index.clear();
   auto need = [&](int s) {
     if (slot[s] >= 0) return;
     int p = 0;
@@ -227,15 +239,20 @@ void FrankModel::evaluate_blocks(const double* params, const std::vector<std::in
   const LbsModel& body = parts[kBody];
   const KinematicState body_state = forward_kinematics(body, pp[kBody], want_jac);
   const std::size_t ns = slot_part.size();
-  std::vector<double> src_pos(3 * ns);
-  std::vector<double> src_jac(want_jac ? 3 * ns * nc : 0, 0.0);
+  std::vector<double>& src_pos = scratch.src_pos;
+  src_pos.resize(3 * ns);
+  std::vector<double>& src_jac = scratch.src_jac;
+  if (want_jac) src_jac.assign(3 * ns * nc, 0.0);  // accumulated below
   for (int p = 0; p < kNumParts; ++p) {
     if (local[p].empty()) continue;
     const LbsModel& part = parts[p];
     const int n = static_cast<int>(local[p].size());
     const int pp_size = part.num_params();
     const KinematicState state = p == kBody ? body_state : forward_kinematics(part, pp[p], want_jac);
-    std::vector<double> pos(3 * n), jac(want_jac ? 3 * n * pp_size : 0);
+    std::vector<double>& pos = scratch.pos;
+    std::vector<double>& jac = scratch.jac;
+    pos.resize(3 * n);
+    if (want_jac) jac.resize(3 * static_cast<std::size_t>(n) * pp_size);  // every entry written by the skinning
     const VertexSelection sel = VertexSelection::of(local[p]);
     if (want_jac) {
       skin_vertices_with_jacobian_into(part, state, pp[p], sel, pos.data(), jac.data());

@@ -254,6 +254,9 @@ int rigid_align(const SkinnedPoints& model, const KeypointErrorFunction& term,
       }
       if (usable.count(k)) chosen.push_back(k);
     }
+    // Too few of the chosen (torso) keypoints seen: every seen keypoint of the term places the
+    // body instead (rougher, as the limbs are still at rest, but the stages that follow fix that).
+    if (static_cast<int>(chosen.size()) < min_keypoints) chosen = used;
   }
   if (static_cast<int>(chosen.size()) < min_keypoints) {
     throw FitError("too few keypoints to place the body: " + std::to_string(chosen.size()) +

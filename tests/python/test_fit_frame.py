@@ -113,8 +113,8 @@ def test_bad_input_is_named(frank):
     with pytest.raises(FitError, match="centimetres"):
         fit_frame(frank, {"body25": good * np.array([100, 100, 100, 1])})
     few = good.copy()
-    few[3:] = np.nan
-    with pytest.raises(FitError):
+    few[2:] = np.nan
+    with pytest.raises(FitError, match="too few keypoints to place the body: 2 usable, need 3"):
         fit_frame(frank, {"body25": few})
     nan_inf = good.copy()
     nan_inf[0, 0], nan_inf[1, 2], nan_inf[2, 3] = np.nan, np.inf, 0.0
@@ -164,3 +164,21 @@ def test_deterministic_and_exported(frank, ctx):
     a = totalcapture.fit_frame(frank, {"body25": f.keypoints["body25"]})
     b = totalcapture.fit_frame(frank, {"body25": f.keypoints["body25"]})
     np.testing.assert_array_equal(a.params, b.params)
+
+
+def test_body_is_placed_from_the_other_keypoints_when_the_torso_is_hidden(frank, ctx):
+    """Fewer than three torso keypoints seen: the rigid start uses every seen keypoint instead
+    of refusing the frame (only fewer than three keypoints in all is a FitError)."""
+    from totalcapture.fitting.model_keypoints import torso_indices
+    from totalcapture.synthetic.frames import make_frame
+    torso = torso_indices("body25")
+    errs = []
+    for seed in (1, 2, 3):
+        f = make_frame(frank, seed, ["body25"], ctx=ctx)
+        kp = f.keypoints["body25"].copy()
+        kp[torso[2:]] = np.nan
+        r = fit_frame(frank, {"body25": kp})
+        seen = ~np.isnan(kp[:, 0])
+        errs.append(np.linalg.norm(r.keypoints["body25"][seen] - f.clean["body25"][seen], axis=1).mean())
+    print("torso hidden, seen keypoints:", np.round(np.array(errs) * 1e3, 1), "mm")
+    assert len(torso) > 3 and max(errs) < 0.035      # 11-27 mm (keypoint noise alone: ~16 mm)
