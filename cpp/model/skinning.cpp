@@ -27,9 +27,10 @@ inline Double2 splat2(double x) { return Double2{x, x}; }
 /// for three consecutive rows of a row-major matrix. Two independent
 /// two-lane partial sums per row; a fixed summation order, so the result only
 /// depends on the inputs.
-inline void dot3(const double* a, const double* b, int n, double out[3]) {
-  const double* a1 = a + n;
-  const double* a2 = a + 2 * n;
+/// The three dot products of rows a, a + stride, a + 2 stride with b, over the first n entries.
+inline void dot3(const double* a, const double* b, int n, int stride, double out[3]) {
+  const double* a1 = a + stride;
+  const double* a2 = a + 2 * stride;
   Double2 s00 = splat2(0.0), s01 = s00, s10 = s00, s11 = s00, s20 = s00, s21 = s00;
   int k = 0;
   for (; k + 4 <= n; k += 4) {
@@ -59,25 +60,44 @@ inline void dot3(const double* a, const double* b, int n, double out[3]) {
 }
 
 /// v-hat_i = v0_i + B_i phi + E_i psi.
-inline void rest_vertex(const LbsModel& model, const ModelParameters& params, int vertex,
-                        double out[3]) {
+/// How many leading identity and expression coefficients can be non-zero: the blend stops
+/// after the last non-zero one (a fit frees 40 of the face's 150 identity components, so the
+/// rest of its basis need not be read for every vertex). Adding the zero terms would change
+/// nothing, so the result is the same to the bit.
+struct ActiveBlend {
+  int identity = 0;
+  int expression = 0;
+};
+
+inline int nonzero_prefix(const Eigen::VectorXd& x) {
+  int n = static_cast<int>(x.size());
+  while (n > 0 && x[n - 1] == 0.0) --n;
+  return n;
+}
+
+inline ActiveBlend active_blend(const ModelParameters& params) {
+  return ActiveBlend{nonzero_prefix(params.identity), nonzero_prefix(params.expression)};
+}
+
+inline void rest_vertex(const LbsModel& model, const ModelParameters& params, const ActiveBlend& active,
+                        int vertex, double out[3]) {
   const std::ptrdiff_t i = vertex;
   const double* v0 = model.vertices.data() + 3 * i;
   out[0] = v0[0];
   out[1] = v0[1];
   out[2] = v0[2];
   const int k = model.num_identity();
-  if (k > 0) {
+  if (active.identity > 0) {
     double d[3];
-    dot3(model.identity_basis.data() + 3 * i * k, params.identity.data(), k, d);
+    dot3(model.identity_basis.data() + 3 * i * k, params.identity.data(), active.identity, k, d);
     out[0] += d[0];
     out[1] += d[1];
     out[2] += d[2];
   }
   const int e = model.num_expressions();
-  if (e > 0) {
+  if (active.expression > 0) {
     double d[3];
-    dot3(model.expression_basis.data() + 3 * i * e, params.expression.data(), e, d);
+    dot3(model.expression_basis.data() + 3 * i * e, params.expression.data(), active.expression, e, d);
     out[0] += d[0];
     out[1] += d[1];
     out[2] += d[2];
@@ -239,9 +259,10 @@ void validate_vertex_selection(const LbsModel& model, VertexSelection selection)
 
 void rest_shape_into(const LbsModel& model, const ModelParameters& params,
                      VertexSelection selection, double* out_rest, int threads) {
+  const ActiveBlend active = active_blend(params);
   parallel_for(selection.size(model), threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t n = begin; n < end; ++n) {
-      rest_vertex(model, params, vertex_at(selection, n), out_rest + 3 * n);
+      rest_vertex(model, params, active, vertex_at(selection, n), out_rest + 3 * n);
     }
   });
 }
@@ -274,8 +295,9 @@ void skin_selected(const LbsModel& model, const KinematicState& state, VertexSel
 void skin_vertices_into(const LbsModel& model, const KinematicState& state,
                         const ModelParameters& params, VertexSelection selection,
                         double* out_vertices, int threads) {
+  const ActiveBlend active = active_blend(params);
   skin_selected(model, state, selection, out_vertices, threads, [&](int vertex, double* scratch) {
-    rest_vertex(model, params, vertex, scratch);
+    rest_vertex(model, params, active, vertex, scratch);
     return static_cast<const double*>(scratch);
   });
 }
@@ -304,6 +326,7 @@ void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicStat
   const int* joints = model.skin_joints.data();
   const double* weights = model.skin_weights.data();
   const std::vector<double> transforms = skinning_transforms(state);
+  const ActiveBlend active = active_blend(params);
 
   parallel_for(selection.size(model), threads, [&](std::size_t begin, std::size_t end) {
     // Per-range scratch indexed by joint, all zero between vertices:
@@ -319,7 +342,7 @@ void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicStat
       const int first = indptr[vertex];
       const int last = indptr[vertex + 1];
       double rest[3];
-      rest_vertex(model, params, vertex, rest);
+      rest_vertex(model, params, active, vertex, rest);
       // Same arithmetic as skin_vertices_into(): identical vertices.
       const BlendedTransform blend = blend_transforms(transforms.data(), joints, weights, first, last);
       blend.apply(rest, out_vertices + 3 * n);
