@@ -125,8 +125,11 @@ def _fit_capture(args: argparse.Namespace) -> int:
     if args.detections is not None and args.calibration is None:
         raise ValueError("--detections needs --calibration (the cameras the detections come from)")
     model, _ = _load_frank(args)
+    if args.identity_frames < 0:
+        raise ValueError(f"--identity-frames: must be >= 0, got {args.identity_frames}")
     opts = CaptureFitOptions(fit=FitOptions(num_threads=args.threads), resume=not args.restart,
-                             write_meshes=not args.no_meshes, progress=not args.quiet)
+                             write_meshes=not args.no_meshes, progress=not args.quiet,
+                             identity_frames=args.identity_frames)
     s = run_capture(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
                     keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
                     options=opts, exclude_cameras=args.exclude_camera)
@@ -202,6 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--videos", metavar="DIR", help="videos of the cameras (named like them): draw overlays")
     fit.add_argument("--overlays", type=int, default=4, metavar="N", help="overlay N evenly spaced frames per camera (default 4)")
     fit.add_argument("--exclude-camera", action="append", default=[], metavar="NAME", help="leave a camera out (repeatable)")
+    fit.add_argument("--identity-frames", type=int, default=10, metavar="N",
+                     help="a capture: refine each person's shape over their first N fitted frames, then hold it (default 10)")
     fit.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
     fit.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
     fit.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -103,6 +103,25 @@ def test_resume_skips_finished_frames(frank, synthetic_capture, tmp_path):
     assert fit2["capture"]["warm_start"]                          # warm from the re-fitted frame 1
 
 
+def test_identity_is_refined_over_the_first_frames_then_held(frank, synthetic_capture, tmp_path):
+    root, _, _ = synthetic_capture
+    args = ["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+            "--layout", "body25b", "--model", str(frank.metadata["path"]), "--quiet", "--no-meshes"]
+    def identities(out):
+        return [np.asarray(json.loads((out / "fits" / f"{f:06d}_p0.json").read_text())["parameters"]["body_identity"])
+                for f in range(4)]
+
+    assert cli_main(args + ["--out", str(tmp_path / "a"), "--identity-frames", "2"]) == 0
+    ids = identities(tmp_path / "a")
+    assert not np.array_equal(ids[0], ids[1])          # frame 1: warm, still refining
+    assert np.array_equal(ids[1], ids[2]) and np.array_equal(ids[2], ids[3])   # then held
+    assert json.loads((tmp_path / "a" / "run.json").read_text())["identity_frames"] == 2
+    assert cli_main(args + ["--out", str(tmp_path / "b"), "--identity-frames", "0"]) == 0
+    ids = identities(tmp_path / "b")
+    assert all(np.array_equal(ids[0], i) for i in ids[1:])   # held from the first fit on
+    assert cli_main(args + ["--out", str(tmp_path / "c"), "--identity-frames", "-1"]) == 1
+
+
 def test_bad_capture_input_is_named(frank, synthetic_capture, tmp_path, capsys):
     root, _, _ = synthetic_capture
     model = ["--model", str(frank.metadata["path"]), "--quiet"]

@@ -38,6 +38,8 @@ RUN_VERSION = [1, 0]
 class CaptureFitOptions:
     fit: FitOptions = None                 # per-frame fitter options (default FitOptions())
     warm_start: bool = True                # start each person from their previous frame's fit
+    identity_frames: int = 10              # warm starts refine the identity over a person's first
+                                           # fitted frames, then hold it (tracking, METHOD.md 5)
     write_meshes: bool = True
     mesh_format: str = "ply"
     resume: bool = True                    # skip frames whose summary already exists
@@ -46,6 +48,8 @@ class CaptureFitOptions:
     def __post_init__(self) -> None:
         if self.fit is None:
             self.fit = FitOptions()
+        if self.identity_frames < 0:
+            raise ValueError(f"identity_frames: must be >= 0, got {self.identity_frames}")
         if self.mesh_format not in ("ply", "obj", "glb"):
             raise ValueError(f"mesh_format: expected ply, obj or glb, got {self.mesh_format!r}")
 
@@ -90,13 +94,15 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
         raise ValueError(f"--out {out}: exists and is not a folder")
     run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
            "model": str(model.metadata.get("path", "")), "source": people.source,
-           "frames": len(people), "fit_options": asdict(opts.fit), **(run_info or {})}
+           "frames": len(people), "fit_options": asdict(opts.fit), "identity_frames": opts.identity_frames,
+           **(run_info or {})}
     run["fingerprint"] = run_fingerprint(model, run)
     _check_or_clear_previous_run(out, run["fingerprint"], opts.resume)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     write_json(out / "run.json", run, "capture_run")
     cameras = people.cameras or []
     previous: dict[int, tuple[int, np.ndarray]] = {}       # person -> (frame, params)
+    fitted: dict[int, int] = {}                             # person -> frames fitted so far
     frame_ids = people.frame_ids()
     t_start = time.perf_counter()
     t_last = 0.0
@@ -116,6 +122,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                         params = params_from_fit(model, data)
                         if params is not None:
                             previous[p["person"]] = (frame, params)
+                            fitted[p["person"]] = fitted.get(p["person"], 0) + 1
                 skipped += 1
                 continue
         record = {"format": "totalcapture-capture-frame", "format_version": RUN_VERSION,
@@ -125,6 +132,8 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
             prev = previous.get(pf.person)
             warm = opts.warm_start and prev is not None and frame - prev[0] <= 2
             fopts = replace(opts.fit, warm_start=warm)
+            if warm and fitted.get(pf.person, 0) < opts.identity_frames:
+                fopts = replace(fopts, warm_start_hold_identity=False)   # still learning who this is
             t0 = time.perf_counter()
             if pf.triangulation:
                 # The 3D points themselves, as a frame file (`totalcapture fit --frame` takes it).
@@ -158,6 +167,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                          reprojection_median_px=float(np.median(all_errs)) if all_errs.size else None)
             record["people"].append(entry)
             previous[pf.person] = (frame, result.params)
+            fitted[pf.person] = fitted.get(pf.person, 0) + 1
         write_json(summary_path, record, "capture_frame")
         done_count += 1
         if on_frame is not None:
