@@ -62,8 +62,9 @@ inline void dot3(const double* a, const double* b, int n, int stride, double out
 /// v-hat_i = v0_i + B_i phi + E_i psi.
 /// How many leading identity and expression coefficients can be non-zero: the blend stops
 /// after the last non-zero one (a fit frees 40 of the face's 150 identity components, so the
-/// rest of its basis need not be read for every vertex). Adding the zero terms would change
-/// nothing, so the result is the same to the bit.
+/// rest of its basis need not be read for every vertex). The zero terms added nothing, so the
+/// sum is the same: to the bit when the count is a multiple of 4 (the SIMD lanes), otherwise
+/// to rounding.
 struct ActiveBlend {
   int identity = 0;
   int expression = 0;

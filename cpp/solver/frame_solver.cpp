@@ -191,6 +191,9 @@ std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& 
         }
       }
     }
+    // A term that no column moves (possible for a cost on points no block moves) has nothing
+    // to show Ceres: it stays out of every stage (its pieces are empty).
+    if (term.pieces.empty()) continue;
     term.ceres_cost = std::make_unique<SubBlockCost>(term.cost.get(), std::move(shown[t]));
   }
   return pieces;

@@ -1,5 +1,6 @@
 #include "solver/frank_fit.h"
 
+#include <cmath>
 #include <set>
 #include <stdexcept>
 
@@ -23,10 +24,27 @@ std::shared_ptr<ceres::CostFunction> pull(int size, double sigma) {
   return std::make_shared<PosePriorErrorFunction>(size, PosePriorErrorFunction::uniform(size, 1.0 / sigma, -1e9, 1e9, 0.0));
 }
 
+/// Solver options Ceres would refuse (its solve then "fails" and leaves the start as the
+/// result): refused here, named.
+void check_solver_options(const FrankFitOptions& o) {
+  auto positive = [](double v, const char* name) {
+    if (!(v > 0) || !std::isfinite(v)) throw std::invalid_argument(std::string("options.") + name + ": must be finite and > 0");
+  };
+  auto non_negative = [](double v, const char* name) {
+    if (!(v >= 0) || !std::isfinite(v)) throw std::invalid_argument(std::string("options.") + name + ": must be finite and >= 0");
+  };
+  positive(o.trust_region_radius, "trust_region_radius");
+  positive(o.warm_trust_region_radius, "warm_trust_region_radius");
+  non_negative(o.function_tolerance, "function_tolerance");
+  non_negative(o.body_function_tolerance, "body_function_tolerance");
+  non_negative(o.warm_function_tolerance, "warm_function_tolerance");
+}
+
 }  // namespace
 
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
                                  const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& o) {
+  check_solver_options(o);
   FrankProblem problem;
   FrameTerms& terms = problem.terms;
   std::string rigid_term;

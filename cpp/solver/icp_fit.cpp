@@ -28,8 +28,11 @@ void check(const IcpOptions& o) {
   }
   if (o.max_model_points < 1) throw std::invalid_argument("icp.max_model_points: must be >= 1");
   if (o.reverse_points < 0) throw std::invalid_argument("icp.reverse_points: must be >= 0");
-  if (!(o.reverse_voxel_m > 0) || !std::isfinite(o.reverse_voxel_m)) {
-    throw std::invalid_argument("icp.reverse_voxel_m: must be > 0");
+  if (!(o.reverse_voxel_m >= 0.001) || !std::isfinite(o.reverse_voxel_m)) {
+    throw std::invalid_argument("icp.reverse_voxel_m: must be >= 0.001 (metres)");
+  }
+  if (!(o.preparation.plane_distance_m > 0) || !std::isfinite(o.preparation.plane_distance_m)) {
+    throw std::invalid_argument("icp.plane_distance_m: must be finite and > 0");
   }
   if (!(o.sigma_m > 0)) throw std::invalid_argument("icp.sigma_m: must be > 0");
   for (double w : o.part_weights) {
@@ -264,8 +267,10 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
       term.pairs.push_back(PlanePair{candidates[k], cloud.points.row(y).transpose(), ny, w});
       ++kept;
     }
-    // Cloud -> model: an even subset of the cloud, each point to its nearest allowed skin vertex
-    // that faces the sensor which saw it.
+    // Cloud -> model: one cloud point per voxel, each to its nearest allowed skin vertex that
+    // faces the sensor which saw it. All of them are matched; only the pairs that pass are thinned
+    // (an even stride) to at most reverse_points, so points far from the person (floor, clutter)
+    // never change which person points pair.
     if (icp.reverse_points > 0) {
       std::vector<std::int32_t> allowed;
       for (int i = 0; i < skin; ++i) {
@@ -274,20 +279,17 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
       RowMatrixX3d model_points(allowed.size(), 3);
       for (std::size_t k = 0; k < allowed.size(); ++k) model_points.row(k) = posed.row(allowed[k]);
       const KdTree model_tree(model_points);
-      // Voxel representatives (once per frame), capped by an even stride over them.
       if (reverse_pool.empty()) reverse_pool = voxel_representatives(cloud.points, icp.reverse_voxel_m);
-      std::vector<int> pick_ids;
-      const int m = std::min(icp.reverse_points, static_cast<int>(reverse_pool.size()));
-      const double stride = static_cast<double>(reverse_pool.size()) / std::max(m, 1);
-      for (int k = 0; k < m; ++k) pick_ids.push_back(reverse_pool[static_cast<std::size_t>(k * stride)]);
+      const int m = static_cast<int>(reverse_pool.size());
       RowMatrixX3d picks(m, 3);
-      for (int k = 0; k < m; ++k) picks.row(k) = cloud.points.row(pick_ids[k]);
+      for (int k = 0; k < m; ++k) picks.row(k) = cloud.points.row(reverse_pool[k]);
       std::vector<int> vn;
       std::vector<double> vd2;
       model_tree.knn(picks.data(), m, 1, &vn, &vd2, options.num_threads);
+      std::vector<std::pair<int, int>> passed;  // (cloud point, skin vertex)
       for (int k = 0; k < m; ++k) {
         if (vn[k] < 0 || vd2[k] > threshold * threshold) continue;
-        const int y = pick_ids[k];
+        const int y = reverse_pool[k];
         const int v = allowed[vn[k]];
         if (icp.reject_boundary && cloud_normals.on_boundary(y)) continue;
         const Eigen::Vector3d ny = cloud_normals.normal(y);
@@ -296,8 +298,14 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
         if (const Eigen::Vector3d* centre = cloud.centre_of(y)) {
           if (normals.row(v).dot(*centre - posed.row(v).transpose()) <= 0) continue;  // faces away
         }
+        passed.emplace_back(y, v);
+      }
+      const std::size_t n = std::min(passed.size(), static_cast<std::size_t>(icp.reverse_points));
+      const double stride = n == 0 ? 1.0 : static_cast<double>(passed.size()) / static_cast<double>(n);
+      for (std::size_t k = 0; k < n; ++k) {
+        const auto [y, v] = passed[static_cast<std::size_t>(static_cast<double>(k) * stride)];
         const double w = icp.part_weights[part[v]] / (icp.sigma_m * icp.sigma_m);
-        terms[signature[v]].pairs.push_back(PlanePair{v, cloud.points.row(y).transpose(), ny, w});
+        terms[signature[v]].pairs.push_back(PlanePair{v, cloud.points.row(y).transpose(), cloud_normals.normal(y), w});
         ++kept;
         ++sr.reverse_pairs;
       }

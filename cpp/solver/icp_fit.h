@@ -25,10 +25,11 @@ struct IcpOptions {
   double max_normal_angle_deg = 50;  // model vs cloud normal
   bool reject_boundary = true;       // drop pairs whose cloud point is on a boundary
   int max_model_points = 2500;       // visible model vertices used per search (even stride)
-  /// Reverse pairs: up to this many cloud points per search (0 = off), each to its nearest
+  /// Reverse pairs: up to this many per search (0 = off), cloud points each to its nearest
   /// model vertex, so that data the model does not reach yet (a loose shirt, a skirt) pulls
-  /// the surface too; the same rejections apply. The points are one per voxel of
-  /// `reverse_voxel_m` (the one nearest its centre), thinned by an even stride if there are more.
+  /// the surface too; the same rejections apply. The cloud points are one per voxel of
+  /// `reverse_voxel_m` (the one nearest its centre); the pairs that pass are thinned by an even
+  /// stride if there are more.
   int reverse_points = 4000;
   double reverse_voxel_m = 0.03;
   double sigma_m = 0.01;             // a point-to-plane residual of one sigma costs 1/2

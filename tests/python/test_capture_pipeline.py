@@ -116,6 +116,8 @@ def test_identity_is_refined_over_the_first_frames_then_held(frank, synthetic_ca
     assert not np.array_equal(ids[0], ids[1])          # frame 1: warm, still refining
     assert np.array_equal(ids[1], ids[2]) and np.array_equal(ids[2], ids[3])   # then held
     assert json.loads((tmp_path / "a" / "run.json").read_text())["identity_frames"] == 2
+    # Another --identity-frames is another run: resuming into the same folder is refused.
+    assert cli_main(args + ["--out", str(tmp_path / "a"), "--identity-frames", "3"]) == 1
     assert cli_main(args + ["--out", str(tmp_path / "b"), "--identity-frames", "0"]) == 0
     ids = identities(tmp_path / "b")
     assert all(np.array_equal(ids[0], i) for i in ids[1:])   # held from the first fit on

@@ -121,6 +121,8 @@ def test_icp_options_are_checked(frank, capture):
         fit_frame(frank, kp, FitOptions(icp=IcpOptions(searches=0)), cloud=cap.merged)
     with pytest.raises(ValueError, match="reverse_voxel_m"):
         fit_frame(frank, kp, FitOptions(icp=IcpOptions(reverse_voxel_m=0.0)), cloud=cap.merged)
+    with pytest.raises(ValueError, match="plane_distance_m"):
+        fit_frame(frank, kp, FitOptions(icp=IcpOptions(plane_distance_m=-0.01)), cloud=cap.merged)
     with pytest.raises(ValueError, match="end_distance_m"):
         fit_frame(frank, kp, FitOptions(icp=IcpOptions(start_distance_m=0.01, end_distance_m=0.05)), cloud=cap.merged)
 

@@ -118,11 +118,14 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                 for p in done["people"]:
                     fit_path = out / "fits" / f"{name}_p{p['person']}.json"
                     data = read_fit(fit_path) if p["status"] == "fitted" else None
-                    if data is not None:
-                        params = params_from_fit(model, data)
-                        if params is not None:
-                            previous[p["person"]] = (frame, params)
-                            fitted[p["person"]] = fitted.get(p["person"], 0) + 1
+                    params = params_from_fit(model, data) if data is not None else None
+                    if params is None:              # failed there: the next frame starts cold, as it did
+                        previous.pop(p["person"], None)
+                        continue
+                    previous[p["person"]] = (frame, params)
+                    # A cold start re-learns the identity from one frame: count from there.
+                    warm_there = bool(data.get("capture", {}).get("warm_start"))
+                    fitted[p["person"]] = fitted.get(p["person"], 0) + 1 if warm_there else 1
                 skipped += 1
                 continue
         record = {"format": "totalcapture-capture-frame", "format_version": RUN_VERSION,
@@ -132,6 +135,8 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
             prev = previous.get(pf.person)
             warm = opts.warm_start and prev is not None and frame - prev[0] <= 2
             fopts = replace(opts.fit, warm_start=warm)
+            if not warm:
+                fitted[pf.person] = 0                # a cold start learns the identity afresh
             if warm and fitted.get(pf.person, 0) < opts.identity_frames:
                 fopts = replace(fopts, warm_start_hold_identity=False)   # still learning who this is
             t0 = time.perf_counter()
@@ -203,7 +208,7 @@ def run_fingerprint(model: FrankModel, run: dict) -> str:
            "inputs": {k: stamp(v) for k, v in sorted(inputs.items()) if v and k in ("calibration", "detections", "keypoints3d")},
            "layout": inputs.get("layout"), "exclude": inputs.get("exclude_cameras"),
            "fit_options": {k: v for k, v in run["fit_options"].items() if k not in ("num_threads", "log_progress")},
-           "triangulation_options": run.get("triangulation_options")}
+           "triangulation_options": run.get("triangulation_options"), "identity_frames": run.get("identity_frames")}
     return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
