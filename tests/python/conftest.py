@@ -51,3 +51,22 @@ def real_models():
     except AssetError as e:  # offline and no wheel given
         pytest.skip(f"MakeHuman assets unavailable: {e}")
     return {name: PartModel.load(p) for name, p in paths.items() if name != "frank"}
+
+
+@pytest.fixture(scope="session")
+def frank(real_models):
+    """The stitched model (built with the parts, cached); one instance for every test module."""
+    from totalcapture.model.builder.build import build_models
+    from totalcapture.model.frank_model import FrankModel
+    return FrankModel.load(build_models(progress=False)["frank"])
+
+
+@pytest.fixture(scope="session")
+def ctx():
+    """The MakeHuman assets (an AssetContext). Skips only when they are unobtainable."""
+    from totalcapture.assets.source import AssetError, open_assets
+    from totalcapture.model.builder.asset_context import AssetContext
+    try:
+        return AssetContext(open_assets())
+    except AssetError as e:
+        pytest.skip(f"MakeHuman assets unavailable: {e}")

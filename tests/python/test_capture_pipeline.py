@@ -15,13 +15,6 @@ P2S = REAL / "pose2sim_balancing"
 CALISCOPE = REAL / "caliscope_4cam"
 
 
-@pytest.fixture(scope="module")
-def frank(real_models):
-    from totalcapture.model.builder.build import build_models
-    from totalcapture.model.frank_model import FrankModel
-    return FrankModel.load(build_models(progress=False)["frank"])
-
-
 def _write_openpose(root: Path, det, layout_size: int) -> None:
     """A DetectionSequence as OpenPose JSON files, a folder per camera (the real on-disk format)."""
     for frame, views in det.frames.items():

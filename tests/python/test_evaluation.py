@@ -210,17 +210,8 @@ def test_bench_script_runs_the_package_comparison():
 
 
 @pytest.fixture(scope="module")
-def model_ctx():
-    from totalcapture.assets.source import AssetError, open_assets
-    from totalcapture.model.builder.asset_context import AssetContext
-    from totalcapture.model.builder.build import build_models
-    from totalcapture.model.frank_model import FrankModel
-    try:
-        paths = build_models(progress=False)
-        ctx = AssetContext(open_assets())
-    except AssetError as e:
-        pytest.skip(f"MakeHuman assets unavailable: {e}")
-    return FrankModel.load(paths["frank"]), ctx
+def model_ctx(frank, ctx):
+    return frank, ctx
 
 
 def test_noisy_keypoints_are_seeded_and_follow_the_groups(bench):

@@ -18,20 +18,6 @@ from totalcapture.fitting import FitError, FitOptions, fit_frame
 ALL = ["body25", "hand21_left", "hand21_right", "face70"]
 
 
-@pytest.fixture(scope="module")
-def frank(real_models):
-    from totalcapture.model.builder.build import build_models
-    from totalcapture.model.frank_model import FrankModel
-    return FrankModel.load(build_models(progress=False)["frank"])
-
-
-@pytest.fixture(scope="module")
-def ctx(real_models):
-    from totalcapture.assets.source import open_assets
-    from totalcapture.model.builder.asset_context import AssetContext
-    return AssetContext(open_assets())
-
-
 def _errors(frank, frame, result, conventions):
     kp = np.concatenate([np.linalg.norm(result.keypoints[c] - frame.clean[c], axis=1) for c in conventions])
     vert = np.linalg.norm(result.vertices - frame.vertices, axis=1).mean()

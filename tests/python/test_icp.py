@@ -15,19 +15,10 @@ SIGMA = {"body25": 0.01, "face70": 0.002}
 
 
 @pytest.fixture(scope="module")
-def frank(real_models):
-    from totalcapture.model.builder.build import build_models
-    from totalcapture.model.frank_model import FrankModel
-    return FrankModel.load(build_models(progress=False)["frank"])
-
-
-@pytest.fixture(scope="module")
-def capture(frank):
-    from totalcapture.assets.source import open_assets
-    from totalcapture.model.builder.asset_context import AssetContext
+def capture(frank, ctx):
     from totalcapture.studio.capture import CaptureOptions, Studio
     from totalcapture.studio.ground_truth import make_person
-    person = make_person(frank, AssetContext(open_assets()), 2)
+    person = make_person(frank, ctx, 2)
     studio = Studio.default(n_colour=4, colour_scale=0.25, depth_scale=0.5)
     cap = studio.capture(person, 2, CaptureOptions(colour_images=False, depth_colour=False))
     rng = np.random.default_rng(7)

@@ -16,16 +16,6 @@ FINGER_POSED_MM, BODY_POSED_MM = 3.0, 16.0
 BIG_BODY_JOINTS = ("upperarm", "lowerarm", "thigh", "calf")
 
 
-@pytest.fixture(scope="module")
-def ctx():
-    from totalcapture.assets.source import AssetError, open_assets
-    from totalcapture.model.builder.asset_context import AssetContext
-    try:
-        return AssetContext(open_assets())
-    except AssetError as e:
-        pytest.skip(f"MakeHuman assets unavailable: {e}")
-
-
 def test_conventions_listed_and_counted():
     assert list_conventions() == sorted(COUNTS)
     for name, n in COUNTS.items():

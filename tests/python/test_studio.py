@@ -184,19 +184,9 @@ def test_vertex_rotations_recover_a_rigid_turn():
 # ---- with the ground-truth person (needs the MakeHuman assets) ------------------------------
 
 @pytest.fixture(scope="module")
-def person_setup():
-    from totalcapture.assets.source import AssetError, open_assets
-    from totalcapture.model.builder.asset_context import AssetContext
-    from totalcapture.model.builder.build import build_models
-    from totalcapture.model.frank_model import FrankModel
+def person_setup(frank, ctx):
     from totalcapture.studio.ground_truth import make_person
-    try:
-        paths = build_models(progress=False)
-        ctx = AssetContext(open_assets())
-    except AssetError as e:
-        pytest.skip(f"MakeHuman assets unavailable: {e}")
-    model = FrankModel.load(paths["frank"])
-    return model, ctx, make_person(model, ctx, seed=4)
+    return frank, ctx, make_person(frank, ctx, seed=4)
 
 
 def test_ground_truth_person_is_consistent_and_off_the_model(person_setup):

@@ -132,13 +132,6 @@ def test_ransac_rejects_wrong_detections(rig6):
 
 # --- whole sequences -----------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def frank(real_models):
-    from totalcapture.model.builder.build import build_models
-    from totalcapture.model.frank_model import FrankModel
-    return FrankModel.load(build_models(progress=False)["frank"])
-
-
 def test_noiseless_model_keypoints_are_recovered_exactly(frank):
     from totalcapture.synthetic.frames import make_frame
     convs = ["body25b", "hand21_left", "hand21_right", "face70"]
