@@ -170,27 +170,27 @@ std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& 
       begin = c;
     }
   }
-  // Each term over the pieces it uses, in its own block order.
+  // Each term over the pieces it uses, in its own block order (piece ids alongside).
   std::vector<std::vector<std::vector<BlockPiece>>> shown(terms->size());
-  for (std::size_t t = 0; t < terms->size(); ++t) shown[t].resize((*terms)[t].blocks.size());
+  std::vector<std::vector<std::vector<int>>> shown_ids(terms->size());
+  for (std::size_t t = 0; t < terms->size(); ++t) {
+    shown[t].resize((*terms)[t].blocks.size());
+    shown_ids[t].resize((*terms)[t].blocks.size());
+  }
   for (std::size_t id = 0; id < pieces.size(); ++id) {
     for (int t : piece_users[id]) {
-      Term& term = (*terms)[t];
+      const Term& term = (*terms)[t];
       for (std::size_t i = 0; i < term.blocks.size(); ++i) {
-        if (term.blocks[i] == pieces[id].block) shown[t][i].push_back(BlockPiece{pieces[id].begin, pieces[id].size});
+        if (term.blocks[i] != pieces[id].block) continue;
+        shown[t][i].push_back(BlockPiece{pieces[id].begin, pieces[id].size});
+        shown_ids[t][i].push_back(static_cast<int>(id));
       }
     }
   }
   for (std::size_t t = 0; t < terms->size(); ++t) {
     Term& term = (*terms)[t];
     term.pieces.clear();
-    for (std::size_t i = 0; i < term.blocks.size(); ++i) {
-      for (const BlockPiece& bp : shown[t][i]) {
-        for (std::size_t id = 0; id < pieces.size(); ++id) {
-          if (pieces[id].block == term.blocks[i] && pieces[id].begin == bp.begin) term.pieces.push_back(static_cast<int>(id));
-        }
-      }
-    }
+    for (const std::vector<int>& ids : shown_ids[t]) term.pieces.insert(term.pieces.end(), ids.begin(), ids.end());
     // A term that no column moves (possible for a cost on points no block moves) has nothing
     // to show Ceres: it stays out of every stage (its pieces are empty).
     if (term.pieces.empty()) continue;
