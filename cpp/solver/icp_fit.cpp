@@ -188,14 +188,12 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   }
   const double cos_max = std::cos(icp.max_normal_angle_deg * M_PI / 180.0);
 
-  FrankFitOptions warm = options;
-  warm.warm_start = true;
-  // The surface is what tells girth: ICP refines the identities too, unlike a tracking warm start.
-  warm.warm_start_hold_identity = false;
-  warm.warm_trust_region_radius = options.trust_region_radius;
-  warm.warm_function_tolerance = options.function_tolerance;
-  FrankProblem problem = build_frank_problem(model, sets, warm);
-  SolverStage stage = problem.solver.stages.back();  // the full refinement's free set
+  // The final stage of a cold fit: every block the keypoints free, the identities too (the
+  // surface is what tells girth, unlike a tracking warm start), from the keypoint fit's result.
+  FrankFitOptions cold = options;
+  cold.warm_start = false;
+  FrankProblem problem = build_frank_problem(model, sets, cold);
+  SolverStage stage = problem.solver.stages.back();
   if (icp.body_only) {
     stage.free = {BlockRange{"translation"}, BlockRange{"body_pose"}, BlockRange{"body_identity"}};
     stage.all_free = false;
