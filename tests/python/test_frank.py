@@ -51,6 +51,28 @@ def test_seams_close_at_rest_and_parts_follow_the_body(frank_pair):
     assert py.seam_gaps(x)["left_hand"].mean() < 3e-3
 
 
+def test_the_models_own_people_close_their_seams(frank_pair, ctx):
+    """A sampled person's body, face and hands meet at rest: no part's local shape modifier moves
+    its seam ring (neck length or hand translation did, by 10-15 mm, and every fit then paid to
+    close a gap the ground truth itself had)."""
+    from totalcapture.model.builder.part_builder import local_sampler
+    from totalcapture.model.builder.part_specs import FACE, LEFT_HAND
+    from totalcapture.model.builder.options import BuildOptions
+    from totalcapture.synthetic.frames import person_identity
+    py, _, _ = frank_pair
+    names = {m.name for spec in (FACE, LEFT_HAND) for m in local_sampler(ctx, spec, BuildOptions()).modifiers}
+    assert "neck-scale-vert-decr|incr" not in names and "l-hand-trans-in|out" not in names
+    assert "nose-scale-vert-decr|incr" in names and "l-hand-fingers-length-decr|incr" in names
+    for seed in range(3):
+        ident = person_identity(py, ctx, seed)
+        x = py.zero_params()
+        x[py.block("body_identity")] = ident["body"]
+        x[py.block("face_identity")] = ident["face"]
+        x[py.block("hand_identity")] = ident["left_hand"]
+        for name, g in py.seam_gaps(x).items():
+            assert g.mean() < 1.5e-3, (seed, name, g.mean())
+
+
 def test_jacobian_matches_central_differences(frank_pair):
     py, cpp, _ = frank_pair
     rng = np.random.default_rng(11)

@@ -21,13 +21,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..assets.phenotype import macro_delta, sample_phenotype
-from ..assets.targets import FACE_GROUPS, HAND_GROUPS, load_local_modifiers
+from ..assets.targets import load_local_modifiers
 from ..fitting.model_keypoints import keypoint_regressors, regress
 from ..model.builder.asset_context import AssetContext
 from ..model.builder.mesh_ops import fold_weights, quads_to_triangles
 from ..model.builder.options import BuildOptions
-from ..model.builder.part_builder import bone_folding
-from ..model.builder.part_specs import BODY
+from ..model.builder.part_builder import bone_folding, local_sampler
+from ..model.builder.part_specs import BODY, FACE, LEFT_HAND
 from ..model.builder.person_identity import person_identities
 from ..model.builder.shape_samples import LocalSampler
 from ..model.frank_model import PART_ORDER, FrankModel
@@ -96,11 +96,9 @@ def raw_person(ctx: AssetContext, seed: int, body_local_scale: float) -> tuple[n
     base = ctx.mesh.vertices
     pheno = sample_phenotype(np.random.default_rng([seed, 1]))
     v = base + macro_delta(ctx.source, pheno, ctx.cache)
-    scale = BuildOptions().local_scale
     n = len(base)
-    for groups in (FACE_GROUPS, HAND_GROUPS):
-        sampler = LocalSampler(load_local_modifiers(ctx.source, groups=groups), scale)
-        v = v + sampler.delta(np.random.default_rng([seed, 2]), ctx.cache, n)
+    for spec in (FACE, LEFT_HAND):   # the hand sampler holds both sides' modifiers
+        v = v + local_sampler(ctx, spec, BuildOptions()).delta(np.random.default_rng([seed, 2]), ctx.cache, n)
     if body_local_scale > 0:
         mods = [m for m in load_local_modifiers(ctx.source, groups=BODY_LOCAL_GROUPS)
                 if any(w in m.name for w in SOFT_TISSUE_WORDS)]

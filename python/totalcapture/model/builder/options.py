@@ -14,6 +14,7 @@ class BuildOptions:
     samples: int = 800           # phenotype samples the PCA is learned from
     seed: int = 0
     local_scale: float = 0.25    # std of local modifier values (slider range -1..1); larger gives caricatures
+    seam_motion_max_m: float = 0.002   # local modifiers that move a part's seam ring more are left out
 
     def __post_init__(self) -> None:
         for name in ("identity_body", "identity_face", "identity_hand"):
@@ -22,6 +23,8 @@ class BuildOptions:
                 raise ValueError(f"{name}: expected a positive number of components, got {k!r}")
             if k >= self.samples:
                 raise ValueError(f"{name}: {k} components need more than {k} samples (samples={self.samples})")
+        if not self.seam_motion_max_m >= 0:
+            raise ValueError(f"seam_motion_max_m: expected >= 0, got {self.seam_motion_max_m}")
         if not self.local_scale >= 0:
             raise ValueError(f"local_scale: expected >= 0, got {self.local_scale}")
 
@@ -37,6 +40,7 @@ class BuildOptions:
 
 
 # Bump when the builder changes what it writes, so cached models are rebuilt.
-BUILDER_REVISION = 2   # part models; 2: adds the stitched model frank.tcm
+BUILDER_REVISION = 3   # part models; 2: adds the stitched model frank.tcm; 3: no local modifier
+                       # that moves a seam ring
 # Bump when the stitching changes: frank.tcm is re-stitched from the cached parts (fast).
 FRANK_REVISION = 6     # 2: joint limits; 3: keypoint regressors; 4: keypoint groups; 5: extents; 6: joints

@@ -83,12 +83,37 @@ def check_joint_tree(rig, spec: PartSpec, joint_bones: np.ndarray) -> None:
             raise ValueError(f"part {spec.name}: joint {j.name}: {j.parent} is not a rig ancestor of {j.bone}")
 
 
+def seam_safe_modifiers(ctx: AssetContext, spec: PartSpec, modifiers: list, max_ring_motion_m: float) -> list:
+    """The local modifiers that leave the part's seam ring in place (each of its targets moves
+    no ring vertex by more than `max_ring_motion_m`). The body's samples carry no local
+    modifiers, so one that moves the ring (neck length, head or hand translation) would give
+    the part a shape the body cannot meet: a seam gap in the model's own people, which the
+    seam term then fights in every fit."""
+    geom = part_geometry(ctx, spec)
+    ring = geom.vertex_ids[geom.seam]
+    if spec is LEFT_HAND:   # the hand modifiers come in both sides; the right hand is the mirror
+        ring = np.concatenate([ring, ctx.mirror.index[ring]])
+    keep = []
+    for m in modifiers:
+        motion = 0.0
+        for rel in (m.positive, m.negative):
+            if not rel:
+                continue
+            t = ctx.cache.get(rel)
+            on_ring = np.isin(t.ids, ring)
+            if on_ring.any():
+                motion = max(motion, float(np.linalg.norm(t.deltas[on_ring], axis=1).max()))
+        if motion <= max_ring_motion_m:
+            keep.append(m)
+    return keep
+
+
 def local_sampler(ctx: AssetContext, spec: PartSpec, opts: BuildOptions) -> Optional[LocalSampler]:
-    if spec is FACE:
-        return LocalSampler(load_local_modifiers(ctx.source, groups=FACE_GROUPS), opts.local_scale)
-    if spec is LEFT_HAND:
-        return LocalSampler(load_local_modifiers(ctx.source, groups=HAND_GROUPS), opts.local_scale)
-    return None
+    groups = FACE_GROUPS if spec is FACE else HAND_GROUPS if spec is LEFT_HAND else None
+    if groups is None:
+        return None
+    mods = seam_safe_modifiers(ctx, spec, load_local_modifiers(ctx.source, groups=groups), opts.seam_motion_max_m)
+    return LocalSampler(mods, opts.local_scale)
 
 
 def part_samples(ctx: AssetContext, spec: PartSpec, opts: BuildOptions, count: int, seed: int,
