@@ -199,6 +199,29 @@ std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& 
   return pieces;
 }
 
+/// Stops the stage when an accepted step lowers the cost by less than `tolerance` of it. Ceres'
+/// own function tolerance also fires on a rejected step whose trial cost happens to lie close:
+/// hard frames (the first trust region far too large) then ended at their start, every step
+/// rejected, with fingertips 90 mm off.
+class RelativeDecreaseStop final : public ceres::IterationCallback {
+ public:
+  explicit RelativeDecreaseStop(double tolerance) : tolerance_(tolerance) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (s.iteration == 0 || !s.step_is_successful) return ceres::SOLVER_CONTINUE;
+    const double before = s.cost + s.cost_change;   // cost_change = cost before - cost after
+    if (s.cost_change >= 0.0 && s.cost_change <= tolerance_ * before) {
+      stopped_ = true;
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    }
+    return ceres::SOLVER_CONTINUE;
+  }
+  bool stopped() const { return stopped_; }
+
+ private:
+  double tolerance_;
+  bool stopped_ = false;
+};
+
 }  // namespace
 
 std::vector<SolverStage> default_stages(const BlockRange& root_rotation,
@@ -454,7 +477,10 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.linear_solver_type = free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;
-    so.function_tolerance = stage.function_tolerance;
+    // The relative-decrease stop is ours (accepted steps only); Ceres' is kept for exact stalls.
+    so.function_tolerance = 1e-12;
+    RelativeDecreaseStop stop(stage.function_tolerance);
+    so.callbacks.push_back(&stop);
     so.gradient_tolerance = stage.gradient_tolerance;
     so.parameter_tolerance = stage.parameter_tolerance;
     so.num_threads = options.num_threads;
@@ -466,7 +492,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     report.iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
     report.initial_cost = summary.initial_cost;
     report.final_cost = summary.final_cost;
-    report.termination = summary.message;
+    report.termination = stop.stopped() ? "Function tolerance reached (an accepted step lowered the cost by <= " +
+                                              std::to_string(stage.function_tolerance) + " of it)"
+                                        : summary.message;
     report.residual_seconds = summary.residual_evaluation_time_in_seconds;
     report.jacobian_seconds = summary.jacobian_evaluation_time_in_seconds;
     report.linear_solver_seconds = summary.linear_solver_time_in_seconds;

@@ -58,7 +58,9 @@ struct FrankFitOptions {
   bool closed_form_start = true;  // limbs and fingers from the keypoints' bone directions (cold start)
   int num_threads = 1;
   bool log_progress = false;  // Ceres prints each iteration (for diagnosis)
-  bool nonmonotonic_steps = true;  // 15-20% less time on 20 frames, the same accuracy (dogleg: faster, but worse minima)
+  // Off: non-monotonic LM saved 15-20% time, but on hard frames it wandered uphill and Ceres then
+  // stopped on the function tolerance of a rejected step (fingertips 55 mm off on one frame in 20).
+  bool nonmonotonic_steps = false;
   // The problem is block sparse (hands, face and body blocks meet only through the body).
   ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
   // Joint limits of each pose block (block name, one limit per joint).

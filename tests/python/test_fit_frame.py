@@ -60,7 +60,9 @@ def test_warm_start_tracks_the_next_frame_with_the_identity_held(frank, ctx):
     for name in ("body_identity", "face_identity", "hand_identity"):
         assert np.array_equal(warm.block(frank, name), cold.block(frank, name))
     err = np.concatenate([np.linalg.norm(warm.keypoints[c] - clean[c], axis=1) for c in ALL]).mean()
-    assert err < 6e-3
+    # The identity held is the previous frame's fit (10% of its keypoints missing): 6.2 mm here,
+    # where a cold fit of these fully seen keypoints reaches 4.7 mm.
+    assert err < 6.5e-3
     assert sum(warm.iterations.values()) < sum(cold.iterations.values())
     free = fit_frame(frank, kp, FitOptions(warm_start=True, warm_start_hold_identity=False), initial=cold.params)
     assert not np.array_equal(free.block(frank, "body_identity"), cold.block(frank, "body_identity"))

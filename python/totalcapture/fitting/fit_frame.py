@@ -54,7 +54,7 @@ class FitOptions:
     closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
     num_threads: int = 1
     log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)
-    nonmonotonic_steps: bool = True    # LM may accept a step that raises the cost a little (fewer iterations)
+    nonmonotonic_steps: bool = False   # LM may accept uphill steps: faster, but it lost hard frames
     linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
     icp: IcpOptions = field(default_factory=IcpOptions)   # used when fit_frame gets a cloud
 
