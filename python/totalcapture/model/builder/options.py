@@ -43,4 +43,5 @@ class BuildOptions:
 BUILDER_REVISION = 3   # part models; 2: adds the stitched model frank.tcm; 3: no local modifier
                        # that moves a seam ring
 # Bump when the stitching changes: frank.tcm is re-stitched from the cached parts (fast).
-FRANK_REVISION = 6     # 2: joint limits; 3: keypoint regressors; 4: keypoint groups; 5: extents; 6: joints
+FRANK_REVISION = 7     # 2: joint limits; 3: keypoint regressors; 4: keypoint groups; 5: extents; 6: joints;
+                       # 7: joint regressors refitted on the seam-safe people
