@@ -26,6 +26,9 @@ class AssetContext:
         self.cache = TargetCache(self.source)
         self._rigs: dict[str, Rig] = {}
         self._weights: dict[str, SkinningCSR] = {}
+        # What the builder derives from the assets and asks for again with every sampled person
+        # (e.g. each part's seam-safe local modifiers), keyed by the caller.
+        self.derived: dict = {}
 
     def rig(self, name: str) -> Rig:
         if name not in self._rigs:

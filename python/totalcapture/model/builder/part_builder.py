@@ -112,8 +112,11 @@ def local_sampler(ctx: AssetContext, spec: PartSpec, opts: BuildOptions) -> Opti
     groups = FACE_GROUPS if spec is FACE else HAND_GROUPS if spec is LEFT_HAND else None
     if groups is None:
         return None
-    mods = seam_safe_modifiers(ctx, spec, load_local_modifiers(ctx.source, groups=groups), opts.seam_motion_max_m)
-    return LocalSampler(mods, opts.local_scale)
+    key = ("seam_safe_modifiers", spec.name, opts.seam_motion_max_m)   # every person asks again
+    if key not in ctx.derived:
+        ctx.derived[key] = seam_safe_modifiers(ctx, spec, load_local_modifiers(ctx.source, groups=groups),
+                                               opts.seam_motion_max_m)
+    return LocalSampler(ctx.derived[key], opts.local_scale)
 
 
 def part_samples(ctx: AssetContext, spec: PartSpec, opts: BuildOptions, count: int, seed: int,
