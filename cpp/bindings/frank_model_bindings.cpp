@@ -88,7 +88,7 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "linear_solver", "trust_region_radius", "face_identity_components", "finger_coupling_sigma_rad",
                                 "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start",
                                 "warm_start_hold_identity", "warm_trust_region_radius", "warm_function_tolerance",
-                                "nonmonotonic_steps"};
+                                "nonmonotonic_steps", "split_keypoint_terms"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -121,6 +121,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.finger_coupling_ratio = get_or(d, "finger_coupling_ratio", o.finger_coupling_ratio);
   o.log_progress = get_or(d, "log_progress", o.log_progress);
   o.nonmonotonic_steps = get_or(d, "nonmonotonic_steps", o.nonmonotonic_steps);
+  o.split_keypoint_terms = get_or(d, "split_keypoint_terms", o.split_keypoint_terms);
   o.body_function_tolerance = get_or(d, "body_function_tolerance", o.body_function_tolerance);
   o.trust_region_radius = get_or(d, "trust_region_radius", o.trust_region_radius);
   o.warm_start_hold_identity = get_or(d, "warm_start_hold_identity", o.warm_start_hold_identity);
@@ -277,6 +278,8 @@ py::dict result_dict(const FrameResult& r) {
     d["residual_seconds"] = s.residual_seconds;
     d["jacobian_seconds"] = s.jacobian_seconds;
     d["linear_solver_seconds"] = s.linear_solver_seconds;
+    d["residual_blocks"] = s.residual_blocks;
+    d["parameter_blocks"] = s.parameter_blocks;
     d["termination"] = s.termination;
     d["skipped"] = s.skipped;
     stages.append(d);

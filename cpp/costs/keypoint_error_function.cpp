@@ -176,6 +176,11 @@ KeypointErrorFunction::Targets KeypointErrorFunction::model_keypoints(const doub
   return out;
 }
 
+std::vector<int> KeypointErrorFunction::local_points(int a) const {
+  if (a < 0 || a >= static_cast<int>(used_.size())) throw std::out_of_range("local_points: no used keypoint " + std::to_string(a));
+  return std::vector<int>(local_point_.begin() + local_begin_[a], local_point_.begin() + local_begin_[a + 1]);
+}
+
 Eigen::VectorXd KeypointErrorFunction::distances(const double* params) const {
   const Targets x = model_keypoints(params);
   Eigen::VectorXd out = Eigen::VectorXd::Constant(num_keypoints(), std::nan(""));

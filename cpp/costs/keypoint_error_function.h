@@ -63,6 +63,8 @@ class KeypointErrorFunction final : public SkinnedErrorFunction {
   const Targets& targets() const { return targets_; }
   const Eigen::VectorXd& confidences() const { return confidences_; }
   const KeypointErrorOptions& options() const { return options_; }
+  /// Indices into points() that the a-th used keypoint (used_keypoints()[a]) is regressed from.
+  std::vector<int> local_points(int a) const;
 
   /// Model keypoints x_k for every keypoint (missing ones too), K x 3, at
   /// the full parameter vector.

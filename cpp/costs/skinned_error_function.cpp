@@ -179,14 +179,11 @@ bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* res
   }
 }
 
-std::vector<std::vector<char>> SkinnedErrorFunction::columns_moving() const {
+std::vector<std::vector<char>> SkinnedErrorFunction::point_columns_moving() const {
   const std::vector<ParameterBlock>& blocks = model_->blocks();
-  std::vector<std::vector<char>> used(active_blocks_.size());
   int columns = 0;
-  for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
-    used[i].assign(blocks[active_blocks_[i]].size, 0);
-    columns += blocks[active_blocks_[i]].size;
-  }
+  for (int b : active_blocks_) columns += blocks[b].size;
+  std::vector<std::vector<char>> used(points_.size(), std::vector<char>(columns, 0));
   if (points_.empty() || columns == 0) return used;
   std::vector<double> probe(model_->num_params());
   std::vector<double> positions(3 * points_.size());
@@ -197,9 +194,20 @@ std::vector<std::vector<char>> SkinnedErrorFunction::columns_moving() const {
   model_->evaluate_blocks(probe.data(), points_, active_blocks_, positions.data(), jacobian.data());
   for (std::size_t r = 0; r < 3 * points_.size(); ++r) {
     const double* row = jacobian.data() + r * static_cast<std::size_t>(columns);
+    std::vector<char>& mask = used[r / 3];
+    for (int c = 0; c < columns; ++c) mask[c] = static_cast<char>(mask[c] | (row[c] != 0.0));
+  }
+  return used;
+}
+
+std::vector<std::vector<char>> SkinnedErrorFunction::columns_moving() const {
+  const std::vector<ParameterBlock>& blocks = model_->blocks();
+  std::vector<std::vector<char>> used(active_blocks_.size());
+  for (std::size_t i = 0; i < active_blocks_.size(); ++i) used[i].assign(blocks[active_blocks_[i]].size, 0);
+  for (const std::vector<char>& mask : point_columns_moving()) {
     int c = 0;
-    for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
-      for (char& u : used[i]) u = static_cast<char>(u | (row[c++] != 0.0));
+    for (std::vector<char>& block : used) {
+      for (char& u : block) u = static_cast<char>(u | mask[c++]);
     }
   }
   return used;

@@ -119,22 +119,6 @@ std::vector<int> FrankModel::blocks_moving(const std::vector<std::int32_t>& poin
   return out;
 }
 
-std::vector<int> FrankModel::block_cuts(int block) const {
-  std::vector<int> cuts;
-  if (block < 0 || block >= static_cast<int>(parameter_blocks.size())) return cuts;
-  const ParameterBlock& blk = parameter_blocks[block];
-  for (const ParameterMap& m : maps) {
-    if (m.target != PartTarget::kPose || m.block_offset < blk.offset || m.block_offset >= blk.offset + blk.size) continue;
-    for (int c = 0; c < m.count; c += 3) {
-      const int cut = m.block_offset - blk.offset + c;
-      if (cut > 0 && cut < blk.size) cuts.push_back(cut);
-    }
-  }
-  std::sort(cuts.begin(), cuts.end());
-  cuts.erase(std::unique(cuts.begin(), cuts.end()), cuts.end());
-  return cuts;
-}
-
 std::vector<std::pair<std::int32_t, std::int32_t>> FrankModel::seam_point_pairs() const {
   std::vector<std::pair<std::int32_t, std::int32_t>> out;
   const int nu = num_unified();

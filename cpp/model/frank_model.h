@@ -93,8 +93,6 @@ class FrankModel : public SkinnedPoints {
                 double* positions, double* jacobian) const override;
 
   std::vector<int> blocks_moving(const std::vector<std::int32_t>& point_ids) const override;
-  /// Pose blocks are cut per joint (3 components).
-  std::vector<int> block_cuts(int block) const override;
   void evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
                        const std::vector<int>& block_ids, double* positions, double* jacobian) const override;
 

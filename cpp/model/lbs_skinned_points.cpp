@@ -21,13 +21,6 @@ LbsSkinnedPoints::LbsSkinnedPoints(std::shared_ptr<const LbsModel> model, int th
   add("translation", m.translation_offset(), 3);
 }
 
-std::vector<int> LbsSkinnedPoints::block_cuts(int block) const {
-  std::vector<int> cuts;
-  if (block < 0 || block >= static_cast<int>(blocks_.size()) || blocks_[block].name != "pose") return cuts;
-  for (int c = 3; c < blocks_[block].size; c += 3) cuts.push_back(c);
-  return cuts;
-}
-
 LbsSkinnedPoints::LbsSkinnedPoints(const LbsModel& model, int threads)
     : LbsSkinnedPoints(std::make_shared<const LbsModel>(model), threads) {}
 

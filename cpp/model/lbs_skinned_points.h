@@ -25,8 +25,6 @@ class LbsSkinnedPoints final : public SkinnedPoints {
   int num_points() const override { return model_->num_vertices(); }
   void evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
                 double* positions, double* jacobian) const override;
-  /// The pose block is cut per joint (3 components).
-  std::vector<int> block_cuts(int block) const override;
 
   const LbsModel& model() const { return *model_; }
   const std::shared_ptr<const LbsModel>& shared_model() const { return model_; }

@@ -63,15 +63,6 @@ class SkinnedPoints {
     }
   }
 
-  /// Offsets inside block `block` (strictly between 0 and its size) where a
-  /// solver may cut it into smaller Ceres parameter blocks: joint boundaries
-  /// of a pose block, so that a cost sees only the joints of its chain.
-  /// Default: no cuts.
-  virtual std::vector<int> block_cuts(int block) const {
-    (void)block;
-    return {};
-  }
-
   /// Indices of the blocks that can move any of `point_ids` (sorted). A cost
   /// on those points only needs these blocks, which keeps the problem sparse
   /// (a face landmark does not depend on the fingers). Default: every block.

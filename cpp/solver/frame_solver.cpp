@@ -7,11 +7,14 @@
 #include <ceres/manifold.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
+#include <ceres/version.h>
 
 #include <Eigen/Geometry>
 #include <chrono>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -23,6 +26,19 @@ using Clock = std::chrono::steady_clock;
 // Stages with at most this many free parameters use dense normal Cholesky
 // (measured: 2x faster than sparse at 89 unknowns, slower at ~300).
 constexpr int kDenseBelow = 128;
+
+// The sparse Cholesky behind the larger stages. Not SuiteSparse: CHOLMOD's supernodal
+// factorisation opens OpenMP parallel regions with its own thread count (OMP_NUM_THREADS=1 does
+// not stop it), and waking those threads for a 300-unknown system cost a fifth of every fit in
+// kernel futex calls on two cores. CXSparse's plain Cholesky is single-threaded and 35% faster per
+// iteration here (bench_fit); Ceres 2.2 dropped CXSparse, where Eigen's is the next best.
+#if CERES_VERSION_MAJOR == 2 && CERES_VERSION_MINOR < 2 && !defined(CERES_NO_CXSPARSE)
+constexpr ceres::SparseLinearAlgebraLibraryType kSparseLibrary = ceres::CX_SPARSE;
+#elif defined(CERES_USE_EIGEN_SPARSE)
+constexpr ceres::SparseLinearAlgebraLibraryType kSparseLibrary = ceres::EIGEN_SPARSE;
+#else
+constexpr ceres::SparseLinearAlgebraLibraryType kSparseLibrary = ceres::SUITE_SPARSE;
+#endif
 
 double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -56,7 +72,7 @@ struct Term {
   std::string name;
   std::shared_ptr<ceres::CostFunction> cost;
   std::vector<int> blocks;  // model block indices, in the cost's parameter order
-  const KeypointErrorFunction* keypoints = nullptr;
+  std::vector<int> rows;    // the rows of `cost` this term shows Ceres (empty: all)
   // What Ceres sees: the cost over the pieces it depends on (indices into the pieces list).
   std::unique_ptr<SubBlockCost> ceres_cost;
   std::vector<int> pieces;
@@ -81,7 +97,11 @@ double term_cost(const SkinnedPoints& model, const Term& term, const Eigen::Vect
   std::vector<double> residuals(term.cost->num_residuals());
   if (!term.cost->Evaluate(blocks.data(), residuals.data(), nullptr)) return std::nan("");
   double sum = 0.0;
-  for (double r : residuals) sum += r * r;
+  if (term.rows.empty()) {
+    for (double r : residuals) sum += r * r;
+  } else {
+    for (int r : term.rows) sum += residuals[r] * residuals[r];
+  }
   return 0.5 * sum;
 }
 
@@ -110,17 +130,15 @@ std::vector<std::vector<char>> columns_used(const SkinnedPoints& model, const Te
 /// Cuts the model blocks into Ceres parameter blocks and wraps every term over the pieces it
 /// depends on. Blocks are cut at each edge of a range that a stage frees (or the rigid start
 /// rotates), so that every piece is wholly free or wholly held in each stage (no subset
-/// manifolds; held pieces get no Jacobian columns), and at the model's joint boundaries where
-/// the terms that depend on the joints on either side differ: a face landmark then spans the
-/// spine and neck, not the legs, and the normal equations stay small.
+/// manifolds; held pieces get no Jacobian columns), and between any two columns that different
+/// terms depend on: a face landmark then spans the spine and neck, not the legs, and the seam
+/// the four expressions that reach the neck, not all 52; the normal equations stay small.
 std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& options, std::vector<Term>* terms) {
   const std::vector<ParameterBlock>& blocks = model.blocks();
   std::vector<std::set<int>> hard(blocks.size()), soft(blocks.size());
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     hard[b] = {0, blocks[b].size};
-    for (int c : model.block_cuts(static_cast<int>(b))) {
-      if (c > 0 && c < blocks[b].size) soft[b].insert(c);
-    }
+    for (int c = 1; c < blocks[b].size; ++c) soft[b].insert(c);
   }
   auto add_range = [&](const BlockRange& r) {
     const auto range = resolve_range(model, r);
@@ -146,7 +164,7 @@ std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& 
       }
     }
   }
-  // Joint pieces, merged with the next one when the same terms use both.
+  // Runs of columns that the same terms use, each one piece.
   std::vector<Piece> pieces;
   std::vector<std::vector<int>> piece_users;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
@@ -197,6 +215,142 @@ std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& 
     term.ceres_cost = std::make_unique<SubBlockCost>(term.cost.get(), std::move(shown[t]));
   }
   return pieces;
+}
+
+/// Priors (one-block costs not on model points) shown to Ceres as one residual block per group of
+/// rows that constrain the same pieces. A prior over the body pose is 63 pull and 66 limit rows,
+/// each on one joint, but as one residual block Ceres multiplies all its pieces out against each
+/// other, through its slow kernels for 3-wide blocks. Which pieces a row depends on comes from
+/// its Jacobian at three probes: a generic point and far above and far below every bound, so that
+/// soft-limit rows (zero inside their bounds) show theirs. A row that shows none keeps every piece.
+void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& pieces, std::vector<Term>* terms) {
+  std::vector<Term> out;
+  for (Term& term : *terms) {
+    const bool prior = dynamic_cast<const SkinnedErrorFunction*>(term.cost.get()) == nullptr && term.blocks.size() == 1;
+    if (!prior || term.pieces.size() < 2 || !term.rows.empty()) {
+      out.push_back(std::move(term));
+      continue;
+    }
+    const ParameterBlock& blk = model.blocks()[term.blocks[0]];
+    const int rows = term.cost->num_residuals();
+    const std::size_t np = term.pieces.size();
+    std::vector<std::vector<char>> dep(rows, std::vector<char>(np, 0));
+    std::vector<double> x(blk.size), r(rows), jac(static_cast<std::size_t>(rows) * blk.size);
+    for (int probe = 0; probe < 3; ++probe) {
+      for (int k = 0; k < blk.size; ++k) {
+        const double s = std::sin(1.7 * k + 0.5);
+        x[k] = probe == 0 ? 0.3 * s : (probe == 1 ? 1.0 : -1.0) * (40.0 + 10.0 * s);
+      }
+      const double* params[] = {x.data()};
+      double* jacobians[] = {jac.data()};
+      if (!term.cost->Evaluate(params, r.data(), jacobians)) continue;
+      for (int row = 0; row < rows; ++row) {
+        for (std::size_t q = 0; q < np; ++q) {
+          const Piece& p = pieces[term.pieces[q]];
+          for (int c = p.begin; c < p.begin + p.size; ++c) {
+            if (jac[static_cast<std::size_t>(row) * blk.size + c] != 0.0) dep[row][q] = 1;
+          }
+        }
+      }
+    }
+    std::map<std::vector<char>, std::vector<int>> groups;
+    for (int row = 0; row < rows; ++row) {
+      if (std::find(dep[row].begin(), dep[row].end(), 1) == dep[row].end()) dep[row].assign(np, 1);
+      groups[dep[row]].push_back(row);
+    }
+    if (groups.size() < 2) {
+      out.push_back(std::move(term));
+      continue;
+    }
+    for (auto& g : groups) {
+      Term part{term.name, term.cost, term.blocks, g.second, nullptr, {}};
+      std::vector<std::vector<BlockPiece>> shown(1);
+      for (std::size_t q = 0; q < np; ++q) {
+        if (!g.first[q]) continue;
+        part.pieces.push_back(term.pieces[q]);
+        shown[0].push_back(BlockPiece{pieces[term.pieces[q]].begin, pieces[term.pieces[q]].size});
+      }
+      part.ceres_cost = std::make_unique<SubBlockCost>(term.cost.get(), std::move(shown), g.second);
+      out.push_back(std::move(part));
+    }
+  }
+  *terms = std::move(out);
+}
+
+/// The used keypoints of `cost` in groups that each become one residual block. Ceres forms the
+/// normal equations block by block at a price of about rows x columns^2 / 2 per block, so one
+/// block over a whole convention pays for every column any of its keypoints depends on: BODY_25's
+/// nose, eyes and ears move with the face's shape and expression columns, so all 25 points did,
+/// and every finger of a hand paid for the other four. Keypoints with the same columns share a
+/// group; groups merge while that is cheaper, counting each block's own model evaluation as
+/// `kGroupOverhead` multiply-adds.
+constexpr double kGroupOverhead = 2e4;
+
+std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost) {
+  using Bits = std::vector<std::uint64_t>;
+  const std::vector<std::vector<char>> point_masks = cost.point_columns_moving();
+  const std::vector<int>& used = cost.used_keypoints();
+  const std::size_t columns = point_masks.empty() ? 0 : point_masks.front().size();
+  const std::size_t words = (columns + 63) / 64;
+  struct Group {
+    Bits bits;
+    int rows = 0;
+    std::vector<int> keypoints;
+  };
+  auto count = [](const Bits& b) {
+    int n = 0;
+    for (std::uint64_t w : b) n += __builtin_popcountll(w);
+    return n;
+  };
+  auto price = [&](const Bits& b, int rows) {
+    const double c = count(b);
+    return 0.5 * rows * c * c + kGroupOverhead;
+  };
+  std::map<Bits, Group> same;
+  for (std::size_t a = 0; a < used.size(); ++a) {
+    Bits bits(words, 0);
+    for (int p : cost.local_points(static_cast<int>(a))) {
+      for (std::size_t c = 0; c < columns; ++c) {
+        if (point_masks[p][c]) bits[c / 64] |= std::uint64_t{1} << (c % 64);
+      }
+    }
+    Group& g = same[bits];
+    g.bits = bits;
+    g.rows += 3;
+    g.keypoints.push_back(used[a]);
+  }
+  std::vector<Group> groups;
+  for (auto& entry : same) groups.push_back(std::move(entry.second));
+  // Greedy: merge the pair that saves most until no merge saves anything.
+  while (groups.size() > 1) {
+    double best = 0.0;
+    std::size_t bi = 0, bj = 0;
+    for (std::size_t i = 0; i < groups.size(); ++i) {
+      const double pi = price(groups[i].bits, groups[i].rows);
+      for (std::size_t j = i + 1; j < groups.size(); ++j) {
+        Bits u = groups[i].bits;
+        for (std::size_t w = 0; w < words; ++w) u[w] |= groups[j].bits[w];
+        const double gain = pi + price(groups[j].bits, groups[j].rows) - price(u, groups[i].rows + groups[j].rows);
+        if (gain > best) {
+          best = gain;
+          bi = i;
+          bj = j;
+        }
+      }
+    }
+    if (best <= 0.0) break;
+    for (std::size_t w = 0; w < words; ++w) groups[bi].bits[w] |= groups[bj].bits[w];
+    groups[bi].rows += groups[bj].rows;
+    groups[bi].keypoints.insert(groups[bi].keypoints.end(), groups[bj].keypoints.begin(), groups[bj].keypoints.end());
+    groups.erase(groups.begin() + static_cast<std::ptrdiff_t>(bj));
+  }
+  std::vector<std::vector<int>> out;
+  for (Group& g : groups) {
+    std::sort(g.keypoints.begin(), g.keypoints.end());
+    out.push_back(std::move(g.keypoints));
+  }
+  std::sort(out.begin(), out.end());  // deterministic order
+  return out;
 }
 
 /// Stops the stage when an accepted step lowers the cost by less than `tolerance` of it. Ceres'
@@ -349,20 +503,32 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     result.missing_keypoints[kt.name] = cost->num_missing();
     result.total_missing += cost->num_missing();
     if (cost->num_residuals() == 0) continue;
-    Term t{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), cost->active_blocks(), cost.get(), {}, {}};
-    terms.push_back(std::move(t));
+    const std::vector<std::vector<int>> groups =
+        options.split_keypoint_terms ? group_keypoints(*cost) : std::vector<std::vector<int>>{};
+    if (groups.size() <= 1) {
+      terms.push_back(Term{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), cost->active_blocks(), {}, {}, {}});
+      continue;
+    }
+    // One residual block per group, under the term's name (stage multipliers and the reported
+    // cost are per term); the whole term's cost still reports distances and missing points.
+    for (const std::vector<int>& group : groups) {
+      Eigen::VectorXd confidences = Eigen::VectorXd::Zero(kt.confidences.size());
+      for (int k : group) confidences[k] = kt.confidences[k];
+      auto part = std::make_shared<KeypointErrorFunction>(model_, kt.regressor, kt.targets, confidences, kt.options);
+      terms.push_back(Term{kt.name, part, part->active_blocks(), {}, {}, {}});
+    }
   }
   for (const SeamTerm& st : frame.seams) {
     claim(st.name);
     auto cost = std::make_shared<SeamErrorFunction>(model_, st.pairs, st.weight);
     if (cost->num_residuals() == 0) continue;
-    terms.push_back(Term{st.name, cost, cost->active_blocks(), nullptr, {}, {}});
+    terms.push_back(Term{st.name, cost, cost->active_blocks(), {}, {}, {}});
   }
   for (const PlaneTerm& pt : frame.planes) {
     claim(pt.name);
     auto cost = std::make_shared<PointToPlaneErrorFunction>(model_, pt.pairs, pt.loss, pt.loss_scale);
     if (cost->num_residuals() == 0) continue;
-    terms.push_back(Term{pt.name, cost, cost->active_blocks(), nullptr, {}, {}});
+    terms.push_back(Term{pt.name, cost, cost->active_blocks(), {}, {}, {}});
   }
   for (const PriorTerm& pt : frame.priors) {
     claim(pt.name);
@@ -373,7 +539,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       throw std::invalid_argument("prior '" + pt.name + "': expects one parameter block of size " +
                                   std::to_string(blocks[b].size) + " (block '" + pt.block + "')");
     }
-    terms.push_back(Term{pt.name, pt.cost, {b}, nullptr, {}, {}});
+    terms.push_back(Term{pt.name, pt.cost, {b}, {}, {}, {}});
   }
   for (const SolverStage& stage : options.stages) {
     for (const auto& m : stage.weight_multipliers) {
@@ -389,6 +555,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
   }
 
   const std::vector<Piece> pieces = make_pieces(model, options, &terms);
+  split_prior_rows(model, pieces, &terms);
 
   Eigen::VectorXd params = initial;
 
@@ -475,6 +642,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.use_nonmonotonic_steps = options.nonmonotonic_steps;
     // Few unknowns (a body-only problem): dense Cholesky beats the sparse one's bookkeeping.
     so.linear_solver_type = free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
+    so.sparse_linear_algebra_library_type = kSparseLibrary;
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;
     // The relative-decrease stop is ours (accepted steps only); Ceres' is kept for exact stalls.
@@ -498,13 +666,15 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     report.residual_seconds = summary.residual_evaluation_time_in_seconds;
     report.jacobian_seconds = summary.jacobian_evaluation_time_in_seconds;
     report.linear_solver_seconds = summary.linear_solver_time_in_seconds;
+    report.residual_blocks = summary.num_residual_blocks_reduced;
+    report.parameter_blocks = summary.num_parameter_blocks_reduced;
     report.seconds = seconds_since(stage_start);
     result.stages.push_back(report);
   }
 
   // ---------------------------------------------------------------- report
   result.params = params;
-  for (const Term& t : terms) result.term_costs[t.name] = term_cost(model, t, params);
+  for (const Term& t : terms) result.term_costs[t.name] += term_cost(model, t, params);
   for (std::size_t i = 0; i < frame.keypoints.size(); ++i) {
     const auto& cost = keypoint_costs[i];
     if (cost->num_residuals() == 0) result.term_costs[frame.keypoints[i].name] = 0.0;

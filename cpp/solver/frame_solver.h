@@ -114,6 +114,10 @@ struct SolverOptions {
   /// Let LM accept steps that raise the cost a little if the recent ones fell enough
   /// (Ceres' use_nonmonotonic_steps): fewer iterations crawling along curved valleys.
   bool nonmonotonic_steps = false;
+  /// Give Ceres each keypoint term as several residual blocks, keypoints grouped by the
+  /// parameters they depend on (the normal equations then cost a fraction: docs/solver.md).
+  /// The same cost and the same steps; off only to compare.
+  bool split_keypoint_terms = true;
 };
 
 /// Default stages (docs/solver.md): "rigid" (root rotation + translation,
@@ -133,6 +137,8 @@ struct StageReport {
   double residual_seconds = 0.0;
   double jacobian_seconds = 0.0;
   double linear_solver_seconds = 0.0;
+  int residual_blocks = 0;   // what Ceres solved: residual and (free) parameter blocks
+  int parameter_blocks = 0;
   std::string termination;  // Ceres' message
   bool skipped = false;     // warm start, or no residuals touch a free parameter
 };

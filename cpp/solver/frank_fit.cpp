@@ -152,6 +152,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   so.linear_solver = o.linear_solver;
   so.log_progress = o.log_progress;
   so.nonmonotonic_steps = o.nonmonotonic_steps;
+  so.split_keypoint_terms = o.split_keypoint_terms;
   so.warm_start = o.warm_start;
   if (!rigid_term.empty()) {
     so.rigid_init.enabled = true;

@@ -61,6 +61,7 @@ struct FrankFitOptions {
   // Off: non-monotonic LM saved 15-20% time, but on hard frames it wandered uphill and Ceres then
   // stopped on the function tolerance of a rejected step (fingertips 55 mm off on one frame in 20).
   bool nonmonotonic_steps = false;
+  bool split_keypoint_terms = true;  // SolverOptions::split_keypoint_terms
   // The problem is block sparse (hands, face and body blocks meet only through the body).
   ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
   // Joint limits of each pose block (block name, one limit per joint).

@@ -13,6 +13,7 @@ struct Scratch {
   std::vector<double> jacobian;
   std::vector<const double*> blocks;
   std::vector<double*> jacobians;
+  std::vector<double> residuals;
 };
 
 Scratch& thread_scratch() {
@@ -46,10 +47,24 @@ SubBlockCost::SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vec
   if (parameter_block_sizes().empty()) throw std::invalid_argument("pieces: the cost would have no parameters");
 }
 
+SubBlockCost::SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces,
+                           std::vector<int> rows)
+    : SubBlockCost(cost, std::move(pieces)) {
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    if (rows[i] < 0 || rows[i] >= cost_->num_residuals() || (i > 0 && rows[i] <= rows[i - 1])) {
+      throw std::invalid_argument("rows: must be ascending, distinct and below the cost's " +
+                                  std::to_string(cost_->num_residuals()) + " residuals");
+    }
+  }
+  if (rows.empty()) throw std::invalid_argument("rows: none chosen");
+  rows_ = std::move(rows);
+  set_num_residuals(static_cast<int>(rows_.size()));
+}
+
 bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
   Scratch& s = thread_scratch();
   const std::vector<int>& sizes = cost_->parameter_block_sizes();
-  const int rows = num_residuals();
+  const int rows = cost_->num_residuals();  // of the wrapped cost
   s.values.assign(packed_size_, 0.0);
   s.blocks.resize(sizes.size());
   s.jacobians.assign(sizes.size(), nullptr);
@@ -73,17 +88,24 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
       if (s.jacobians[i] != nullptr) s.jacobians[i] = s.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
     }
   }
-  if (!cost_->Evaluate(s.blocks.data(), residuals, any_jacobian ? s.jacobians.data() : nullptr)) return false;
+  double* all_residuals = residuals;
+  if (!rows_.empty()) {
+    s.residuals.resize(rows);
+    all_residuals = s.residuals.data();
+  }
+  if (!cost_->Evaluate(s.blocks.data(), all_residuals, any_jacobian ? s.jacobians.data() : nullptr)) return false;
+  for (std::size_t r = 0; r < rows_.size(); ++r) residuals[r] = all_residuals[rows_[r]];
   if (!any_jacobian) return true;
+  const std::size_t shown_rows = rows_.empty() ? static_cast<std::size_t>(rows) : rows_.size();
   k = 0;
   for (std::size_t i = 0; i < sizes.size(); ++i) {
     for (const BlockPiece& p : pieces_[i]) {
       double* dst = jacobians[k++];
       if (dst == nullptr) continue;
       const double* src = s.jacobians[i];
-      for (int r = 0; r < rows; ++r) {
-        std::memcpy(dst + static_cast<std::size_t>(r) * p.size, src + static_cast<std::size_t>(r) * sizes[i] + p.begin,
-                    sizeof(double) * static_cast<std::size_t>(p.size));
+      for (std::size_t r = 0; r < shown_rows; ++r) {
+        const std::size_t from = rows_.empty() ? r : static_cast<std::size_t>(rows_[r]);
+        std::memcpy(dst + r * p.size, src + from * sizes[i] + p.begin, sizeof(double) * static_cast<std::size_t>(p.size));
       }
     }
   }

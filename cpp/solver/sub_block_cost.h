@@ -7,6 +7,8 @@
 // The wrapped cost still sees whole blocks: pieces it does not depend on are
 // passed as zeros (they cannot change its value), and its block Jacobians are
 // copied, column range by column range, into the pieces Ceres asks for.
+// Optionally only some of its residual rows are shown (a prior over a whole
+// pose block split into one residual block per joint it constrains).
 #pragma once
 
 #include <ceres/cost_function.h>
@@ -27,12 +29,15 @@ class SubBlockCost final : public ceres::CostFunction {
   /// ascending and disjoint (may be empty); Ceres' parameter blocks are all of
   /// them, block after block. The wrapped cost must outlive this one.
   SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces);
+  /// Only the wrapped cost's residuals `rows` (ascending, distinct), in that order.
+  SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces, std::vector<int> rows);
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
  private:
   const ceres::CostFunction* cost_;
   std::vector<std::vector<BlockPiece>> pieces_;
+  std::vector<int> rows_;  // empty: every row
   std::vector<int> block_start_;  // offset of each wrapped block in one packed vector
   int packed_size_ = 0;
 };

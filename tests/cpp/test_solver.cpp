@@ -135,6 +135,19 @@ TC_TEST(noisy_keypoints_fit_sensibly_and_missing_are_counted) {
   TC_CHECK(r.total_missing == missing);
   TC_CHECK(r.missing_keypoints.at("body") == missing);
   TC_CHECK(r.term_costs.count("pose_prior") == 1 && r.term_costs.count("identity_prior") == 1);
+  // The solver shows the pose prior to Ceres per joint (rows split by the pieces they touch);
+  // the reported cost is still the whole prior's at the result.
+  {
+    const tc::PosePriorErrorFunction prior(66, spec);
+    const double* x[] = {r.params.data() + s.points->blocks()[0].offset};
+    TC_REQUIRE(s.points->blocks()[0].name == "pose");
+    std::vector<double> res(prior.num_residuals());
+    TC_REQUIRE(prior.Evaluate(x, res.data(), nullptr));
+    double cost = 0.0;
+    for (double v : res) cost += 0.5 * v * v;
+    TC_CHECK_NEAR(r.term_costs.at("pose_prior"), cost, 1e-12 + 1e-9 * cost);
+    TC_CHECK(r.stages.back().residual_blocks > static_cast<int>(terms.priors.size() + terms.keypoints.size()));
+  }
   // Error against the noiseless keypoints (all of them, missing included).
   const tc::KeypointErrorFunction clean(s.points, s.regressor, s.clean,
                                         Eigen::VectorXd::Ones(s.clean.rows()));
@@ -330,6 +343,32 @@ TC_TEST(sub_block_cost_matches_the_whole_cost_on_its_pieces) {
       ++k;
     }
   }
+  // Some rows only: the same values and Jacobian rows, in the chosen order.
+  const std::vector<int> chosen = {1, 4, rows - 1};
+  const tc::SubBlockCost some(&cost, pieces, chosen);
+  TC_REQUIRE(some.num_residuals() == 3);
+  std::vector<double> r_some(3);
+  std::vector<std::vector<double>> some_jac;
+  std::vector<double*> some_ptrs;
+  for (const auto& block : pieces) {
+    for (const tc::BlockPiece& p : block) {
+      some_jac.emplace_back(3 * p.size, 7.0);
+      some_ptrs.push_back(some_jac.back().data());
+    }
+  }
+  TC_REQUIRE(some.Evaluate(piece_values.data(), r_some.data(), some_ptrs.data()));
+  for (std::size_t i = 0, k = 0; i < pieces.size(); ++i) {
+    const int size = points->blocks()[cost.active_blocks()[i]].size;
+    for (const tc::BlockPiece& p : pieces[i]) {
+      for (int r = 0; r < 3; ++r) {
+        TC_CHECK_NEAR(r_some[r], r_whole[chosen[r]], 1e-14);
+        for (int c = 0; c < p.size; ++c) TC_CHECK(some_jac[k][r * p.size + c] == whole_jac[i][chosen[r] * size + p.begin + c]);
+      }
+      ++k;
+    }
+  }
+  TC_CHECK_THROWS(tc::SubBlockCost(&cost, pieces, std::vector<int>{3, 1}), std::invalid_argument, "ascending");
+  TC_CHECK_THROWS(tc::SubBlockCost(&cost, pieces, std::vector<int>{rows}), std::invalid_argument, "below");
   // Bad pieces are refused.
   TC_CHECK_THROWS(tc::SubBlockCost(&cost, {}), std::invalid_argument, "one list per block");
   auto overlapping = pieces;

@@ -159,6 +159,25 @@ def test_deterministic_and_exported(frank, ctx):
     np.testing.assert_array_equal(a.params, b.params)
 
 
+def test_keypoint_terms_split_by_their_parameters_give_the_same_fit(frank, ctx):
+    """The solver hands Ceres each convention as several residual blocks, keypoints grouped by
+    the parameters they depend on (docs/solver.md). Only the normal equations' arithmetic
+    changes (summation order), so the fit must agree with one block per convention."""
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 4, ALL, missing=0.1, ctx=ctx)
+    kp = {c: f.keypoints[c] for c in ALL}
+    split = fit_frame(frank, kp)
+    whole = fit_frame(frank, kp, FitOptions(split_keypoint_terms=False))
+    final_split, final_whole = split.stages[-1], whole.stages[-1]
+    assert final_split["residual_blocks"] > final_whole["residual_blocks"]
+    assert split.term_costs.keys() == whole.term_costs.keys()
+    total = sum(whole.term_costs.values())
+    assert abs(sum(split.term_costs.values()) - total) < 1e-3 * total
+    for c in ALL:
+        d = np.abs(split.residuals_m[c] - whole.residuals_m[c])
+        assert np.nanmax(d) < 0.5e-3, c                   # same minimum to well under a millimetre
+
+
 def test_body_is_placed_from_the_other_keypoints_when_the_torso_is_hidden(frank, ctx):
     """Fewer than three torso keypoints seen: the rigid start uses every seen keypoint instead
     of refusing the frame (only fewer than three keypoints in all is a FitError)."""

@@ -55,6 +55,7 @@ class FitOptions:
     num_threads: int = 1
     log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)
     nonmonotonic_steps: bool = False   # LM may accept uphill steps: faster, but it lost hard frames
+    split_keypoint_terms: bool = True  # keypoints as residual blocks grouped by their parameters (faster, same fit)
     linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
     icp: IcpOptions = field(default_factory=IcpOptions)   # used when fit_frame gets a cloud
 
