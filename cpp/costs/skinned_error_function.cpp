@@ -19,7 +19,8 @@ struct Scratch {
   std::vector<double> model_jacobian;
   std::vector<double> values;
   std::vector<int> wanted_blocks;
-  std::vector<int> wanted_ids;
+  std::vector<int> columns;
+  std::vector<std::vector<std::pair<int, int>>> all_ranges;
 };
 
 Scratch& thread_scratch() {
@@ -114,64 +115,78 @@ void SkinnedErrorFunction::evaluate_points(const double* params, double* residua
 
 bool SkinnedErrorFunction::Evaluate(double const* const* parameters, double* residuals,
                                     double** jacobians) const {
+  Scratch& s = thread_scratch();
+  s.all_ranges.resize(active_blocks_.size());
+  for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+    s.all_ranges[i].assign(1, {0, model_->blocks()[active_blocks_[i]].size});
+  }
+  return evaluate_ranges(parameters, residuals, jacobians, s.all_ranges);
+}
+
+bool SkinnedErrorFunction::evaluate_ranges(double const* const* parameters, double* residuals, double** jacobians,
+                                           const std::vector<ColumnRanges>& ranges) const {
   try {
     Scratch& s = thread_scratch();
     const std::vector<ParameterBlock>& blocks = model_->blocks();
     const int num_params = model_->num_params();
+    if (ranges.size() != active_blocks_.size()) throw std::invalid_argument("ranges: one list per active block");
     // Blocks outside active_blocks_ cannot move these points: any finite value will do.
     s.params.assign(num_params, 0.0);
     for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
       const ParameterBlock& blk = blocks[active_blocks_[i]];
       std::memcpy(s.params.data() + blk.offset, parameters[i], sizeof(double) * static_cast<std::size_t>(blk.size));
     }
-    // Only the blocks Ceres asks a Jacobian for (constant blocks get a null
-    // pointer): in a stage that holds the body fixed, the face and hand terms
-    // then skip the body's columns entirely.
-    std::vector<int>& wanted = s.wanted_blocks;       // positions in active_blocks_
-    std::vector<int>& wanted_ids = s.wanted_ids;      // model block ids
+    // Only the columns asked for: constant blocks get a null pointer from Ceres, and a solver
+    // passes only the ranges it shows (in a stage that holds the body, the face and hand terms
+    // skip the body's columns entirely).
+    std::vector<int>& wanted = s.wanted_blocks;  // positions in active_blocks_
+    std::vector<int>& columns = s.columns;       // model parameter indices, ascending
     wanted.clear();
-    wanted_ids.clear();
+    columns.clear();
     if (jacobians != nullptr) {
       for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
-        if (jacobians[i] != nullptr) {
-          wanted.push_back(static_cast<int>(i));
-          wanted_ids.push_back(active_blocks_[i]);
+        if (jacobians[i] == nullptr || ranges[i].empty()) continue;
+        wanted.push_back(static_cast<int>(i));
+        const ParameterBlock& blk = blocks[active_blocks_[i]];
+        for (const auto& r : ranges[i]) {
+          if (r.first < 0 || r.second > blk.size || r.first >= r.second) throw std::invalid_argument("ranges: outside the block");
+          for (int c = r.first; c < r.second; ++c) columns.push_back(blk.offset + c);
         }
       }
     }
-    const bool with_jacobian = !wanted.empty();
-    int num_compact = 0;
-    for (int b : wanted_ids) num_compact += blocks[b].size;
-    // The model Jacobian only over the wanted blocks: (3n x num_compact).
+    const bool with_jacobian = !columns.empty();
+    const int num_compact = static_cast<int>(columns.size());
     const std::size_t n = points_.size();
     s.positions.resize(3 * n);
     if (with_jacobian) {
       s.model_jacobian.resize(3 * n * static_cast<std::size_t>(num_compact));
       s.values.resize(pattern_.columns.size());
     }
-    model_->evaluate_blocks(s.params.data(), points_, wanted_ids, s.positions.data(),
-                            with_jacobian ? s.model_jacobian.data() : nullptr);
+    model_->evaluate_columns(s.params.data(), points_, columns, s.positions.data(),
+                             with_jacobian ? s.model_jacobian.data() : nullptr);
     error(s.positions.data(), residuals, with_jacobian ? s.values.data() : nullptr);
     if (!with_jacobian) return true;
 
-    // Chain rule, block by block: J_b[r] = sum_e value_e * dp[col_e] / d params_b.
+    // Chain rule, range by range: J_b[r, range] = sum_e value_e * dp[col_e, range].
     const int rows = pattern_.num_rows();
     const double* dp = s.model_jacobian.data();
     int offset = 0;
     for (int i : wanted) {
       double* jb = jacobians[i];
       const int size = blocks[active_blocks_[i]].size;
-      std::fill(jb, jb + static_cast<std::size_t>(rows) * size, 0.0);
-      for (int r = 0; r < rows; ++r) {
-        double* dst = jb + static_cast<std::size_t>(r) * size;
-        for (int e = pattern_.row_begin[r]; e < pattern_.row_begin[r + 1]; ++e) {
-          const double v = s.values[e];
-          if (v == 0.0) continue;
-          axpy(dst, dp + static_cast<std::size_t>(pattern_.columns[e]) * num_compact + offset, v,
-               size);
+      for (const auto& range : ranges[i]) {
+        const int width = range.second - range.first;
+        for (int r = 0; r < rows; ++r) {
+          double* dst = jb + static_cast<std::size_t>(r) * size + range.first;
+          std::fill(dst, dst + width, 0.0);
+          for (int e = pattern_.row_begin[r]; e < pattern_.row_begin[r + 1]; ++e) {
+            const double v = s.values[e];
+            if (v == 0.0) continue;
+            axpy(dst, dp + static_cast<std::size_t>(pattern_.columns[e]) * num_compact + offset, v, width);
+          }
         }
+        offset += width;
       }
-      offset += size;
     }
     return true;
   } catch (const std::exception&) {
@@ -184,30 +199,32 @@ std::vector<std::vector<char>> SkinnedErrorFunction::point_columns_moving() cons
   int columns = 0;
   for (int b : active_blocks_) columns += blocks[b].size;
   std::vector<std::vector<char>> used(points_.size(), std::vector<char>(columns, 0));
-  if (points_.empty() || columns == 0) return used;
-  std::vector<double> probe(model_->num_params());
-  std::vector<double> positions(3 * points_.size());
-  std::vector<double> jacobian(3 * points_.size() * static_cast<std::size_t>(columns));
-  // Generic values (no zero angle, no symmetric identity, no two alike): an entry that is zero
-  // there is a structural zero of the model, not a coincidence.
-  for (std::size_t k = 0; k < probe.size(); ++k) probe[k] = 0.3 * std::sin(1.7 * static_cast<double>(k) + 0.5);
-  model_->evaluate_blocks(probe.data(), points_, active_blocks_, positions.data(), jacobian.data());
-  for (std::size_t r = 0; r < 3 * points_.size(); ++r) {
-    const double* row = jacobian.data() + r * static_cast<std::size_t>(columns);
-    std::vector<char>& mask = used[r / 3];
-    for (int c = 0; c < columns; ++c) mask[c] = static_cast<char>(mask[c] | (row[c] != 0.0));
+  const std::vector<const SkinnedPoints::ColumnMask*> masks = model_->column_masks(points_);
+  for (std::size_t i = 0; i < points_.size(); ++i) {
+    const SkinnedPoints::ColumnMask& mask = *masks[i];
+    int c = 0;
+    for (int b : active_blocks_) {
+      for (int k = blocks[b].offset; k < blocks[b].offset + blocks[b].size; ++k, ++c) {
+        used[i][c] = static_cast<char>((mask[static_cast<std::size_t>(k) / 64] >> (k % 64)) & 1u);
+      }
+    }
   }
   return used;
 }
 
 std::vector<std::vector<char>> SkinnedErrorFunction::columns_moving() const {
   const std::vector<ParameterBlock>& blocks = model_->blocks();
+  SkinnedPoints::ColumnMask any((static_cast<std::size_t>(model_->num_params()) + 63) / 64, 0);
+  for (const SkinnedPoints::ColumnMask* mask : model_->column_masks(points_)) {
+    for (std::size_t w = 0; w < any.size(); ++w) any[w] |= (*mask)[w];
+  }
   std::vector<std::vector<char>> used(active_blocks_.size());
-  for (std::size_t i = 0; i < active_blocks_.size(); ++i) used[i].assign(blocks[active_blocks_[i]].size, 0);
-  for (const std::vector<char>& mask : point_columns_moving()) {
-    int c = 0;
-    for (std::vector<char>& block : used) {
-      for (char& u : block) u = static_cast<char>(u | mask[c++]);
+  for (std::size_t i = 0; i < active_blocks_.size(); ++i) {
+    const ParameterBlock& blk = blocks[active_blocks_[i]];
+    used[i].resize(blk.size);
+    for (int k = 0; k < blk.size; ++k) {
+      const int c = blk.offset + k;
+      used[i][k] = static_cast<char>((any[static_cast<std::size_t>(c) / 64] >> (c % 64)) & 1u);
     }
   }
   return used;

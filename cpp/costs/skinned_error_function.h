@@ -20,6 +20,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "model/skinned_points.h"
@@ -66,6 +67,15 @@ class SkinnedErrorFunction : public ceres::CostFunction {
   /// at all. Returns false (Ceres rejects the step) if the model throws.
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const final;
+
+  /// Column ranges [begin, end) of one block, ascending and disjoint.
+  using ColumnRanges = std::vector<std::pair<int, int>>;
+  /// Evaluate() writing only some Jacobian columns: for active block i with
+  /// jacobians[i] set, the columns in ranges[i] (the rest of that block's
+  /// Jacobian is left as it was). A solver that shows Ceres pieces of a block
+  /// skips the columns it holds (110 of 150 face identity components).
+  bool evaluate_ranges(double const* const* parameters, double* residuals, double** jacobians,
+                       const std::vector<ColumnRanges>& ranges) const;
 
   /// Same as Evaluate() but from the full parameter vector (num_params()
   /// entries); `jacobian` (num_residuals x P row-major) may be null.

@@ -164,6 +164,19 @@ void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>&
 void FrankModel::evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
                                  const std::vector<int>& block_ids, double* positions,
                                  double* jacobian) const {
+  thread_local std::vector<int> columns;
+  columns.clear();
+  for (int b : block_ids) {
+    if (b < 0 || b >= static_cast<int>(parameter_blocks.size())) throw std::invalid_argument("blocks: index out of range");
+    for (int k = 0; k < parameter_blocks[b].size; ++k) columns.push_back(parameter_blocks[b].offset + k);
+  }
+  // Block ids ascend (the interface's contract), so the columns do.
+  evaluate_columns(params, point_ids, columns, positions, jacobian);
+}
+
+void FrankModel::evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
+                                  const std::vector<int>& columns, double* positions,
+                                  double* jacobian) const {
   const int nu = num_unified();
   const int np = num_points();
   for (std::size_t i = 0; i < point_ids.size(); ++i) {
@@ -189,14 +202,26 @@ void FrankModel::evaluate_blocks(const double* params, const std::vector<std::in
   std::vector<int>& column = scratch.column;
   column.assign(num_params_, -1);
   int nc = 0;
-  for (int b : block_ids) {
-    if (b < 0 || b >= static_cast<int>(parameter_blocks.size())) throw std::invalid_argument("blocks: index out of range");
-    for (int k = 0; k < parameter_blocks[b].size; ++k) column[parameter_blocks[b].offset + k] = nc++;
+  for (int g : columns) {
+    if (g < 0 || g >= num_params_ || column[g] >= 0) throw std::invalid_argument("columns: outside the parameters or repeated");
+    column[g] = nc++;
   }
   // 1. Which source vertices are needed, per part, and where each one lands.
+  // `slot` stays all -1 between calls (20k entries: clearing them all each call cost more than
+  // the few hundred points a cost poses); the guard resets the ones this call sets.
   std::vector<int>& slot = scratch.slot;
-  slot.assign(num_sources(), -1);
+  if (slot.size() != static_cast<std::size_t>(num_sources())) slot.assign(num_sources(), -1);
   std::array<std::vector<std::int32_t>, kNumParts> local;
+  struct SlotReset {
+    std::vector<int>& slot;
+    const std::array<std::vector<std::int32_t>, kNumParts>& local;
+    const int* offsets;
+    ~SlotReset() {
+      for (int p = 0; p < kNumParts; ++p) {
+        for (std::int32_t i : local[p]) slot[i + offsets[p]] = -1;
+      }
+    }
+  } reset{slot, local, source_offset_.data()};
   std::vector<int>& slot_part = scratch.slot_part;
   std::vector<int>& slot_index = scratch.slot_index;
   slot_part.clear();
@@ -268,7 +293,7 @@ void FrankModel::evaluate_blocks(const double* params, const std::vector<std::in
       const double* dp = jac.data() + 3 * static_cast<std::size_t>(i) * pp_size;
       for (int c = 0; c < pp_size; ++c) {
         const int g = to_global[c];
-        if (g < 0) continue;
+        if (g < 0 || column[g] < 0) continue;
         Eigen::Vector3d d(dp[c], dp[pp_size + c], dp[2 * pp_size + c]);
         if (p != kBody) {
           const int k = c - part.identity_offset();
@@ -279,7 +304,6 @@ void FrankModel::evaluate_blocks(const double* params, const std::vector<std::in
           d = rg * d;
         }
         const int cg = column[g];
-        if (cg < 0) continue;
         for (int r = 0; r < 3; ++r) out[r * nc + cg] += d[r];
       }
       if (p == kBody) continue;

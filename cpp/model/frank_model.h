@@ -93,6 +93,8 @@ class FrankModel : public SkinnedPoints {
                 double* positions, double* jacobian) const override;
 
   std::vector<int> blocks_moving(const std::vector<std::int32_t>& point_ids) const override;
+  void evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
+                        const std::vector<int>& columns, double* positions, double* jacobian) const override;
   void evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
                        const std::vector<int>& block_ids, double* positions, double* jacobian) const override;
 

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -63,6 +64,15 @@ class SkinnedPoints {
     }
   }
 
+  /// As evaluate_blocks(), for any columns: `columns` are ascending indices
+  /// into the parameter vector and the Jacobian is (3n x columns.size())
+  /// row-major. A solver that holds most of a block (40 of 150 face identity
+  /// components free) then pays only for the free ones. The default evaluates
+  /// the blocks holding them and gathers.
+  virtual void evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
+                                const std::vector<int>& columns, double* positions,
+                                double* jacobian) const;
+
   /// Indices of the blocks that can move any of `point_ids` (sorted). A cost
   /// on those points only needs these blocks, which keeps the problem sparse
   /// (a face landmark does not depend on the fingers). Default: every block.
@@ -72,6 +82,20 @@ class SkinnedPoints {
     for (std::size_t b = 0; b < all.size(); ++b) all[b] = static_cast<int>(b);
     return all;
   }
+
+  /// One bit per column of the parameter vector for a point: the columns that can move it.
+  using ColumnMask = std::vector<std::uint64_t>;
+  /// The column masks of `point_ids`: structural zeros of the Jacobian at one generic parameter
+  /// vector (joints outside a point's chain, blendshapes that vanish there). Each point's mask is
+  /// computed once and kept (thread-safe), so per-frame costs can ask for it freely. The model
+  /// must not change afterwards.
+  std::vector<const ColumnMask*> column_masks(const std::vector<std::int32_t>& point_ids) const;
+
+ private:
+  struct MaskCache;
+  static std::shared_ptr<MaskCache> new_mask_cache();
+  // Shared by copies (they are the same model).
+  std::shared_ptr<MaskCache> mask_cache_ = new_mask_cache();
 };
 
 }  // namespace tc

@@ -287,32 +287,27 @@ void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& piec
 constexpr double kGroupOverhead = 2e4;
 
 std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost) {
-  using Bits = std::vector<std::uint64_t>;
-  const std::vector<std::vector<char>> point_masks = cost.point_columns_moving();
+  using Bits = SkinnedPoints::ColumnMask;
+  const std::vector<const Bits*> point_masks = cost.model().column_masks(cost.points());
   const std::vector<int>& used = cost.used_keypoints();
-  const std::size_t columns = point_masks.empty() ? 0 : point_masks.front().size();
-  const std::size_t words = (columns + 63) / 64;
+  const std::size_t words = (static_cast<std::size_t>(cost.model().num_params()) + 63) / 64;
   struct Group {
     Bits bits;
+    int columns = 0;
     int rows = 0;
     std::vector<int> keypoints;
   };
-  auto count = [](const Bits& b) {
+  auto price = [](int columns, int rows) { return 0.5 * rows * columns * columns + kGroupOverhead; };
+  auto union_count = [words](const Bits& a, const Bits& b) {
     int n = 0;
-    for (std::uint64_t w : b) n += __builtin_popcountll(w);
+    for (std::size_t w = 0; w < words; ++w) n += __builtin_popcountll(a[w] | b[w]);
     return n;
-  };
-  auto price = [&](const Bits& b, int rows) {
-    const double c = count(b);
-    return 0.5 * rows * c * c + kGroupOverhead;
   };
   std::map<Bits, Group> same;
   for (std::size_t a = 0; a < used.size(); ++a) {
     Bits bits(words, 0);
     for (int p : cost.local_points(static_cast<int>(a))) {
-      for (std::size_t c = 0; c < columns; ++c) {
-        if (point_masks[p][c]) bits[c / 64] |= std::uint64_t{1} << (c % 64);
-      }
+      for (std::size_t w = 0; w < words; ++w) bits[w] |= (*point_masks[p])[w];
     }
     Group& g = same[bits];
     g.bits = bits;
@@ -321,18 +316,28 @@ std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost)
   }
   std::vector<Group> groups;
   for (auto& entry : same) groups.push_back(std::move(entry.second));
-  // Greedy: merge the pair that saves most until no merge saves anything.
-  while (groups.size() > 1) {
+  for (Group& g : groups) g.columns = union_count(g.bits, g.bits);
+  // Greedy: merge the pair that saves most until no merge saves anything. The gain of every pair
+  // is kept and only the merged group's pairs are recomputed (the face's 70 points form ~60
+  // groups; recounting every pair after every merge took milliseconds per frame).
+  const std::size_t g = groups.size();
+  std::vector<char> alive(g, 1);
+  std::vector<double> gain(g * g, 0.0);
+  auto pair_gain = [&](std::size_t i, std::size_t j) {
+    const double merged = price(union_count(groups[i].bits, groups[j].bits), groups[i].rows + groups[j].rows);
+    return price(groups[i].columns, groups[i].rows) + price(groups[j].columns, groups[j].rows) - merged;
+  };
+  for (std::size_t i = 0; i < g; ++i) {
+    for (std::size_t j = i + 1; j < g; ++j) gain[i * g + j] = pair_gain(i, j);
+  }
+  for (;;) {
     double best = 0.0;
     std::size_t bi = 0, bj = 0;
-    for (std::size_t i = 0; i < groups.size(); ++i) {
-      const double pi = price(groups[i].bits, groups[i].rows);
-      for (std::size_t j = i + 1; j < groups.size(); ++j) {
-        Bits u = groups[i].bits;
-        for (std::size_t w = 0; w < words; ++w) u[w] |= groups[j].bits[w];
-        const double gain = pi + price(groups[j].bits, groups[j].rows) - price(u, groups[i].rows + groups[j].rows);
-        if (gain > best) {
-          best = gain;
+    for (std::size_t i = 0; i < g; ++i) {
+      if (!alive[i]) continue;
+      for (std::size_t j = i + 1; j < g; ++j) {
+        if (alive[j] && gain[i * g + j] > best) {
+          best = gain[i * g + j];
           bi = i;
           bj = j;
         }
@@ -340,14 +345,20 @@ std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost)
     }
     if (best <= 0.0) break;
     for (std::size_t w = 0; w < words; ++w) groups[bi].bits[w] |= groups[bj].bits[w];
+    groups[bi].columns = union_count(groups[bi].bits, groups[bi].bits);
     groups[bi].rows += groups[bj].rows;
     groups[bi].keypoints.insert(groups[bi].keypoints.end(), groups[bj].keypoints.begin(), groups[bj].keypoints.end());
-    groups.erase(groups.begin() + static_cast<std::ptrdiff_t>(bj));
+    alive[bj] = 0;
+    for (std::size_t k = 0; k < g; ++k) {
+      if (!alive[k] || k == bi) continue;
+      gain[std::min(k, bi) * g + std::max(k, bi)] = pair_gain(std::min(k, bi), std::max(k, bi));
+    }
   }
   std::vector<std::vector<int>> out;
-  for (Group& g : groups) {
-    std::sort(g.keypoints.begin(), g.keypoints.end());
-    out.push_back(std::move(g.keypoints));
+  for (std::size_t i = 0; i < g; ++i) {
+    if (!alive[i]) continue;
+    std::sort(groups[i].keypoints.begin(), groups[i].keypoints.end());
+    out.push_back(std::move(groups[i].keypoints));
   }
   std::sort(out.begin(), out.end());  // deterministic order
   return out;

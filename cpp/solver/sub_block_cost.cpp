@@ -1,5 +1,7 @@
 #include "solver/sub_block_cost.h"
 
+#include "costs/skinned_error_function.h"
+
 #include <algorithm>
 #include <cstring>
 #include <stdexcept>
@@ -14,6 +16,7 @@ struct Scratch {
   std::vector<const double*> blocks;
   std::vector<double*> jacobians;
   std::vector<double> residuals;
+  std::vector<std::vector<std::pair<int, int>>> ranges;
 };
 
 Scratch& thread_scratch() {
@@ -26,6 +29,7 @@ Scratch& thread_scratch() {
 SubBlockCost::SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces)
     : cost_(cost), pieces_(std::move(pieces)) {
   if (cost_ == nullptr) throw std::invalid_argument("cost: null");
+  skinned_ = dynamic_cast<const SkinnedErrorFunction*>(cost_);
   const std::vector<int>& sizes = cost_->parameter_block_sizes();
   if (pieces_.size() != sizes.size()) {
     throw std::invalid_argument("pieces: one list per block of the cost (" + std::to_string(sizes.size()) +
@@ -68,16 +72,24 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
   s.values.assign(packed_size_, 0.0);
   s.blocks.resize(sizes.size());
   s.jacobians.assign(sizes.size(), nullptr);
+  s.ranges.resize(sizes.size());
   bool any_jacobian = false;
   int k = 0;
   for (std::size_t i = 0; i < sizes.size(); ++i) {
     double* block = s.values.data() + block_start_[i];
     s.blocks[i] = block;
+    s.ranges[i].clear();
     for (const BlockPiece& p : pieces_[i]) {
       std::memcpy(block + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size));
       if (jacobians != nullptr && jacobians[k] != nullptr) {
         s.jacobians[i] = s.values.data();  // marked; pointed at the scratch below
         any_jacobian = true;
+        // Neighbouring pieces make one range.
+        if (!s.ranges[i].empty() && s.ranges[i].back().second == p.begin) {
+          s.ranges[i].back().second = p.begin + p.size;
+        } else {
+          s.ranges[i].emplace_back(p.begin, p.begin + p.size);
+        }
       }
       ++k;
     }
@@ -93,7 +105,11 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
     s.residuals.resize(rows);
     all_residuals = s.residuals.data();
   }
-  if (!cost_->Evaluate(s.blocks.data(), all_residuals, any_jacobian ? s.jacobians.data() : nullptr)) return false;
+  double** wrapped_jacobians = any_jacobian ? s.jacobians.data() : nullptr;
+  const bool ok = skinned_ != nullptr && any_jacobian
+                      ? skinned_->evaluate_ranges(s.blocks.data(), all_residuals, wrapped_jacobians, s.ranges)
+                      : cost_->Evaluate(s.blocks.data(), all_residuals, wrapped_jacobians);
+  if (!ok) return false;
   for (std::size_t r = 0; r < rows_.size(); ++r) residuals[r] = all_residuals[rows_[r]];
   if (!any_jacobian) return true;
   const std::size_t shown_rows = rows_.empty() ? static_cast<std::size_t>(rows) : rows_.size();

@@ -7,7 +7,9 @@
 // The wrapped cost still sees whole blocks: pieces it does not depend on are
 // passed as zeros (they cannot change its value), and its block Jacobians are
 // copied, column range by column range, into the pieces Ceres asks for.
-// Optionally only some of its residual rows are shown (a prior over a whole
+// A wrapped SkinnedErrorFunction computes only the columns of the pieces
+// whose Jacobians Ceres asks for (held pieces and columns outside every
+// piece are skipped). Optionally only some of its residual rows are shown (a prior over a whole
 // pose block split into one residual block per joint it constrains).
 #pragma once
 
@@ -16,6 +18,8 @@
 #include <vector>
 
 namespace tc {
+
+class SkinnedErrorFunction;
 
 /// Components [begin, begin + size) of one block of the wrapped cost.
 struct BlockPiece {
@@ -36,6 +40,7 @@ class SubBlockCost final : public ceres::CostFunction {
 
  private:
   const ceres::CostFunction* cost_;
+  const SkinnedErrorFunction* skinned_ = nullptr;  // cost_, when it is one
   std::vector<std::vector<BlockPiece>> pieces_;
   std::vector<int> rows_;  // empty: every row
   std::vector<int> block_start_;  // offset of each wrapped block in one packed vector

@@ -1,0 +1,84 @@
+#include "model/skinned_points.h"
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <unordered_map>
+
+namespace tc {
+
+struct SkinnedPoints::MaskCache {
+  std::mutex mutex;
+  std::unordered_map<std::int32_t, ColumnMask> masks;  // node-based: pointers stay valid
+};
+
+std::shared_ptr<SkinnedPoints::MaskCache> SkinnedPoints::new_mask_cache() { return std::make_shared<MaskCache>(); }
+
+void SkinnedPoints::evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
+                                     const std::vector<int>& columns, double* positions, double* jacobian) const {
+  auto block_of = [this](int c) {
+    int b = 0;
+    while (b + 1 < static_cast<int>(blocks().size()) && blocks()[b + 1].offset <= c) ++b;
+    return b;
+  };
+  std::vector<int> ids;
+  for (int c : columns) {
+    const int b = block_of(c);
+    if (ids.empty() || ids.back() != b) ids.push_back(b);
+  }
+  int width = 0;
+  std::vector<int> start(blocks().size(), 0);
+  for (int b : ids) {
+    start[b] = width;
+    width += blocks()[b].size;
+  }
+  std::vector<double> part(jacobian != nullptr ? 3 * point_ids.size() * static_cast<std::size_t>(width) : 0);
+  evaluate_blocks(params, point_ids, ids, positions, jacobian != nullptr ? part.data() : nullptr);
+  if (jacobian == nullptr) return;
+  const std::size_t nc = columns.size();
+  for (std::size_t k = 0; k < nc; ++k) {
+    const int b = block_of(columns[k]);
+    const std::size_t from = static_cast<std::size_t>(start[b] + columns[k] - blocks()[b].offset);
+    for (std::size_t r = 0; r < 3 * point_ids.size(); ++r) jacobian[r * nc + k] = part[r * width + from];
+  }
+}
+
+std::vector<const SkinnedPoints::ColumnMask*> SkinnedPoints::column_masks(const std::vector<std::int32_t>& point_ids) const {
+  MaskCache& cache = *mask_cache_;
+  std::lock_guard<std::mutex> lock(cache.mutex);
+  std::vector<std::int32_t> missing;
+  for (std::int32_t id : point_ids) {
+    if (!cache.masks.count(id)) missing.push_back(id);
+  }
+  std::sort(missing.begin(), missing.end());
+  missing.erase(std::unique(missing.begin(), missing.end()), missing.end());
+  if (!missing.empty()) {
+    const int p = num_params();
+    const std::size_t words = (static_cast<std::size_t>(p) + 63) / 64;
+    std::vector<double> probe(p);
+    // Generic values (no zero angle, no symmetric identity, no two alike): an entry that is zero
+    // there is a structural zero of the model, not a coincidence.
+    for (int k = 0; k < p; ++k) probe[k] = 0.3 * std::sin(1.7 * static_cast<double>(k) + 0.5);
+    std::vector<int> all(p);
+    for (int k = 0; k < p; ++k) all[k] = k;
+    std::vector<double> positions(3 * missing.size());
+    std::vector<double> jacobian(3 * missing.size() * static_cast<std::size_t>(p));
+    evaluate_columns(probe.data(), missing, all, positions.data(), jacobian.data());
+    for (std::size_t i = 0; i < missing.size(); ++i) {
+      ColumnMask mask(words, 0);
+      for (std::size_t r = 3 * i; r < 3 * i + 3; ++r) {
+        const double* row = jacobian.data() + r * static_cast<std::size_t>(p);
+        for (int c = 0; c < p; ++c) {
+          if (row[c] != 0.0) mask[static_cast<std::size_t>(c) / 64] |= std::uint64_t{1} << (c % 64);
+        }
+      }
+      cache.masks.emplace(missing[i], std::move(mask));
+    }
+  }
+  std::vector<const ColumnMask*> out;
+  out.reserve(point_ids.size());
+  for (std::int32_t id : point_ids) out.push_back(&cache.masks.at(id));
+  return out;
+}
+
+}  // namespace tc
