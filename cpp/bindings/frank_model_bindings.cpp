@@ -88,7 +88,7 @@ FrankFitOptions fit_options(const py::dict& d) {
                                 "linear_solver", "trust_region_radius", "face_identity_components", "finger_coupling_sigma_rad",
                                 "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start",
                                 "warm_start_hold_identity", "warm_trust_region_radius", "warm_function_tolerance",
-                                "nonmonotonic_steps", "split_keypoint_terms"};
+                                "nonmonotonic_steps", "split_keypoint_terms", "min_cost_change", "hand_rest_curl", "hand_hinge_range_fraction"};
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     bool ok = false;
@@ -122,6 +122,9 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.log_progress = get_or(d, "log_progress", o.log_progress);
   o.nonmonotonic_steps = get_or(d, "nonmonotonic_steps", o.nonmonotonic_steps);
   o.split_keypoint_terms = get_or(d, "split_keypoint_terms", o.split_keypoint_terms);
+  o.min_cost_change = get_or(d, "min_cost_change", o.min_cost_change);
+  o.hand_rest_curl = get_or(d, "hand_rest_curl", o.hand_rest_curl);
+  o.hand_hinge_range_fraction = get_or(d, "hand_hinge_range_fraction", o.hand_hinge_range_fraction);
   o.body_function_tolerance = get_or(d, "body_function_tolerance", o.body_function_tolerance);
   o.trust_region_radius = get_or(d, "trust_region_radius", o.trust_region_radius);
   o.warm_start_hold_identity = get_or(d, "warm_start_hold_identity", o.warm_start_hold_identity);

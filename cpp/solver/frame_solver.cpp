@@ -370,11 +370,11 @@ std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost)
 /// rejected, with fingertips 90 mm off.
 class RelativeDecreaseStop final : public ceres::IterationCallback {
  public:
-  explicit RelativeDecreaseStop(double tolerance) : tolerance_(tolerance) {}
+  RelativeDecreaseStop(double tolerance, double min_change) : tolerance_(tolerance), min_change_(min_change) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     if (s.iteration == 0 || !s.step_is_successful) return ceres::SOLVER_CONTINUE;
     const double before = s.cost + s.cost_change;   // cost_change = cost before - cost after
-    if (s.cost_change >= 0.0 && s.cost_change <= tolerance_ * before) {
+    if (s.cost_change >= 0.0 && (s.cost_change <= tolerance_ * before || s.cost_change <= min_change_)) {
       stopped_ = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }
@@ -384,6 +384,7 @@ class RelativeDecreaseStop final : public ceres::IterationCallback {
 
  private:
   double tolerance_;
+  double min_change_;
   bool stopped_ = false;
 };
 
@@ -658,7 +659,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.max_num_iterations = stage.max_iterations;
     // The relative-decrease stop is ours (accepted steps only); Ceres' is kept for exact stalls.
     so.function_tolerance = 1e-12;
-    RelativeDecreaseStop stop(stage.function_tolerance);
+    RelativeDecreaseStop stop(stage.function_tolerance, stage.min_cost_change);
     so.callbacks.push_back(&stop);
     so.gradient_tolerance = stage.gradient_tolerance;
     so.parameter_tolerance = stage.parameter_tolerance;
@@ -672,7 +673,8 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     report.initial_cost = summary.initial_cost;
     report.final_cost = summary.final_cost;
     report.termination = stop.stopped() ? "Function tolerance reached (an accepted step lowered the cost by <= " +
-                                              std::to_string(stage.function_tolerance) + " of it)"
+                                              std::to_string(stage.function_tolerance) + " of it or <= " +
+                                              std::to_string(stage.min_cost_change) + ")"
                                         : summary.message;
     report.residual_seconds = summary.residual_evaluation_time_in_seconds;
     report.jacobian_seconds = summary.jacobian_evaluation_time_in_seconds;

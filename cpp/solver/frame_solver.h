@@ -81,6 +81,9 @@ struct SolverStage {
   std::map<std::string, double> weight_multipliers;
   int max_iterations = 50;
   double function_tolerance = 1e-10;
+  /// Also stop when an accepted step lowers the cost by no more than this, in cost units (0:
+  /// off). With residuals in units of their noise a change below ~1 is one the data cannot tell.
+  double min_cost_change = 0.0;
   double gradient_tolerance = 1e-12;
   double parameter_tolerance = 1e-10;
   bool cold_start_only = false;  // skipped when SolverOptions::warm_start

@@ -38,6 +38,9 @@ void check_solver_options(const FrankFitOptions& o) {
   non_negative(o.function_tolerance, "function_tolerance");
   non_negative(o.body_function_tolerance, "body_function_tolerance");
   non_negative(o.warm_function_tolerance, "warm_function_tolerance");
+  non_negative(o.min_cost_change, "min_cost_change");
+  non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
+  if (!(o.hand_rest_curl >= 0.0 && o.hand_rest_curl <= 1.0)) throw std::invalid_argument("options.hand_rest_curl: must be in [0, 1]");
 }
 
 }  // namespace
@@ -95,7 +98,21 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   }
   terms.priors.push_back({"face_pose_prior", "face_pose", pull(block_size("face_pose"), o.face_pose_sigma_rad)});
   for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {
-    terms.priors.push_back({std::string(hand) + "_prior", hand, pull(block_size(hand), o.hand_pose_sigma_rad)});
+    // The pull is to a relaxed hand, every joint flexed by `hand_rest_curl` of its range along
+    // its flexion axis (the joint-limit frame's first axis), not to the flat rest pose: a finger
+    // whose last two keypoints are both missing then curls like a hand at ease instead of
+    // pointing straight out (its tip was 60-100 mm off a curled finger).
+    const int size = block_size(hand);
+    PosePriorSpec spec = PosePriorErrorFunction::uniform(size, 1.0 / o.hand_pose_sigma_rad, -1e9, 1e9, 0.0);
+    spec.neutral = Eigen::VectorXd::Zero(size);
+    for (const FrankModel::BlockLimits& bl : model->limits) {
+      if (bl.block != hand || static_cast<int>(bl.lower.size()) != size) continue;
+      for (int j = 0; j < size / 3; ++j) {
+        const double flex = bl.lower[3 * j] + o.hand_rest_curl * (bl.upper[3 * j] - bl.lower[3 * j]);
+        for (int k = 0; k < 3; ++k) spec.neutral[3 * j + k] = bl.frames[9 * j + 3 * k + 0] * flex;
+      }
+    }
+    terms.priors.push_back({std::string(hand) + "_prior", hand, std::make_shared<PosePriorErrorFunction>(size, spec)});
   }
   // Joint limits: the model's own (from its file) unless the caller gives others.
   std::vector<std::pair<std::string, std::vector<JointLimit>>> limits = o.limits;
@@ -136,6 +153,30 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
         terms.priors.push_back({bl.block + "_coupling", bl.block,
                                 std::make_shared<LinearPriorErrorFunction>(model->block(bl.block).size, rows,
                                                                            1.0 / o.finger_coupling_sigma_rad)});
+      }
+    }
+  }
+  // The middle and last joint of each finger are hinges (the model's limits allow +-5 degrees
+  // off their flexion axis): their other two joint-limit axes are pulled to 0 with a spread of
+  // `hand_hinge_range_fraction` of that half-range, so noisy keypoints do not twist the fingers.
+  // The first joints (knuckles, the thumb's base) keep their sideways freedom.
+  if (o.hand_hinge_range_fraction > 0) {
+    for (const FrankModel::BlockLimits& bl : model->limits) {
+      if (bl.block != "left_hand_pose" && bl.block != "right_hand_pose") continue;
+      std::vector<LinearPriorErrorFunction::Row> rows;
+      for (std::size_t j = 0; j < bl.lower.size() / 3; ++j) {
+        if (j % 3 == 0) continue;  // a knuckle: two axes of its own
+        for (int a = 1; a < 3; ++a) {
+          const double sigma = o.hand_hinge_range_fraction * 0.5 * (bl.upper[3 * j + a] - bl.lower[3 * j + a]);
+          if (!(sigma > 0)) continue;
+          LinearPriorErrorFunction::Row row;
+          for (int k = 0; k < 3; ++k) row.emplace_back(static_cast<int>(3 * j) + k, bl.frames[9 * j + 3 * k + a] / sigma);
+          rows.push_back(std::move(row));
+        }
+      }
+      if (!rows.empty()) {
+        terms.priors.push_back({bl.block + "_hinges", bl.block,
+                                std::make_shared<LinearPriorErrorFunction>(model->block(bl.block).size, rows, 1.0)});
       }
     }
   }
@@ -232,6 +273,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   all.initial_trust_region_radius = o.warm_start ? o.warm_trust_region_radius : o.trust_region_radius;
   for (const std::string& t : limb_terms) rigid.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) rigid.weight_multipliers[t] = 0.0;
+  for (SolverStage* st : {&rigid, &body, &parts, &all}) st->min_cost_change = o.min_cost_change;
   so.stages = {rigid, body};
   if (o.parts_iterations > 0) so.stages.push_back(parts);
   so.stages.push_back(all);

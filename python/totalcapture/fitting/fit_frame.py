@@ -32,6 +32,8 @@ class FitOptions:
     seam_sigma_m: float = 0.002    # stiffer seams slow LM down a lot
     body_pose_sigma_rad: float = 0.3   # pull to the rest pose; the root rotation is exempt
     hand_pose_sigma_rad: float = 1.0
+    hand_rest_curl: float = 0.3        # hand prior pulls to a relaxed hand: this fraction of each joint's flexion range
+    hand_hinge_range_fraction: float = 0.5  # finger hinges: off-axis spread as a fraction of the off-axis half-range
     face_pose_sigma_rad: float = 0.3
     limit_sigma_rad: float = 0.1
     finger_coupling_sigma_rad: float = 0.2   # last finger joint bends ~ratio x the middle one (0: off)
@@ -45,6 +47,7 @@ class FitOptions:
     all_iterations: int = 60
     function_tolerance: float = 1e-3      # final stage: stop at this relative cost change
     body_function_tolerance: float = 1e-4  # body stage
+    min_cost_change: float = 0.3           # every stage also stops at a step that gains less (cost = 1/2 sum (r/sigma)^2)
     trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
