@@ -16,30 +16,22 @@ std::shared_ptr<SkinnedPoints::MaskCache> SkinnedPoints::new_mask_cache() { retu
 
 void SkinnedPoints::evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
                                      const std::vector<int>& columns, double* positions, double* jacobian) const {
-  auto block_of = [this](int c) {
-    int b = 0;
-    while (b + 1 < static_cast<int>(blocks().size()) && blocks()[b + 1].offset <= c) ++b;
-    return b;
-  };
-  std::vector<int> ids;
-  for (int c : columns) {
-    const int b = block_of(c);
-    if (ids.empty() || ids.back() != b) ids.push_back(b);
+  if (jacobian == nullptr) {
+    evaluate(params, point_ids, positions, nullptr);
+    return;
   }
-  int width = 0;
-  std::vector<int> start(blocks().size(), 0);
-  for (int b : ids) {
-    start[b] = width;
-    width += blocks()[b].size;
-  }
-  std::vector<double> part(jacobian != nullptr ? 3 * point_ids.size() * static_cast<std::size_t>(width) : 0);
-  evaluate_blocks(params, point_ids, ids, positions, jacobian != nullptr ? part.data() : nullptr);
-  if (jacobian == nullptr) return;
+  // The whole Jacobian into per-thread scratch (a fresh half-megabyte buffer per call would be
+  // mapped and page-faulted every time), then the asked-for columns, row by row.
+  thread_local std::vector<double> full;
+  const std::size_t p = static_cast<std::size_t>(num_params());
+  const std::size_t rows = 3 * point_ids.size();
+  full.resize(rows * p);
+  evaluate(params, point_ids, positions, full.data());
   const std::size_t nc = columns.size();
-  for (std::size_t k = 0; k < nc; ++k) {
-    const int b = block_of(columns[k]);
-    const std::size_t from = static_cast<std::size_t>(start[b] + columns[k] - blocks()[b].offset);
-    for (std::size_t r = 0; r < 3 * point_ids.size(); ++r) jacobian[r * nc + k] = part[r * width + from];
+  for (std::size_t r = 0; r < rows; ++r) {
+    const double* src = full.data() + r * p;
+    double* dst = jacobian + r * nc;
+    for (std::size_t k = 0; k < nc; ++k) dst[k] = src[columns[k]];
   }
 }
 
