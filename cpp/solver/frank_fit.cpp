@@ -43,6 +43,21 @@ void check_solver_options(const FrankFitOptions& o) {
   if (!(o.hand_rest_curl >= 0.0 && o.hand_rest_curl <= 1.0)) throw std::invalid_argument("options.hand_rest_curl: must be in [0, 1]");
 }
 
+/// A relaxed hand: every joint of `block` flexed by `curl` of its range along the flexion axis
+/// (the first axis of its joint-limit frame), as angle-axis. Zeros if the model has no limits.
+Eigen::VectorXd relaxed_hand(const FrankModel& model, const std::string& block, double curl) {
+  const int size = model.block(block).size;
+  Eigen::VectorXd pose = Eigen::VectorXd::Zero(size);
+  for (const FrankModel::BlockLimits& bl : model.limits) {
+    if (bl.block != block || static_cast<int>(bl.lower.size()) != size) continue;
+    for (int j = 0; j < size / 3; ++j) {
+      const double flex = bl.lower[3 * j] + curl * (bl.upper[3 * j] - bl.lower[3 * j]);
+      for (int k = 0; k < 3; ++k) pose[3 * j + k] = bl.frames[9 * j + 3 * k + 0] * flex;
+    }
+  }
+  return pose;
+}
+
 }  // namespace
 
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
@@ -104,14 +119,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     // pointing straight out (its tip was 60-100 mm off a curled finger).
     const int size = block_size(hand);
     PosePriorSpec spec = PosePriorErrorFunction::uniform(size, 1.0 / o.hand_pose_sigma_rad, -1e9, 1e9, 0.0);
-    spec.neutral = Eigen::VectorXd::Zero(size);
-    for (const FrankModel::BlockLimits& bl : model->limits) {
-      if (bl.block != hand || static_cast<int>(bl.lower.size()) != size) continue;
-      for (int j = 0; j < size / 3; ++j) {
-        const double flex = bl.lower[3 * j] + o.hand_rest_curl * (bl.upper[3 * j] - bl.lower[3 * j]);
-        for (int k = 0; k < 3; ++k) spec.neutral[3 * j + k] = bl.frames[9 * j + 3 * k + 0] * flex;
-      }
-    }
+    spec.neutral = relaxed_hand(*model, hand, o.hand_rest_curl);
     terms.priors.push_back({std::string(hand) + "_prior", hand, std::make_shared<PosePriorErrorFunction>(size, spec)});
   }
   // Joint limits: the model's own (from its file) unless the caller gives others.
@@ -204,7 +212,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   }
   // Hands and face that no keypoint sees stay where they are (the rest pose, or the warm
   // start): their priors and seams alone would only spend iterations.
-  std::set<int> seen_blocks;
+  std::set<int>& seen_blocks = problem.seen_blocks;
   for (const FrankKeypointSet& s : sets) {
     if (s.group == "body") continue;
     std::vector<std::int32_t> seen_points;
@@ -284,6 +292,15 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
                       const Eigen::VectorXd& initial, const FrankFitOptions& o) {
   const FrankProblem problem = build_frank_problem(model, sets, o);
   Eigen::VectorXd start = initial;
+  if (!o.warm_start) {
+    // A hand no keypoint sees is held (it would only spend iterations): hold it relaxed, the
+    // prior's own pose, rather than flat.
+    for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {
+      const int b = static_cast<int>(&model->block(hand) - model->blocks().data());
+      if (problem.seen_blocks.count(b)) continue;
+      start.segment(model->block(hand).offset, model->block(hand).size) = relaxed_hand(*model, hand, o.hand_rest_curl);
+    }
+  }
   if (!o.warm_start && o.closed_form_start) closed_form_start(*model, sets, &start);
   FrameSolver solver(model);
   return solver.solve(problem.terms, start, problem.solver);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,7 @@ struct FrankFitOptions {
 struct FrankProblem {
   FrameTerms terms;
   SolverOptions solver;
+  std::set<int> seen_blocks;  // model blocks some seen keypoint depends on (the rest are held)
 };
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
                                  const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options);
