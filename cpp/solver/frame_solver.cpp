@@ -673,8 +673,8 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     report.initial_cost = summary.initial_cost;
     report.final_cost = summary.final_cost;
     report.termination = stop.stopped() ? "Function tolerance reached (an accepted step lowered the cost by <= " +
-                                              std::to_string(stage.function_tolerance) + " of it or <= " +
-                                              std::to_string(stage.min_cost_change) + ")"
+                                              std::to_string(stage.function_tolerance) + " of it" +
+                                              (stage.min_cost_change > 0 ? " or by <= " + std::to_string(stage.min_cost_change) : "") + ")"
                                         : summary.message;
     report.residual_seconds = summary.residual_evaluation_time_in_seconds;
     report.jacobian_seconds = summary.jacobian_evaluation_time_in_seconds;
