@@ -194,24 +194,6 @@ bool SkinnedErrorFunction::evaluate_ranges(double const* const* parameters, doub
   }
 }
 
-std::vector<std::vector<char>> SkinnedErrorFunction::point_columns_moving() const {
-  const std::vector<ParameterBlock>& blocks = model_->blocks();
-  int columns = 0;
-  for (int b : active_blocks_) columns += blocks[b].size;
-  std::vector<std::vector<char>> used(points_.size(), std::vector<char>(columns, 0));
-  const std::vector<const SkinnedPoints::ColumnMask*> masks = model_->column_masks(points_);
-  for (std::size_t i = 0; i < points_.size(); ++i) {
-    const SkinnedPoints::ColumnMask& mask = *masks[i];
-    int c = 0;
-    for (int b : active_blocks_) {
-      for (int k = blocks[b].offset; k < blocks[b].offset + blocks[b].size; ++k, ++c) {
-        used[i][c] = static_cast<char>((mask[static_cast<std::size_t>(k) / 64] >> (k % 64)) & 1u);
-      }
-    }
-  }
-  return used;
-}
-
 std::vector<std::vector<char>> SkinnedErrorFunction::columns_moving() const {
   const std::vector<ParameterBlock>& blocks = model_->blocks();
   SkinnedPoints::ColumnMask any((static_cast<std::size_t>(model_->num_params()) + 63) / 64, 0);

@@ -58,9 +58,6 @@ class SkinnedErrorFunction : public ceres::CostFunction {
   /// vector (structural zeros are zero everywhere); a solver uses it to give
   /// Ceres only the pieces of a block this cost depends on.
   std::vector<std::vector<char>> columns_moving() const;
-  /// The same per point of points(): entry i is a mask over the columns of all active blocks,
-  /// block after block (a solver groups keypoints that depend on the same columns).
-  std::vector<std::vector<char>> point_columns_moving() const;
 
   /// Ceres entry point. Blocks whose jacobian pointer is null (constant
   /// blocks) are skipped; with jacobians == nullptr no Jacobian is computed

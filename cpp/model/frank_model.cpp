@@ -230,10 +230,11 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     if (slot[s] >= 0) return;
     int p = 0;
     while (s >= source_offset_[p + 1]) ++p;
-    slot[s] = static_cast<int>(slot_part.size());
+    const int row = static_cast<int>(slot_part.size());
+    local[p].push_back(s - source_offset_[p]);  // first: the guard then always clears what is set
     slot_part.push_back(p);
-    slot_index.push_back(static_cast<int>(local[p].size()));
-    local[p].push_back(s - source_offset_[p]);
+    slot_index.push_back(static_cast<int>(local[p].size()) - 1);
+    slot[s] = row;
   };
   for (std::int32_t id : point_ids) {
     if (id < nu) {

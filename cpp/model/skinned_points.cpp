@@ -36,7 +36,8 @@ void SkinnedPoints::evaluate_columns(const double* params, const std::vector<std
 }
 
 std::vector<const SkinnedPoints::ColumnMask*> SkinnedPoints::column_masks(const std::vector<std::int32_t>& point_ids) const {
-  MaskCache& cache = *mask_cache_;
+  MaskCache uncached;  // a moved-from model has no cache: work it out without keeping it
+  MaskCache& cache = mask_cache_ ? *mask_cache_ : uncached;
   std::lock_guard<std::mutex> lock(cache.mutex);
   std::vector<std::int32_t> missing;
   for (std::int32_t id : point_ids) {

@@ -67,8 +67,8 @@ class SkinnedPoints {
   /// As evaluate_blocks(), for any columns: `columns` are ascending indices
   /// into the parameter vector and the Jacobian is (3n x columns.size())
   /// row-major. A solver that holds most of a block (40 of 150 face identity
-  /// components free) then pays only for the free ones. The default evaluates
-  /// the blocks holding them and gathers.
+  /// components free) then pays only for the free ones. The default runs one
+  /// full evaluate() and gathers the asked-for columns.
   virtual void evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
                                 const std::vector<int>& columns, double* positions,
                                 double* jacobian) const;

@@ -31,14 +31,17 @@ constexpr int kDenseBelow = 128;
 // factorisation opens OpenMP parallel regions with its own thread count (OMP_NUM_THREADS=1 does
 // not stop it), and waking those threads for a 300-unknown system cost a fifth of every fit in
 // kernel futex calls on two cores. CXSparse's plain Cholesky is single-threaded and 35% faster per
-// iteration here (bench_fit); Ceres 2.2 dropped CXSparse, where Eigen's is the next best.
-#if CERES_VERSION_MAJOR == 2 && CERES_VERSION_MINOR < 2 && !defined(CERES_NO_CXSPARSE)
-constexpr ceres::SparseLinearAlgebraLibraryType kSparseLibrary = ceres::CX_SPARSE;
-#elif defined(CERES_USE_EIGEN_SPARSE)
-constexpr ceres::SparseLinearAlgebraLibraryType kSparseLibrary = ceres::EIGEN_SPARSE;
-#else
-constexpr ceres::SparseLinearAlgebraLibraryType kSparseLibrary = ceres::SUITE_SPARSE;
+// iteration here (bench_fit). Ceres 2.2 dropped CXSparse; then Eigen's, whichever is compiled in.
+ceres::SparseLinearAlgebraLibraryType sparse_library() {
+  for (const ceres::SparseLinearAlgebraLibraryType t : {
+#if CERES_VERSION_MAJOR == 2 && CERES_VERSION_MINOR < 2
+           ceres::CX_SPARSE,
 #endif
+           ceres::EIGEN_SPARSE, ceres::SUITE_SPARSE}) {
+    if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(t)) return t;
+  }
+  return ceres::SUITE_SPARSE;  // none compiled in: Ceres names the problem when it solves
+}
 
 double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -131,8 +134,8 @@ std::vector<std::vector<char>> columns_used(const SkinnedPoints& model, const Te
 /// depends on. Blocks are cut at each edge of a range that a stage frees (or the rigid start
 /// rotates), so that every piece is wholly free or wholly held in each stage (no subset
 /// manifolds; held pieces get no Jacobian columns), and between any two columns that different
-/// terms depend on: a face landmark then spans the spine and neck, not the legs, and the seam
-/// the four expressions that reach the neck, not all 52; the normal equations stay small.
+/// terms depend on. A face landmark then spans the spine and neck, not the legs, and the face
+/// seam only the four expressions that reach the neck, not all 52: the normal equations stay small.
 std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& options, std::vector<Term>* terms) {
   const std::vector<ParameterBlock>& blocks = model.blocks();
   std::vector<std::set<int>> hard(blocks.size()), soft(blocks.size());
@@ -218,11 +221,12 @@ std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& 
 }
 
 /// Priors (one-block costs not on model points) shown to Ceres as one residual block per group of
-/// rows that constrain the same pieces. A prior over the body pose is 63 pull and 66 limit rows,
-/// each on one joint, but as one residual block Ceres multiplies all its pieces out against each
-/// other, through its slow kernels for 3-wide blocks. Which pieces a row depends on comes from
-/// its Jacobian at three probes: a generic point and far above and far below every bound, so that
-/// soft-limit rows (zero inside their bounds) show theirs. A row that shows none keeps every piece.
+/// rows that constrain the same pieces. The body pose's joint limits are 66 rows, three per joint,
+/// but as one residual block Ceres multiplies all its pieces out against each other, through its
+/// slow kernels for 3-wide blocks. Which pieces a row depends on comes from its Jacobian at three
+/// probes: a generic point and two points with every component far from 0 (+-30..50 rad), so
+/// that soft-limit rows (zero inside their bounds) usually show theirs. A row that shows none
+/// keeps every piece (always correct, only slower).
 void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& pieces, std::vector<Term>* terms) {
   std::vector<Term> out;
   for (Term& term : *terms) {
@@ -654,7 +658,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.use_nonmonotonic_steps = options.nonmonotonic_steps;
     // Few unknowns (a body-only problem): dense Cholesky beats the sparse one's bookkeeping.
     so.linear_solver_type = free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY : options.linear_solver;
-    so.sparse_linear_algebra_library_type = kSparseLibrary;
+    so.sparse_linear_algebra_library_type = sparse_library();
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;
     // The relative-decrease stop is ours (accepted steps only); Ceres' is kept for exact stalls.

@@ -119,7 +119,7 @@ struct SolverOptions {
   bool nonmonotonic_steps = false;
   /// Give Ceres each keypoint term as several residual blocks, keypoints grouped by the
   /// parameters they depend on (the normal equations then cost a fraction: docs/solver.md).
-  /// The same cost and the same steps; off only to compare.
+  /// The same cost and, up to the order of summation, the same steps; off only to compare.
   bool split_keypoint_terms = true;
 };
 

@@ -44,14 +44,17 @@ void check_solver_options(const FrankFitOptions& o) {
 }
 
 /// A relaxed hand: every joint of `block` flexed by `curl` of its range along the flexion axis
-/// (the first axis of its joint-limit frame), as angle-axis. Zeros if the model has no limits.
+/// (the first axis of the joint-limit frame in the model file), as angle-axis. Joints without
+/// finite flexion bounds, and models without limits, stay at 0.
 Eigen::VectorXd relaxed_hand(const FrankModel& model, const std::string& block, double curl) {
   const int size = model.block(block).size;
   Eigen::VectorXd pose = Eigen::VectorXd::Zero(size);
   for (const FrankModel::BlockLimits& bl : model.limits) {
     if (bl.block != block || static_cast<int>(bl.lower.size()) != size) continue;
     for (int j = 0; j < size / 3; ++j) {
-      const double flex = bl.lower[3 * j] + curl * (bl.upper[3 * j] - bl.lower[3 * j]);
+      const double lo = bl.lower[3 * j], hi = bl.upper[3 * j];
+      if (!(std::abs(lo) < 1e3 && std::abs(hi) < 1e3)) continue;  // unbounded: no relaxed angle
+      const double flex = lo + curl * (hi - lo);
       for (int k = 0; k < 3; ++k) pose[3 * j + k] = bl.frames[9 * j + 3 * k + 0] * flex;
     }
   }
@@ -176,7 +179,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
         if (j % 3 == 0) continue;  // a knuckle: two axes of its own
         for (int a = 1; a < 3; ++a) {
           const double sigma = o.hand_hinge_range_fraction * 0.5 * (bl.upper[3 * j + a] - bl.lower[3 * j + a]);
-          if (!(sigma > 0)) continue;
+          if (!(sigma > 0) || !std::isfinite(sigma) || sigma > 1e3) continue;  // no finite off-axis range
           LinearPriorErrorFunction::Row row;
           for (int k = 0; k < 3; ++k) row.emplace_back(static_cast<int>(3 * j) + k, bl.frames[9 * j + 3 * k + a] / sigma);
           rows.push_back(std::move(row));
@@ -291,6 +294,10 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                       const Eigen::VectorXd& initial, const FrankFitOptions& o) {
   const FrankProblem problem = build_frank_problem(model, sets, o);
+  if (initial.size() != model->num_params()) {
+    throw std::invalid_argument("initial: expected " + std::to_string(model->num_params()) + " parameters, got " +
+                                std::to_string(initial.size()));
+  }
   Eigen::VectorXd start = initial;
   if (!o.warm_start) {
     // A hand no keypoint sees is held (it would only spend iterations): hold it relaxed, the
