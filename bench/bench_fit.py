@@ -5,7 +5,9 @@
 Cold start: each frame fitted from the rest pose (all keypoints: BODY_25, both hands, face 70,
 noise 10/5/2 mm, 10% missing). Warm start: the next frame of a short sequence (the same person,
 pose moved by ~2 degrees per joint, 2 cm) fitted from the previous frame's result.
-Prints medians and the accuracy of the same runs.
+Prints medians and the accuracy of the same runs, and where the time of the last stage goes
+(per LM iteration: Ceres' residual, Jacobian and linear-solver seconds) next to what a fit spends
+outside its stages (setup, the result's mesh).
 """
 from __future__ import annotations
 
@@ -33,11 +35,19 @@ def main() -> None:
     ctx = AssetContext(open_assets())
     regs = keypoint_regressors(model)
     cold, warm, mpjpe_cold, mpjpe_warm, iters = [], [], [], [], []
+    split = {"cold": [], "warm": []}   # per fit: (residual, jacobian, linear) per final-stage iteration, outside
+
+    def account(kind, result, seconds):
+        s = result.stages[-1]
+        n = max(1, s["iterations"])
+        split[kind].append([s["residual_seconds"] / n, s["jacobian_seconds"] / n, s["linear_solver_seconds"] / n,
+                            s["iterations"], seconds - sum(st["seconds"] for st in result.stages)])
     for seed in range(args.frames):
         f = make_frame(model, seed, ALL, missing=0.1, ctx=ctx)
         t = time.perf_counter()
         r = fit_frame(model, {c: f.keypoints[c] for c in ALL})
         cold.append(time.perf_counter() - t)
+        account("cold", r, cold[-1])
         iters.append(sum(r.iterations.values()))
         mpjpe_cold.append(np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in ALL])))
         # The next frame of a sequence: small motion, same person.
@@ -56,6 +66,7 @@ def main() -> None:
         t = time.perf_counter()
         r2 = fit_frame(model, kp, FitOptions(warm_start=True), initial=r.params)
         warm.append(time.perf_counter() - t)
+        account("warm", r2, warm[-1])
         vv = model.forward(r2.params)
         mpjpe_warm.append(np.mean(np.concatenate([np.linalg.norm(regress(regs[c], vv) - regress(regs[c], v), axis=1)
                                                   for c in ALL])))
@@ -63,6 +74,11 @@ def main() -> None:
         "frames": args.frames, "cold_median_ms": float(np.median(cold) * 1e3),
         "warm_median_ms": float(np.median(warm) * 1e3), "cold_iterations_median": float(np.median(iters)),
         "cold_mpjpe_mm": float(np.mean(mpjpe_cold) * 1e3), "warm_mpjpe_mm": float(np.mean(mpjpe_warm) * 1e3),
+        **{f"{kind}_final_stage": dict(zip(
+            ["residual_ms_per_iteration", "jacobian_ms_per_iteration", "linear_solver_ms_per_iteration",
+             "iterations", "outside_stages_ms"],
+            [float(v) for v in np.median(np.array(rows), axis=0) * np.array([1e3, 1e3, 1e3, 1, 1e3])]))
+           for kind, rows in split.items()},
     }, indent=1))
 
 
