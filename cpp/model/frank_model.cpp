@@ -1,5 +1,7 @@
 #include "model/frank_model.h"
 
+#include <atomic>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -142,6 +144,43 @@ const ParameterBlock& FrankModel::block(const std::string& name) const {
   throw std::invalid_argument("no parameter block \"" + name + "\"");
 }
 
+namespace {
+std::atomic<std::uint64_t> next_instance{1};
+}  // namespace
+
+FrankModel::InstanceId::InstanceId() : value(next_instance++) {}
+FrankModel::InstanceId::InstanceId(const InstanceId&) : value(next_instance++) {}
+FrankModel::InstanceId& FrankModel::InstanceId::operator=(const InstanceId&) {
+  value = next_instance++;
+  return *this;
+}
+
+const KinematicState& FrankModel::kinematics(int part, const ModelParameters& params, bool derivatives) const {
+  struct Entry {
+    std::uint64_t model = 0;
+    bool derivatives = false;
+    Eigen::VectorXd pose, identity;
+    Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+    KinematicState state;
+  };
+  thread_local std::array<Entry, kNumParts> cache;
+  Entry& e = cache[part];
+  const bool hit = e.model == instance_.value && (e.derivatives || !derivatives) &&
+                   e.pose.size() == params.pose.size() && e.identity.size() == params.identity.size() &&
+                   (e.pose.array() == params.pose.array()).all() &&
+                   (e.identity.array() == params.identity.array()).all() && e.translation == params.translation;
+  if (!hit) {
+    e.model = 0;  // invalid until the new state is in (forward_kinematics may throw)
+    e.state = forward_kinematics(parts[part], params, derivatives);
+    e.pose = params.pose;
+    e.identity = params.identity;
+    e.translation = params.translation;
+    e.derivatives = derivatives;
+    e.model = instance_.value;
+  }
+  return e.state;
+}
+
 std::array<ModelParameters, FrankModel::kNumParts> FrankModel::part_parameters(const double* params) const {
   std::array<ModelParameters, kNumParts> out;
   for (int p = 0; p < kNumParts; ++p) {
@@ -247,7 +286,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
   //    full parameter space (dense rows; columns no block touches stay zero).
   const auto pp = part_parameters(params);
   const LbsModel& body = parts[kBody];
-  const KinematicState body_state = forward_kinematics(body, pp[kBody], want_jac);
+  const KinematicState& body_state = kinematics(kBody, pp[kBody], want_jac);
   const std::size_t ns = slot_part.size();
   std::vector<double>& src_pos = scratch.src_pos;
   src_pos.resize(3 * ns);
@@ -258,7 +297,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     const LbsModel& part = parts[p];
     const int n = static_cast<int>(local[p].size());
     const int pp_size = part.num_params();
-    const KinematicState state = p == kBody ? body_state : forward_kinematics(part, pp[p], want_jac);
+    const KinematicState& state = p == kBody ? body_state : kinematics(p, pp[p], want_jac);
     std::vector<double>& pos = scratch.pos;
     std::vector<double>& jac = scratch.jac;
     pos.resize(3 * n);

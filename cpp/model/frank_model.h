@@ -17,6 +17,7 @@
 
 #include <Eigen/Core>
 
+#include "model/forward_kinematics.h"
 #include "model/lbs_model.h"
 #include "model/skinned_points.h"
 
@@ -106,6 +107,18 @@ class FrankModel : public SkinnedPoints {
   const ParameterBlock& block(const std::string& name) const;
 
  private:
+  /// Forward kinematics of one part, reused while the part's pose, identity and translation stay
+  /// the same on this thread: within one solver evaluation every residual block poses the model
+  /// at the same parameters (FrameSolver evaluates them on the one parameter vector).
+  const KinematicState& kinematics(int part, const ModelParameters& params, bool derivatives) const;
+  /// A fresh number per constructed or copied model: what the kinematics cache is keyed on.
+  struct InstanceId {
+    InstanceId();
+    InstanceId(const InstanceId&);
+    InstanceId& operator=(const InstanceId&);
+    std::uint64_t value;
+  };
+  InstanceId instance_;
   int num_params_ = 0;
   std::array<int, kNumParts + 1> source_offset_{};
   // part_to_global_[part][c]: the full-vector index driving packed part

@@ -3,6 +3,7 @@
 #include "solver/rigid_fit.h"
 #include "solver/sub_block_cost.h"
 
+#include <ceres/evaluation_callback.h>
 #include <ceres/loss_function.h>
 #include <ceres/manifold.h>
 #include <ceres/problem.h>
@@ -574,6 +575,12 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
   split_prior_rows(model, pieces, &terms);
 
   Eigen::VectorXd params = initial;
+  for (Term& t : terms) {
+    if (!t.ceres_cost) continue;
+    std::vector<const double*> values;
+    for (int b : t.blocks) values.push_back(params.data() + blocks[b].offset);
+    t.ceres_cost->set_block_values(std::move(values));
+  }
 
   // ------------------------------------------------------ closed-form start
   if (options.rigid_init.enabled && !options.warm_start) {
@@ -614,7 +621,13 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     std::vector<char> piece_free(pieces.size(), 0);
     for (std::size_t id = 0; id < pieces.size(); ++id) piece_free[id] = free[pieces[id].block][pieces[id].begin];
 
+    // An evaluation callback makes Ceres copy every evaluation point into `params` before it
+    // evaluates the costs; they then pose the model on that one vector (SubBlockCost).
+    struct SharedPoint final : ceres::EvaluationCallback {
+      void PrepareForEvaluation(bool, bool) override {}
+    } shared_point;
     ceres::Problem::Options problem_options;
+    problem_options.evaluation_callback = &shared_point;
     problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
     problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;

@@ -65,6 +65,13 @@ SubBlockCost::SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vec
   set_num_residuals(static_cast<int>(rows_.size()));
 }
 
+void SubBlockCost::set_block_values(std::vector<const double*> blocks) {
+  if (blocks.size() != cost_->parameter_block_sizes().size()) {
+    throw std::invalid_argument("block values: one pointer per block of the cost");
+  }
+  block_values_ = std::move(blocks);
+}
+
 bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
   Scratch& s = thread_scratch();
   const std::vector<int>& sizes = cost_->parameter_block_sizes();
@@ -92,6 +99,19 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
         }
       }
       ++k;
+    }
+  }
+  if (!block_values_.empty()) {
+    bool same = true;
+    k = 0;
+    for (std::size_t i = 0; i < sizes.size() && same; ++i) {
+      for (const BlockPiece& p : pieces_[i]) {
+        same = same && std::memcmp(block_values_[i] + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size)) == 0;
+        ++k;
+      }
+    }
+    if (same) {
+      for (std::size_t i = 0; i < sizes.size(); ++i) s.blocks[i] = block_values_[i];
     }
   }
   if (any_jacobian) {

@@ -38,11 +38,19 @@ class SubBlockCost final : public ceres::CostFunction {
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
+  /// Where the wrapped cost's whole blocks live in the solver's parameter vector. With an
+  /// evaluation callback on the problem, Ceres copies each evaluation point there first; the
+  /// wrapped cost is then evaluated on those blocks (every residual block of an evaluation sees
+  /// the same full vector, so the model's kinematics cache serves them all) whenever Ceres'
+  /// values of the shown pieces match them, and on the pieces alone (others zero) otherwise.
+  void set_block_values(std::vector<const double*> blocks);
+
  private:
   const ceres::CostFunction* cost_;
   const SkinnedErrorFunction* skinned_ = nullptr;  // cost_, when it is one
   std::vector<std::vector<BlockPiece>> pieces_;
   std::vector<int> rows_;  // empty: every row
+  std::vector<const double*> block_values_;  // empty: not set
   std::vector<int> block_start_;  // offset of each wrapped block in one packed vector
   int packed_size_ = 0;
 };
