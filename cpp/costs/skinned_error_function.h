@@ -54,9 +54,9 @@ class SkinnedErrorFunction : public ceres::CostFunction {
 
   /// Per active block, which of its columns can move any of points() (1) and
   /// which cannot (0): joints outside the points' chains, blendshapes that are
-  /// zero there. Found by differentiating the model at one generic parameter
-  /// vector (structural zeros are zero everywhere); a solver uses it to give
-  /// Ceres only the pieces of a block this cost depends on.
+  /// zero there: the model's cached column masks of points()
+  /// (SkinnedPoints::column_masks); a solver uses it to give Ceres only the
+  /// pieces of a block this cost depends on.
   std::vector<std::vector<char>> columns_moving() const;
 
   /// Ceres entry point. Blocks whose jacobian pointer is null (constant

@@ -195,22 +195,9 @@ std::array<ModelParameters, FrankModel::kNumParts> FrankModel::part_parameters(c
 
 void FrankModel::evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
                           double* positions, double* jacobian) const {
-  std::vector<int> all(parameter_blocks.size());
-  for (std::size_t b = 0; b < all.size(); ++b) all[b] = static_cast<int>(b);
-  evaluate_blocks(params, point_ids, all, positions, jacobian);
-}
-
-void FrankModel::evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
-                                 const std::vector<int>& block_ids, double* positions,
-                                 double* jacobian) const {
-  thread_local std::vector<int> columns;
-  columns.clear();
-  for (int b : block_ids) {
-    if (b < 0 || b >= static_cast<int>(parameter_blocks.size())) throw std::invalid_argument("blocks: index out of range");
-    for (int k = 0; k < parameter_blocks[b].size; ++k) columns.push_back(parameter_blocks[b].offset + k);
-  }
-  // Block ids ascend (the interface's contract), so the columns do.
-  evaluate_columns(params, point_ids, columns, positions, jacobian);
+  std::vector<int> all(num_params_);
+  for (int c = 0; c < num_params_; ++c) all[c] = c;
+  evaluate_columns(params, point_ids, all, positions, jacobian);
 }
 
 void FrankModel::evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,

@@ -96,8 +96,6 @@ class FrankModel : public SkinnedPoints {
   std::vector<int> blocks_moving(const std::vector<std::int32_t>& point_ids) const override;
   void evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
                         const std::vector<int>& columns, double* positions, double* jacobian) const override;
-  void evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
-                       const std::vector<int>& block_ids, double* positions, double* jacobian) const override;
 
   int num_unified() const { return static_cast<int>(blend_indptr.size()) - 1; }
   int num_sources() const { return source_offset_[kNumParts]; }

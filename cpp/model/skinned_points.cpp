@@ -48,25 +48,27 @@ std::vector<const SkinnedPoints::ColumnMask*> SkinnedPoints::column_masks(const 
   if (!missing.empty()) {
     const int p = num_params();
     const std::size_t words = (static_cast<std::size_t>(p) + 63) / 64;
-    std::vector<double> probe(p);
-    // Generic values (no zero angle, no symmetric identity, no two alike): an entry that is zero
-    // there is a structural zero of the model, not a coincidence.
-    for (int k = 0; k < p; ++k) probe[k] = 0.3 * std::sin(1.7 * static_cast<double>(k) + 0.5);
     std::vector<int> all(p);
     for (int k = 0; k < p; ++k) all[k] = k;
+    std::vector<ColumnMask> masks(missing.size(), ColumnMask(words, 0));
+    std::vector<double> probe(p);
     std::vector<double> positions(3 * missing.size());
     std::vector<double> jacobian(3 * missing.size() * static_cast<std::size_t>(p));
-    evaluate_columns(probe.data(), missing, all, positions.data(), jacobian.data());
-    for (std::size_t i = 0; i < missing.size(); ++i) {
-      ColumnMask mask(words, 0);
-      for (std::size_t r = 3 * i; r < 3 * i + 3; ++r) {
-        const double* row = jacobian.data() + r * static_cast<std::size_t>(p);
-        for (int c = 0; c < p; ++c) {
-          if (row[c] != 0.0) mask[static_cast<std::size_t>(c) / 64] |= std::uint64_t{1} << (c % 64);
+    for (int trial = 0; trial < 2; ++trial) {
+      // Generic values (no zero angles, no symmetric identity): an entry that is zero at both
+      // probes is a structural zero of the model, not a coincidence.
+      for (int k = 0; k < p; ++k) probe[k] = 0.3 * std::sin(1.7 * static_cast<double>(k) + 0.5 + 1.3 * trial);
+      evaluate_columns(probe.data(), missing, all, positions.data(), jacobian.data());
+      for (std::size_t i = 0; i < missing.size(); ++i) {
+        for (std::size_t r = 3 * i; r < 3 * i + 3; ++r) {
+          const double* row = jacobian.data() + r * static_cast<std::size_t>(p);
+          for (int c = 0; c < p; ++c) {
+            if (row[c] != 0.0) masks[i][static_cast<std::size_t>(c) / 64] |= std::uint64_t{1} << (c % 64);
+          }
         }
       }
-      cache.masks.emplace(missing[i], std::move(mask));
     }
+    for (std::size_t i = 0; i < missing.size(); ++i) cache.masks.emplace(missing[i], std::move(masks[i]));
   }
   std::vector<const ColumnMask*> out;
   out.reserve(point_ids.size());

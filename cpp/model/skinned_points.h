@@ -41,34 +41,12 @@ class SkinnedPoints {
   virtual void evaluate(const double* params, const std::vector<std::int32_t>& point_ids,
                         double* positions, double* jacobian) const = 0;
 
-  /// As evaluate(), but the Jacobian holds only the columns of `blocks`
-  /// (model block indices, ascending): (3n x C) row-major with C the sum of
-  /// their sizes, block after block. Costs use it to skip the columns of
-  /// blocks that cannot move their points. The default evaluates everything
-  /// and copies the columns; models override it to do less work.
-  virtual void evaluate_blocks(const double* params, const std::vector<std::int32_t>& point_ids,
-                               const std::vector<int>& block_ids, double* positions,
-                               double* jacobian) const {
-    const int p = num_params();
-    std::vector<double> full(jacobian != nullptr ? 3 * point_ids.size() * static_cast<std::size_t>(p) : 0);
-    evaluate(params, point_ids, positions, jacobian != nullptr ? full.data() : nullptr);
-    if (jacobian == nullptr) return;
-    int c = 0;
-    for (int b : block_ids) c += blocks()[b].size;
-    for (std::size_t r = 0; r < 3 * point_ids.size(); ++r) {
-      double* dst = jacobian + r * static_cast<std::size_t>(c);
-      for (int b : block_ids) {
-        const ParameterBlock& blk = blocks()[b];
-        for (int k = 0; k < blk.size; ++k) *dst++ = full[r * p + blk.offset + k];
-      }
-    }
-  }
-
-  /// As evaluate_blocks(), for any columns: `columns` are ascending indices
-  /// into the parameter vector and the Jacobian is (3n x columns.size())
-  /// row-major. A solver that holds most of a block (40 of 150 face identity
-  /// components free) then pays only for the free ones. The default runs one
-  /// full evaluate() and gathers the asked-for columns.
+  /// As evaluate(), but the Jacobian holds only `columns` (ascending indices
+  /// into the parameter vector): (3n x columns.size()) row-major. Costs skip
+  /// the columns of blocks that cannot move their points, and a solver that
+  /// holds most of a block (40 of 150 face identity components free) pays
+  /// only for the free ones. The default runs one full evaluate() and gathers
+  /// the asked-for columns; models override it to do less work.
   virtual void evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
                                 const std::vector<int>& columns, double* positions,
                                 double* jacobian) const;
@@ -85,8 +63,9 @@ class SkinnedPoints {
 
   /// One bit per column of the parameter vector for a point: the columns that can move it.
   using ColumnMask = std::vector<std::uint64_t>;
-  /// The column masks of `point_ids`: structural zeros of the Jacobian at one generic parameter
-  /// vector (joints outside a point's chain, blendshapes that vanish there). Each point's mask is
+  /// The column masks of `point_ids`: the Jacobian's entries that are zero at two generic
+  /// parameter vectors are its structural zeros (joints outside a point's chain, blendshapes that
+  /// vanish there). Each point's mask is
   /// computed once and kept (thread-safe), so per-frame costs can ask for it freely. The model
   /// must not change afterwards.
   std::vector<const ColumnMask*> column_masks(const std::vector<std::int32_t>& point_ids) const;

@@ -116,10 +116,9 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   }
   terms.priors.push_back({"face_pose_prior", "face_pose", pull(block_size("face_pose"), o.face_pose_sigma_rad)});
   for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {
-    // The pull is to a relaxed hand, every joint flexed by `hand_rest_curl` of its range along
-    // its flexion axis (the joint-limit frame's first axis), not to the flat rest pose: a finger
-    // whose last two keypoints are both missing then curls like a hand at ease instead of
-    // pointing straight out (its tip was 60-100 mm off a curled finger).
+    // Pulled to a relaxed hand, not the flat rest pose: a finger whose last two keypoints are
+    // both missing then curls like a hand at ease (pointing straight out, its tip was 60-100 mm
+    // off a curled finger).
     const int size = block_size(hand);
     PosePriorSpec spec = PosePriorErrorFunction::uniform(size, 1.0 / o.hand_pose_sigma_rad, -1e9, 1e9, 0.0);
     spec.neutral = relaxed_hand(*model, hand, o.hand_rest_curl);

@@ -76,22 +76,39 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
   Scratch& s = thread_scratch();
   const std::vector<int>& sizes = cost_->parameter_block_sizes();
   const int rows = cost_->num_residuals();  // of the wrapped cost
-  s.values.assign(packed_size_, 0.0);
   s.blocks.resize(sizes.size());
-  s.jacobians.assign(sizes.size(), nullptr);
+  // The wrapped cost's blocks: the solver's own vector when Ceres' values of the pieces match it
+  // (set_block_values), else the pieces with zeros elsewhere (they cannot change its value).
+  bool shared = !block_values_.empty();
+  int k = 0;
+  for (std::size_t i = 0; i < sizes.size() && shared; ++i) {
+    for (const BlockPiece& p : pieces_[i]) {
+      shared = shared && std::memcmp(block_values_[i] + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size)) == 0;
+      ++k;
+    }
+  }
+  if (shared) {
+    for (std::size_t i = 0; i < sizes.size(); ++i) s.blocks[i] = block_values_[i];
+  } else {
+    s.values.assign(packed_size_, 0.0);
+    k = 0;
+    for (std::size_t i = 0; i < sizes.size(); ++i) {
+      double* block = s.values.data() + block_start_[i];
+      s.blocks[i] = block;
+      for (const BlockPiece& p : pieces_[i]) {
+        std::memcpy(block + p.begin, parameters[k++], sizeof(double) * static_cast<std::size_t>(p.size));
+      }
+    }
+  }
+  // The column ranges Ceres wants Jacobians for, per wrapped block (neighbouring pieces merged).
   s.ranges.resize(sizes.size());
   bool any_jacobian = false;
-  int k = 0;
+  k = 0;
   for (std::size_t i = 0; i < sizes.size(); ++i) {
-    double* block = s.values.data() + block_start_[i];
-    s.blocks[i] = block;
     s.ranges[i].clear();
     for (const BlockPiece& p : pieces_[i]) {
-      std::memcpy(block + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size));
       if (jacobians != nullptr && jacobians[k] != nullptr) {
-        s.jacobians[i] = s.values.data();  // marked; pointed at the scratch below
         any_jacobian = true;
-        // Neighbouring pieces make one range.
         if (!s.ranges[i].empty() && s.ranges[i].back().second == p.begin) {
           s.ranges[i].back().second = p.begin + p.size;
         } else {
@@ -101,23 +118,11 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
       ++k;
     }
   }
-  if (!block_values_.empty()) {
-    bool same = true;
-    k = 0;
-    for (std::size_t i = 0; i < sizes.size() && same; ++i) {
-      for (const BlockPiece& p : pieces_[i]) {
-        same = same && std::memcmp(block_values_[i] + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size)) == 0;
-        ++k;
-      }
-    }
-    if (same) {
-      for (std::size_t i = 0; i < sizes.size(); ++i) s.blocks[i] = block_values_[i];
-    }
-  }
+  s.jacobians.assign(sizes.size(), nullptr);
   if (any_jacobian) {
     s.jacobian.resize(static_cast<std::size_t>(rows) * packed_size_);
     for (std::size_t i = 0; i < sizes.size(); ++i) {
-      if (s.jacobians[i] != nullptr) s.jacobians[i] = s.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
+      if (!s.ranges[i].empty()) s.jacobians[i] = s.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
     }
   }
   double* all_residuals = residuals;
