@@ -83,7 +83,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   static const char* known[] = {"body_sigma_m", "hand_sigma_m", "face_sigma_m", "loss", "loss_scale_sigmas",
                                 "seam_sigma_m", "body_pose_sigma_rad", "hand_pose_sigma_rad",
                                 "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
-                                "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations",
+                                "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations", "pose_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
                                 "linear_solver", "trust_region_radius", "face_identity_components", "finger_coupling_sigma_rad",
                                 "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start",
@@ -112,6 +112,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.body_iterations = get_or(d, "body_iterations", o.body_iterations);
   o.all_iterations = get_or(d, "all_iterations", o.all_iterations);
   o.parts_iterations = get_or(d, "parts_iterations", o.parts_iterations);
+  o.pose_iterations = get_or(d, "pose_iterations", o.pose_iterations);
   o.function_tolerance = get_or(d, "function_tolerance", o.function_tolerance);
   o.warm_start = get_or(d, "warm_start", o.warm_start);
   o.closed_form_start = get_or(d, "closed_form_start", o.closed_form_start);

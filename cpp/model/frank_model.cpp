@@ -181,6 +181,44 @@ const KinematicState& FrankModel::kinematics(int part, const ModelParameters& pa
   return e.state;
 }
 
+const double* FrankModel::identity_rest(int part, const ModelParameters& params,
+                                        const std::vector<std::int32_t>& local) const {
+  struct Entry {
+    std::uint64_t model = 0;
+    Eigen::VectorXd identity;
+    std::vector<double> rest;
+    std::vector<std::uint32_t> stamp;  // == generation: the vertex's row holds this identity's rest
+    std::uint32_t generation = 0;
+  };
+  thread_local std::array<Entry, kNumParts> cache;
+  Entry& e = cache[part];
+  const LbsModel& m = parts[part];
+  const std::size_t n = static_cast<std::size_t>(m.num_vertices());
+  const bool same = e.model == instance_.value && e.identity.size() == params.identity.size() &&
+                    (e.identity.array() == params.identity.array()).all();
+  if (!same || e.rest.size() != 3 * n) {
+    e.model = 0;  // invalid until the key is in
+    e.rest.resize(3 * n);
+    if (e.stamp.size() != n || e.generation == UINT32_MAX) {
+      e.stamp.assign(n, 0);
+      e.generation = 0;
+    }
+    ++e.generation;
+    e.identity = params.identity;
+    e.model = instance_.value;
+  }
+  thread_local std::vector<std::int32_t> stale;
+  stale.clear();
+  for (std::int32_t v : local) {
+    if (e.stamp[v] != e.generation) stale.push_back(v);
+  }
+  if (!stale.empty()) {
+    identity_rest_into(m, params, VertexSelection::of(stale), e.rest.data());
+    for (std::int32_t v : stale) e.stamp[v] = e.generation;
+  }
+  return e.rest.data();
+}
+
 std::array<ModelParameters, FrankModel::kNumParts> FrankModel::part_parameters(const double* params) const {
   std::array<ModelParameters, kNumParts> out;
   for (int p = 0; p < kNumParts; ++p) {
@@ -288,12 +326,24 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     std::vector<double>& pos = scratch.pos;
     std::vector<double>& jac = scratch.jac;
     pos.resize(3 * n);
-    if (want_jac) jac.resize(3 * static_cast<std::size_t>(n) * pp_size);  // every entry written by the skinning
-    const VertexSelection sel = VertexSelection::of(local[p]);
+    // Only the identity and expression columns asked for are skinned (a warm start holds
+    // the identities; the face frees 40 of its 150); the others are never read below.
+    const std::vector<int>& part_global = part_to_global_[p];
+    JacobianColumns wanted{0, false};
     if (want_jac) {
-      skin_vertices_with_jacobian_into(part, state, pp[p], sel, pos.data(), jac.data());
+      auto asked = [&](int c) { return part_global[c] >= 0 && column[part_global[c]] >= 0; };
+      for (int k = 0; k < part.num_identity(); ++k) {
+        if (asked(part.identity_offset() + k)) wanted.identity = k + 1;
+      }
+      for (int e = 0; e < part.num_expressions() && !wanted.expression; ++e) wanted.expression = asked(part.expression_offset() + e);
+      jac.resize(3 * static_cast<std::size_t>(n) * pp_size);
+    }
+    const VertexSelection sel = VertexSelection::of(local[p]);
+    const double* rest = identity_rest(p, pp[p], local[p]);
+    if (want_jac) {
+      skin_vertices_with_jacobian_into(part, state, pp[p], sel, pos.data(), jac.data(), 1, wanted, rest);
     } else {
-      skin_vertices_into(part, state, pp[p], sel, pos.data());
+      skin_vertices_into(part, state, pp[p], sel, pos.data(), 1, rest);
     }
     // Attachment frame of a part (the identity transform for the body).
     Eigen::Matrix3d ra = Eigen::Matrix3d::Identity(), rg = Eigen::Matrix3d::Identity();

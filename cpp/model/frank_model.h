@@ -109,6 +109,11 @@ class FrankModel : public SkinnedPoints {
   /// the same on this thread: within one solver evaluation every residual block poses the model
   /// at the same parameters (FrameSolver evaluates them on the one parameter vector).
   const KinematicState& kinematics(int part, const ModelParameters& params, bool derivatives) const;
+  /// The identity-shaped rest vertices v0 + B phi of one part ((N, 3), every vertex of the part),
+  /// with at least the `local` ones filled in. They are kept on this thread while the part's
+  /// identity stays the same: a tracked person's identity is fixed, so the blend (150 components
+  /// for the face) runs once per vertex instead of at every evaluation and for every mesh.
+  const double* identity_rest(int part, const ModelParameters& params, const std::vector<std::int32_t>& local) const;
   /// A fresh number per constructed or copied model: what the kinematics cache is keyed on.
   struct InstanceId {
     InstanceId();

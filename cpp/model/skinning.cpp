@@ -80,15 +80,17 @@ inline ActiveBlend active_blend(const ModelParameters& params) {
   return ActiveBlend{nonzero_prefix(params.identity), nonzero_prefix(params.expression)};
 }
 
+/// `identity_rest`, when given, holds v0 + B phi of every vertex for params.identity (see
+/// skin_vertices_into()): the same sum as computed here, so the result is the same to the bit.
 inline void rest_vertex(const LbsModel& model, const ModelParameters& params, const ActiveBlend& active,
-                        int vertex, double out[3]) {
+                        int vertex, double out[3], const double* identity_rest = nullptr) {
   const std::ptrdiff_t i = vertex;
-  const double* v0 = model.vertices.data() + 3 * i;
+  const double* v0 = (identity_rest != nullptr ? identity_rest : model.vertices.data()) + 3 * i;
   out[0] = v0[0];
   out[1] = v0[1];
   out[2] = v0[2];
   const int k = model.num_identity();
-  if (active.identity > 0) {
+  if (active.identity > 0 && identity_rest == nullptr) {
     double d[3];
     dot3(model.identity_basis.data() + 3 * i * k, params.identity.data(), active.identity, k, d);
     out[0] += d[0];
@@ -170,17 +172,17 @@ inline void combine3(double* dst, const double* a, const double* b, const double
   for (; i < n; ++i) dst[i] = x * a[i] + y * b[i] + z * c[i];
 }
 
-/// The identity block of one vertex, all three rows at once:
+/// The identity block of one vertex, all three rows at once, for columns [0, n):
 ///   dst_r[c] = sum_q M(r, q) B_q[c] + sum_e w_e D_e,r[c],
-/// with B_q the vertex's three basis rows (stride n) and D_e the (3, n)
+/// with B_q the vertex's three basis rows (stride k) and D_e the (3, k)
 /// block of D_m for its e-th joint. Columns go four at a time with all
 /// sums in registers, so each entry is stored once.
-inline void identity_block(double* const dst[3], const double* basis, int n,
+inline void identity_block(double* const dst[3], const double* basis, int k, int n,
                            const BlendedTransform& blend, const double* const* offset_blocks,
                            const double* w, int count) {
   const double* b0 = basis;
-  const double* b1 = basis + n;
-  const double* b2 = basis + 2 * n;
+  const double* b1 = basis + k;
+  const double* b2 = basis + 2 * k;
   Double2 m[3][3];
   for (int r = 0; r < 3; ++r) {
     for (int q = 0; q < 3; ++q) m[r][q] = splat2(blend.rotation(r, q));
@@ -200,10 +202,10 @@ inline void identity_block(double* const dst[3], const double* basis, int n,
       const double* d = offset_blocks[e] + c;
       acc[0][0] += we * load2(d);
       acc[0][1] += we * load2(d + 2);
-      acc[1][0] += we * load2(d + n);
-      acc[1][1] += we * load2(d + n + 2);
-      acc[2][0] += we * load2(d + 2 * n);
-      acc[2][1] += we * load2(d + 2 * n + 2);
+      acc[1][0] += we * load2(d + k);
+      acc[1][1] += we * load2(d + k + 2);
+      acc[2][0] += we * load2(d + 2 * k);
+      acc[2][1] += we * load2(d + 2 * k + 2);
     }
     for (int r = 0; r < 3; ++r) {
       std::memcpy(dst[r] + c, &acc[r][0], sizeof(Double2));
@@ -214,7 +216,7 @@ inline void identity_block(double* const dst[3], const double* basis, int n,
     for (int r = 0; r < 3; ++r) {
       double acc = blend.rotation(r, 0) * b0[c] + blend.rotation(r, 1) * b1[c] +
                    blend.rotation(r, 2) * b2[c];
-      for (int e = 0; e < count; ++e) acc += w[e] * offset_blocks[e][r * n + c];
+      for (int e = 0; e < count; ++e) acc += w[e] * offset_blocks[e][r * k + c];
       dst[r][c] = acc;
     }
   }
@@ -293,12 +295,21 @@ void skin_selected(const LbsModel& model, const KinematicState& state, VertexSel
 
 }  // namespace
 
+void identity_rest_into(const LbsModel& model, const ModelParameters& params, VertexSelection selection,
+                        double* identity_rest) {
+  const ActiveBlend active{nonzero_prefix(params.identity), 0};
+  for (std::size_t n = 0; n < selection.size(model); ++n) {
+    const int vertex = vertex_at(selection, n);
+    rest_vertex(model, params, active, vertex, identity_rest + 3 * static_cast<std::ptrdiff_t>(vertex));
+  }
+}
+
 void skin_vertices_into(const LbsModel& model, const KinematicState& state,
                         const ModelParameters& params, VertexSelection selection,
-                        double* out_vertices, int threads) {
+                        double* out_vertices, int threads, const double* identity_rest) {
   const ActiveBlend active = active_blend(params);
   skin_selected(model, state, selection, out_vertices, threads, [&](int vertex, double* scratch) {
-    rest_vertex(model, params, active, vertex, scratch);
+    rest_vertex(model, params, active, vertex, scratch, identity_rest);
     return static_cast<const double*>(scratch);
   });
 }
@@ -313,10 +324,12 @@ void skin_rest_shape_into(const LbsModel& model, const KinematicState& state,
 
 void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicState& state,
                                       const ModelParameters& params, VertexSelection selection,
-                                      double* out_vertices, double* out_jacobian, int threads) {
+                                      double* out_vertices, double* out_jacobian, int threads,
+                                      const JacobianColumns& columns, const double* identity_rest) {
   check_state(model, state, true);
   const int num_joints = model.num_joints();
   const int k = model.num_identity();
+  const int identity_cols = columns.identity < 0 ? k : std::min(columns.identity, k);
   const int num_expr = model.num_expressions();
   const std::ptrdiff_t num_params = model.num_params();
   const int identity_col = model.identity_offset();
@@ -343,7 +356,7 @@ void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicStat
       const int first = indptr[vertex];
       const int last = indptr[vertex + 1];
       double rest[3];
-      rest_vertex(model, params, active, vertex, rest);
+      rest_vertex(model, params, active, vertex, rest, identity_rest);
       // Same arithmetic as skin_vertices_into(): identical vertices.
       const BlendedTransform blend = blend_transforms(transforms.data(), joints, weights, first, last);
       blend.apply(rest, out_vertices + 3 * n);
@@ -409,7 +422,7 @@ void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicStat
       }
 
       // Identity: d v / d phi = M_i B_i + sum_m w_im D_m.
-      if (k > 0) {
+      if (identity_cols > 0) {
         const double* basis = model.identity_basis.data() + 3 * static_cast<std::ptrdiff_t>(vertex) * k;
         const double* offsets = state.skinning_identity_offset.data();
         const int count = last - first;
@@ -419,11 +432,11 @@ void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicStat
         }
         double* const identity_rows[3] = {rows[0] + identity_col, rows[1] + identity_col,
                                           rows[2] + identity_col};
-        identity_block(identity_rows, basis, k, blend, offset_blocks.data(), weights + first, count);
+        identity_block(identity_rows, basis, k, identity_cols, blend, offset_blocks.data(), weights + first, count);
       }
 
       // Expression: d v / d psi = M_i E_i.
-      if (num_expr > 0) {
+      if (num_expr > 0 && columns.expression) {
         const double* basis =
             model.expression_basis.data() + 3 * static_cast<std::ptrdiff_t>(vertex) * num_expr;
         for (int r = 0; r < 3; ++r) {

@@ -51,20 +51,41 @@ void skin_rest_shape_into(const LbsModel& model, const KinematicState& state,
                           const double* rest_vertices, VertexSelection selection,
                           double* out_vertices, int threads = 1);
 
+/// Low level: the identity-shaped rest position v0 + B phi (no expression) of each selected
+/// vertex, written to its own row of `identity_rest` ((N, 3) row-major, N = every vertex of the
+/// model; other rows are left as they are). The skinning below can read them back instead of
+/// blending the identity again: a caller that tracks a person whose identity is fixed
+/// pays for the blend (150 components for the face) once.
+void identity_rest_into(const LbsModel& model, const ModelParameters& params, VertexSelection selection,
+                        double* identity_rest);
+
 /// Low level: writes the posed selected vertices to `out_vertices`
 /// (size(selection) x 3, row-major). `state` comes from forward_kinematics()
-/// for the same params. The model and the selection must be valid.
+/// for the same params. The model and the selection must be valid. `identity_rest`, if
+/// given, holds identity_rest_into()'s rows for params.identity for every selected vertex
+/// (the result is the same to the bit).
 void skin_vertices_into(const LbsModel& model, const KinematicState& state,
                         const ModelParameters& params, VertexSelection selection,
-                        double* out_vertices, int threads = 1);
+                        double* out_vertices, int threads = 1, const double* identity_rest = nullptr);
+
+/// Which identity and expression columns skin_vertices_with_jacobian_into() fills: the
+/// first `identity` identity columns (-1: all of them) and the expression columns if
+/// `expression`. A fit that holds the identity, or frees only its leading components, then
+/// does not pay for the whole identity block (150 wide for the face) on every vertex.
+struct JacobianColumns {
+  int identity = -1;
+  bool expression = true;
+};
 
 /// Low level: as above and also the Jacobian into `out_jacobian`
-/// (size(selection) x 3 x P, row-major; every entry is written). `state` must
-/// have derivatives.
+/// (size(selection) x 3 x P, row-major). Every entry is written except the identity and
+/// expression columns `columns` leaves out, which are left as they were. `state` must have
+/// derivatives. `identity_rest` as for skin_vertices_into().
 void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicState& state,
                                       const ModelParameters& params, VertexSelection selection,
                                       double* out_vertices, double* out_jacobian,
-                                      int threads = 1);
+                                      int threads = 1, const JacobianColumns& columns = {},
+                                      const double* identity_rest = nullptr);
 
 /// Rest shape v-hat of the selected vertices, (n, 3). Validates params and ids.
 RowMatrixX3d rest_shape(const LbsModel& model, const ModelParameters& params,

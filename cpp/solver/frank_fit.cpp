@@ -283,9 +283,22 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   all.initial_trust_region_radius = o.warm_start ? o.warm_trust_region_radius : o.trust_region_radius;
   for (const std::string& t : limb_terms) rigid.weight_multipliers[t] = 0.0;
   for (const std::string& t : seam_terms) rigid.weight_multipliers[t] = 0.0;
-  for (SolverStage* st : {&rigid, &body, &parts, &all}) st->min_cost_change = o.min_cost_change;
+  // Every pose with the identities held, before the final stage: the hands and face come in
+  // far from their keypoints (cost 2000-3000 after the body stage) and the first steps, often
+  // rejected, then cost ~0.8 ms instead of ~2.5 ms with the identities' dense columns; the final
+  // stage then needs about half its iterations. Noisy frames: 49 -> 36 ms, same errors.
+  SolverStage poses = all;
+  poses.name = "poses";
+  poses.cold_start_only = true;
+  poses.max_iterations = o.pose_iterations;
+  poses.free.clear();
+  for (const BlockRange& r : all.free) {
+    if (r.block != "body_identity" && r.block != "face_identity" && r.block != "hand_identity") poses.free.push_back(r);
+  }
+  for (SolverStage* st : {&rigid, &body, &parts, &poses, &all}) st->min_cost_change = o.min_cost_change;
   so.stages = {rigid, body};
   if (o.parts_iterations > 0) so.stages.push_back(parts);
+  if (o.pose_iterations > 0) so.stages.push_back(poses);
   so.stages.push_back(all);
   return problem;
 }

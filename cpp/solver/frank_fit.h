@@ -44,6 +44,7 @@ struct FrankFitOptions {
   double expression_sigma = 1.0;
   double expression_bound_weight = 30.0;  // expressions kept in [0, 1] (100 made LM crawl)
   int rigid_iterations = 10, body_iterations = 25, parts_iterations = 0,  // 0: no separate hands+face stage (it did not help)
+      pose_iterations = 8,  // every pose with the identities held, before the final stage (0: none)
       all_iterations = 60;
   double function_tolerance = 1e-3;        // final stage: relative cost change to stop at (1e-4: 20% more time, same accuracy)
   double body_function_tolerance = 1e-4;   // body stage

@@ -187,6 +187,53 @@ TC_TEST(precomputed_rest_shape_gives_identical_vertices) {
   for (std::size_t r = 0; r < ids.size(); ++r) TC_CHECK(rest_sub.row(r) == rest.row(ids[r]));
 }
 
+TC_TEST(identity_rest_rows_give_identical_vertices_and_jacobians) {
+  const tc::LbsModel m = default_model();
+  std::mt19937 rng(33);
+  const tc::ModelParameters p = tc_test::random_parameters(m, 0.7, rng);
+  const std::vector<std::int32_t> ids = {7, 120, 3, 199};
+  const tc::KinematicState state = tc::forward_kinematics(m, p, true);
+  // Rows of the vertices asked for only; the others stay as they were (NaN here).
+  std::vector<double> rest(3 * m.num_vertices(), std::nan(""));
+  tc::identity_rest_into(m, p, tc::VertexSelection::of(ids), rest.data());
+  TC_CHECK(std::isnan(rest[0]) && !std::isnan(rest[3 * 7]));
+  const std::size_t n = ids.size();
+  std::vector<double> direct(3 * n), cached(3 * n), jd(3 * n * m.num_params()), jc(jd.size());
+  tc::skin_vertices_into(m, state, p, tc::VertexSelection::of(ids), direct.data());
+  tc::skin_vertices_into(m, state, p, tc::VertexSelection::of(ids), cached.data(), 1, rest.data());
+  TC_CHECK(std::memcmp(direct.data(), cached.data(), sizeof(double) * direct.size()) == 0);
+  tc::skin_vertices_with_jacobian_into(m, state, p, tc::VertexSelection::of(ids), cached.data(), jc.data(), 1, {},
+                                       rest.data());
+  tc::skin_vertices_with_jacobian_into(m, state, p, tc::VertexSelection::of(ids), direct.data(), jd.data());
+  TC_CHECK(std::memcmp(direct.data(), cached.data(), sizeof(double) * direct.size()) == 0);
+  TC_CHECK(std::memcmp(jd.data(), jc.data(), sizeof(double) * jd.size()) == 0);
+}
+
+TC_TEST(jacobian_columns_fill_only_what_is_asked) {
+  const tc::LbsModel m = default_model();  // K = 5 identity, E = 3 expression columns
+  std::mt19937 rng(34);
+  const tc::ModelParameters p = tc_test::random_parameters(m, 0.7, rng);
+  const std::vector<std::int32_t> ids = {11, 0, 150};
+  const tc::KinematicState state = tc::forward_kinematics(m, p, true);
+  const std::size_t rows = 3 * ids.size();
+  const int np = m.num_params();
+  std::vector<double> v(rows), full(rows * np), part(rows * np, 7.0);
+  tc::skin_vertices_with_jacobian_into(m, state, p, tc::VertexSelection::of(ids), v.data(), full.data());
+  tc::skin_vertices_with_jacobian_into(m, state, p, tc::VertexSelection::of(ids), v.data(), part.data(), 1,
+                                       tc::JacobianColumns{2, false});
+  const int id0 = m.identity_offset(), ex0 = m.expression_offset();
+  for (std::size_t r = 0; r < rows; ++r) {
+    for (int c = 0; c < np; ++c) {
+      const bool skipped = (c >= id0 + 2 && c < ex0) || (c >= ex0 && c < ex0 + m.num_expressions());
+      if (skipped) {
+        TC_CHECK(part[r * np + c] == 7.0);  // untouched
+      } else {
+        TC_CHECK(part[r * np + c] == full[r * np + c]);
+      }
+    }
+  }
+}
+
 TC_TEST(thread_counts_give_bit_identical_results) {
   tc_test::RandomModelSpec spec;
   spec.num_vertices = 1001;  // not divisible by the thread counts

@@ -36,6 +36,23 @@ def test_cpp_and_numpy_forward_agree(frank_pair):
         np.testing.assert_allclose(cpp.forward(x), py.forward(x, reference=True), atol=1e-9, rtol=0)
 
 
+def test_forward_keeps_the_identity_blend_only_for_the_same_identity(frank_pair):
+    # The C++ model keeps each part's identity-shaped rest vertices while the identity stays the
+    # same (tracking): subsets, other identities in between and new poses must not leak through.
+    py, cpp, _ = frank_pair
+    rng = np.random.default_rng(8)
+    a, b = rng.normal(scale=0.3, size=(2, py.num_params))
+    ids = rng.choice(cpp.num_unified, 300).astype(np.int32)
+    first = cpp.forward(a, ids)                      # part of the mesh at identity a
+    cpp.forward(b)                                   # all of it at identity b
+    posed = a.copy()
+    for name in ("body_pose", "left_hand_pose", "expression"):
+        posed[py.block(name)] = rng.normal(scale=0.3, size=py.block(name).stop - py.block(name).start)
+    for x in (a, posed, a):                          # identity a again: new pose, then a itself
+        np.testing.assert_allclose(cpp.forward(x), py.forward(x, reference=True), atol=1e-9, rtol=0)
+    assert np.array_equal(cpp.forward(a, ids), first)
+
+
 def test_seams_close_at_rest_and_parts_follow_the_body(frank_pair):
     py, _, _ = frank_pair
     gaps = py.seam_gaps(py.zero_params())

@@ -44,6 +44,7 @@ class FitOptions:
     rigid_iterations: int = 10
     body_iterations: int = 25
     parts_iterations: int = 0         # >0 adds a hands+face stage before the full refinement
+    pose_iterations: int = 8          # a stage over every pose with the identities held, before the final one (0: none)
     all_iterations: int = 60
     function_tolerance: float = 1e-3      # final stage: stop at this relative cost change
     body_function_tolerance: float = 1e-4  # body stage
