@@ -33,12 +33,6 @@ int target_size(const LbsModel& m, PartTarget t) {
   return 0;
 }
 
-Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d s;
-  s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return s;
-}
-
 }  // namespace
 
 void FrankModel::finalize() {
@@ -357,7 +351,53 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       root = state.rest_positions[0];
       delta = attachments[p].offset;
     }
-    const std::vector<int>& to_global = part_to_global_[p];
+    // The asked-for columns this part's points reach, worked out once for all its points:
+    // through the part's own parameters (with the shift of the part root for its identity), and
+    // for a part, through the body joints above its attachment, the body identity and translation.
+    struct Wanted {
+      int c;   // part column (own) or body column (chain)
+      int cg;  // compact column
+      Eigen::Vector3d vec;  // own: the part root's shift for an identity column; body_shape: the derivative
+    };
+    thread_local std::vector<Wanted> own, chain, body_shape;
+    own.clear();
+    chain.clear();
+    body_shape.clear();
+    if (want_jac) {
+      for (int c = 0; c < pp_size; ++c) {
+        const int g = part_global[c];
+        if (g < 0 || column[g] < 0) continue;
+        Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+        const int k = c - part.identity_offset();
+        if (p != kBody && k >= 0 && k < part.num_identity()) {  // the part root moves with the part identity
+          shift = Eigen::Vector3d(part.identity_joint_basis(0, k), part.identity_joint_basis(1, k),
+                                  part.identity_joint_basis(2, k));
+        }
+        own.push_back(Wanted{c, column[g], shift});
+      }
+      if (p != kBody) {
+        const std::vector<int>& body_global = part_to_global_[kBody];
+        for (int j = a; j >= 0; j = body.parents[j]) {
+          for (int q = 0; q < 3; ++q) {
+            const int g = body_global[3 * j + q];
+            if (g >= 0 && column[g] >= 0) chain.push_back(Wanted{3 * j + q, column[g], Eigen::Vector3d::Zero()});
+          }
+        }
+        for (int k = 0; k < body.num_identity(); ++k) {
+          const int g = body_global[body.identity_offset() + k];
+          if (g < 0 || column[g] < 0) continue;
+          body_shape.push_back(Wanted{k, column[g], Eigen::Vector3d(body_state.position_identity_jacobian(3 * a + 0, k),
+                                                                   body_state.position_identity_jacobian(3 * a + 1, k),
+                                                                   body_state.position_identity_jacobian(3 * a + 2, k))});
+        }
+        for (int r = 0; r < 3; ++r) {
+          const int g = body_global[body.translation_offset() + r];
+          Eigen::Vector3d unit = Eigen::Vector3d::Zero();
+          unit[r] = 1.0;
+          if (g >= 0 && column[g] >= 0) body_shape.push_back(Wanted{r, column[g], unit});
+        }
+      }
+    }
     for (int i = 0; i < n; ++i) {
       const int s = local[p][i] + source_offset_[p];
       const int row = slot[s];
@@ -368,40 +408,24 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       double* out = src_jac.data() + 3 * static_cast<std::size_t>(row) * nc;
       // Through the part's own parameters.
       const double* dp = jac.data() + 3 * static_cast<std::size_t>(i) * pp_size;
-      for (int c = 0; c < pp_size; ++c) {
-        const int g = to_global[c];
-        if (g < 0 || column[g] < 0) continue;
-        Eigen::Vector3d d(dp[c], dp[pp_size + c], dp[2 * pp_size + c]);
-        if (p != kBody) {
-          const int k = c - part.identity_offset();
-          if (k >= 0 && k < part.num_identity()) {  // the part root moves with the part identity
-            d -= Eigen::Vector3d(part.identity_joint_basis(0, k), part.identity_joint_basis(1, k),
-                                 part.identity_joint_basis(2, k));
-          }
-          d = rg * d;
-        }
-        const int cg = column[g];
-        for (int r = 0; r < 3; ++r) out[r * nc + cg] += d[r];
+      for (const Wanted& w : own) {
+        Eigen::Vector3d d(dp[w.c], dp[pp_size + w.c], dp[2 * pp_size + w.c]);
+        if (p != kBody) d = rg * (d - w.vec);
+        for (int r = 0; r < 3; ++r) out[r * nc + w.cg] += d[r];
       }
       if (p == kBody) continue;
-      // Through the body joint the part rides on: rigid below joint a.
-      const std::vector<int>& body_global = part_to_global_[kBody];
-      for (int j = a; j >= 0; j = body.parents[j]) {
-        const Eigen::Matrix3d dj = -skew(v - body_state.positions[j]) * body_state.pose_axes[j];
-        for (int q = 0; q < 3; ++q) {
-          const int g = body_global[3 * j + q];
-          if (g < 0 || column[g] < 0) continue;
-          for (int r = 0; r < 3; ++r) out[r * nc + column[g]] += dj(r, q);
-        }
+      // Through the body joints the part rides on (rigid below joint a), the body's shape and
+      // translation.
+      for (const Wanted& w : chain) {
+        const int j = w.c / 3, q = w.c % 3;
+        const Eigen::Vector3d u = v - body_state.positions[j];
+        const auto axis = body_state.pose_axes[j].col(q);
+        out[0 * nc + w.cg] += u.z() * axis.y() - u.y() * axis.z();  // -(u x axis)
+        out[1 * nc + w.cg] += u.x() * axis.z() - u.z() * axis.x();
+        out[2 * nc + w.cg] += u.y() * axis.x() - u.x() * axis.y();
       }
-      for (int k = 0; k < body.num_identity(); ++k) {
-        const int g = body_global[body.identity_offset() + k];
-        if (g < 0 || column[g] < 0) continue;
-        for (int r = 0; r < 3; ++r) out[r * nc + column[g]] += body_state.position_identity_jacobian(3 * a + r, k);
-      }
-      for (int r = 0; r < 3; ++r) {
-        const int g = body_global[body.translation_offset() + r];
-        if (g >= 0 && column[g] >= 0) out[r * nc + column[g]] += 1.0;
+      for (const Wanted& w : body_shape) {
+        for (int r = 0; r < 3; ++r) out[r * nc + w.cg] += w.vec[r];
       }
     }
   }
