@@ -81,7 +81,7 @@ FrankKeypointSet keypoint_set(const py::dict& d, int num_points) {
 FrankFitOptions fit_options(const py::dict& d) {
   FrankFitOptions o;
   static const char* known[] = {"body_sigma_m", "hand_sigma_m", "face_sigma_m", "loss", "loss_scale_sigmas",
-                                "seam_sigma_m", "body_pose_sigma_rad", "hand_pose_sigma_rad",
+                                "seam_sigma_m", "body_pose_sigma_rad", "body_pose_range_fraction", "hand_pose_sigma_rad",
                                 "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
                                 "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations", "pose_iterations",
                                 "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
@@ -102,6 +102,7 @@ FrankFitOptions fit_options(const py::dict& d) {
   o.loss_scale_sigmas = get_or(d, "loss_scale_sigmas", o.loss_scale_sigmas);
   o.seam_sigma_m = get_or(d, "seam_sigma_m", o.seam_sigma_m);
   o.body_pose_sigma_rad = get_or(d, "body_pose_sigma_rad", o.body_pose_sigma_rad);
+  o.body_pose_range_fraction = get_or(d, "body_pose_range_fraction", o.body_pose_range_fraction);
   o.hand_pose_sigma_rad = get_or(d, "hand_pose_sigma_rad", o.hand_pose_sigma_rad);
   o.face_pose_sigma_rad = get_or(d, "face_pose_sigma_rad", o.face_pose_sigma_rad);
   o.limit_sigma_rad = get_or(d, "limit_sigma_rad", o.limit_sigma_rad);

@@ -40,6 +40,7 @@ void check_solver_options(const FrankFitOptions& o) {
   non_negative(o.warm_function_tolerance, "warm_function_tolerance");
   non_negative(o.min_cost_change, "min_cost_change");
   non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
+  non_negative(o.body_pose_range_fraction, "body_pose_range_fraction");
   if (!(o.hand_rest_curl >= 0.0 && o.hand_rest_curl <= 1.0)) throw std::invalid_argument("options.hand_rest_curl: must be in [0, 1]");
 }
 
@@ -112,7 +113,33 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     // The root's rotation is where the person faces: no pull on it.
     PosePriorSpec spec = PosePriorErrorFunction::uniform(block_size("body_pose"), 1.0 / o.body_pose_sigma_rad, -1e9, 1e9, 0.0);
     spec.pull_weight.head(3).setZero();
-    terms.priors.push_back({"body_pose_prior", "body_pose", std::make_shared<PosePriorErrorFunction>(block_size("body_pose"), spec)});
+    // Each axis of a joint (in its joint-limit frame) spreads by a fraction of its range of
+    // motion: the wide shoulder and hip swing more than the spine's or the neck's few tens of
+    // degrees. Keypoints do not see how a bend splits along the spine, the neck and head, or a
+    // twist between upper arm and forearm; a uniform pull split it evenly (no-noise vertex error
+    // 6.8 -> 6.3 mm over 30 frames, noisy 10.6 -> 10.3 mm). Axes without finite limits, and models
+    // without limits, keep the uniform body_pose_sigma_rad.
+    std::vector<LinearPriorErrorFunction::Row> rows;
+    if (o.body_pose_range_fraction > 0) {
+      for (const FrankModel::BlockLimits& bl : model->limits) {
+        if (bl.block != "body_pose" || static_cast<int>(bl.lower.size()) != block_size("body_pose")) continue;
+        for (std::size_t j = 1; j < bl.lower.size() / 3; ++j) {  // joint 0, the root: no pull
+          for (int a = 0; a < 3; ++a) {
+            const double range = bl.upper[3 * j + a] - bl.lower[3 * j + a];
+            const double sigma = range > 0 && range < 1e3 ? o.body_pose_range_fraction * range : o.body_pose_sigma_rad;
+            LinearPriorErrorFunction::Row row;
+            for (int k = 0; k < 3; ++k) row.emplace_back(static_cast<int>(3 * j) + k, bl.frames[9 * j + 3 * k + a] / sigma);
+            rows.push_back(std::move(row));
+          }
+        }
+      }
+    }
+    if (rows.empty()) {
+      terms.priors.push_back({"body_pose_prior", "body_pose", std::make_shared<PosePriorErrorFunction>(block_size("body_pose"), spec)});
+    } else {
+      terms.priors.push_back({"body_pose_prior", "body_pose",
+                              std::make_shared<LinearPriorErrorFunction>(block_size("body_pose"), rows, 1.0)});
+    }
   }
   terms.priors.push_back({"face_pose_prior", "face_pose", pull(block_size("face_pose"), o.face_pose_sigma_rad)});
   for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {

@@ -35,6 +35,7 @@ struct FrankFitOptions {
   double loss_scale_sigmas = 10.0;  // robust loss scale in units of the group's sigma
   double seam_sigma_m = 0.002;  // stiffer seams slow LM down a lot
   double body_pose_sigma_rad = 0.3;   // pull towards the rest pose (root rotation exempt); 1.5 left flat valleys that cost LM 3x the iterations
+  double body_pose_range_fraction = 0.35;  // body pose prior: spread per joint axis as a fraction of its range (0: uniform body_pose_sigma_rad)
   double hand_pose_sigma_rad = 1.0;
   double face_pose_sigma_rad = 0.3;
   double limit_sigma_rad = 0.1;       // how soft the joint limits are (0.02: LM crawled along the walls)

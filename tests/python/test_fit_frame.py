@@ -194,3 +194,24 @@ def test_body_is_placed_from_the_other_keypoints_when_the_torso_is_hidden(frank,
         errs.append(np.linalg.norm(r.keypoints["body25"][seen] - f.clean["body25"][seen], axis=1).mean())
     print("torso hidden, seen keypoints:", np.round(np.array(errs) * 1e3, 1), "mm")
     assert len(torso) > 3 and max(errs) < 0.035      # 11-27 mm (keypoint noise alone: ~16 mm)
+
+
+def test_body_pose_prior_spreads_with_each_joints_range(frank, ctx):
+    """The body pose prior lets each axis of a joint (joint-limit frame) spread by a fraction of
+    its range of motion, the root exempt; fraction 0 is the uniform pull. Checked against the
+    prior's cost recomputed here at the fitted parameters."""
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 1, ["body25"], missing=0.1, ctx=ctx)
+    frames, lo, hi = frank.limits["body_pose"]
+    for fraction in (0.35, 0.0):
+        o = FitOptions(body_pose_range_fraction=fraction)
+        r = fit_frame(frank, {"body25": f.keypoints["body25"]}, o)
+        theta = r.params[frank.block("body_pose")].reshape(-1, 3)[1:]
+        if fraction > 0:
+            u = np.einsum("jab,ja->jb", frames[1:], theta)          # each axis of the limit frame
+            expected = 0.5 * np.sum((u / (fraction * (hi[1:] - lo[1:]))) ** 2)
+        else:
+            expected = 0.5 * np.sum((theta / o.body_pose_sigma_rad) ** 2)
+        assert r.term_costs["body_pose_prior"] == pytest.approx(expected, rel=1e-9)
+    with pytest.raises(ValueError, match="body_pose_range_fraction"):
+        fit_frame(frank, {"body25": f.keypoints["body25"]}, FitOptions(body_pose_range_fraction=-1.0))

@@ -30,7 +30,8 @@ class FitOptions:
     loss: str = "cauchy"               # none, huber or cauchy
     loss_scale_sigmas: float = 10.0    # robust loss scale, in sigmas of the keypoint's group
     seam_sigma_m: float = 0.002    # stiffer seams slow LM down a lot
-    body_pose_sigma_rad: float = 0.3   # pull to the rest pose; the root rotation is exempt
+    body_pose_sigma_rad: float = 0.3   # pull to the rest pose (joints without limits, or range fraction 0); root exempt
+    body_pose_range_fraction: float = 0.35  # body pose spread per joint axis: this fraction of its range of motion
     hand_pose_sigma_rad: float = 1.0
     hand_rest_curl: float = 0.3        # hand prior pulls to a relaxed hand: this fraction of each joint's flexion range
     hand_hinge_range_fraction: float = 0.5  # finger hinges: off-axis spread as a fraction of the off-axis half-range
