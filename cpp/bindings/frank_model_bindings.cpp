@@ -164,6 +164,83 @@ FrankFitOptions fit_options(const py::dict& d) {
   return o;
 }
 
+/// The C++ defaults of every scalar fit option, by the names fit_options() reads: the Python
+/// FitOptions must agree with them (tested), so that the C++ binary and the Python API fit alike.
+py::dict fit_option_defaults() {
+  const FrankFitOptions o;
+  py::dict d;
+  d["body_sigma_m"] = o.body_sigma_m;
+  d["hand_sigma_m"] = o.hand_sigma_m;
+  d["face_sigma_m"] = o.face_sigma_m;
+  d["loss"] = o.loss == RobustLoss::kNone ? "none" : o.loss == RobustLoss::kHuber ? "huber" : "cauchy";
+  d["loss_scale_sigmas"] = o.loss_scale_sigmas;
+  d["seam_sigma_m"] = o.seam_sigma_m;
+  d["body_pose_sigma_rad"] = o.body_pose_sigma_rad;
+  d["body_pose_range_fraction"] = o.body_pose_range_fraction;
+  d["hand_pose_sigma_rad"] = o.hand_pose_sigma_rad;
+  d["face_pose_sigma_rad"] = o.face_pose_sigma_rad;
+  d["limit_sigma_rad"] = o.limit_sigma_rad;
+  d["identity_sigma"] = o.identity_sigma;
+  d["expression_sigma"] = o.expression_sigma;
+  d["expression_bound_weight"] = o.expression_bound_weight;
+  d["rigid_iterations"] = o.rigid_iterations;
+  d["body_iterations"] = o.body_iterations;
+  d["parts_iterations"] = o.parts_iterations;
+  d["pose_iterations"] = o.pose_iterations;
+  d["all_iterations"] = o.all_iterations;
+  d["function_tolerance"] = o.function_tolerance;
+  d["body_function_tolerance"] = o.body_function_tolerance;
+  d["min_cost_change"] = o.min_cost_change;
+  d["warm_start"] = o.warm_start;
+  d["warm_start_hold_identity"] = o.warm_start_hold_identity;
+  d["warm_trust_region_radius"] = o.warm_trust_region_radius;
+  d["warm_function_tolerance"] = o.warm_function_tolerance;
+  d["closed_form_start"] = o.closed_form_start;
+  d["num_threads"] = o.num_threads;
+  d["linear_solver"] = o.linear_solver == ceres::DENSE_NORMAL_CHOLESKY ? "dense"
+                       : o.linear_solver == ceres::DENSE_SCHUR          ? "dense_schur"
+                                                                        : "sparse";
+  d["trust_region_radius"] = o.trust_region_radius;
+  d["face_identity_components"] = o.face_identity_components;
+  d["finger_coupling_sigma_rad"] = o.finger_coupling_sigma_rad;
+  d["finger_coupling_ratio"] = o.finger_coupling_ratio;
+  d["hand_rest_curl"] = o.hand_rest_curl;
+  d["hand_hinge_range_fraction"] = o.hand_hinge_range_fraction;
+  d["log_progress"] = o.log_progress;
+  d["nonmonotonic_steps"] = o.nonmonotonic_steps;
+  d["split_keypoint_terms"] = o.split_keypoint_terms;
+  return d;
+}
+
+/// The C++ defaults of the ICP options, by the names icp_options() reads (tested against the
+/// Python IcpOptions, as fit_option_defaults()).
+py::dict icp_option_defaults() {
+  const IcpOptions o;
+  py::dict d;
+  d["searches"] = o.searches;
+  d["lm_iterations"] = o.lm_iterations;
+  d["start_distance_m"] = o.start_distance_m;
+  d["end_distance_m"] = o.end_distance_m;
+  d["max_normal_angle_deg"] = o.max_normal_angle_deg;
+  d["reject_boundary"] = o.reject_boundary;
+  d["max_model_points"] = o.max_model_points;
+  d["reverse_points"] = o.reverse_points;
+  d["reverse_voxel_m"] = o.reverse_voxel_m;
+  d["sigma_m"] = o.sigma_m;
+  d["loss"] = o.loss == RobustLoss::kNone ? "none" : o.loss == RobustLoss::kHuber ? "huber" : "cauchy";
+  d["loss_scale_sigmas"] = o.loss_scale_sigmas;
+  d["body_only"] = o.body_only;
+  d["hold_hands"] = o.hold_hands;
+  d["part_weights"] = std::vector<double>(o.part_weights.begin(), o.part_weights.end());
+  d["stop_parameter_change"] = o.stop_parameter_change;
+  d["normal_neighbours"] = o.normals.neighbours;
+  d["boundary_ratio"] = o.normals.boundary_ratio;
+  d["crop_margin_m"] = o.preparation.crop_margin_m;
+  d["plane_distance_m"] = o.preparation.plane_distance_m;
+  d["max_cloud_points"] = o.preparation.max_points;
+  return d;
+}
+
 IcpOptions icp_options(const py::dict& d) {
   IcpOptions o;
   static const char* known[] = {"searches", "lm_iterations", "start_distance_m", "end_distance_m",
@@ -368,7 +445,10 @@ void bind_frank_model(py::module_& m) {
       }, py::arg("keypoint_sets"), py::arg("initial"), py::arg("options") = py::dict(),
          py::arg("cloud") = py::none(), py::arg("icp") = py::dict(),
          "Fit one frame (see totalcapture.fit_frame); with `cloud` ({points, normals?, sensor_centres?, "
-         "sensor_index?}) the keypoint fit is followed by ICP. Raises FitError when the body cannot be placed.");
+         "sensor_index?}) the keypoint fit is followed by ICP. Raises FitError when the body cannot be placed.")
+      .def_static("fit_option_defaults", &fit_option_defaults,
+                  "The C++ defaults of the scalar fit options (FrankFitOptions), by option name.")
+      .def_static("icp_option_defaults", &icp_option_defaults, "The C++ defaults of the ICP options, by option name.");
 }
 
 }  // namespace tc::bindings

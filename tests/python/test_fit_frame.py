@@ -215,3 +215,19 @@ def test_body_pose_prior_spreads_with_each_joints_range(frank, ctx):
         assert r.term_costs["body_pose_prior"] == pytest.approx(expected, rel=1e-9)
     with pytest.raises(ValueError, match="body_pose_range_fraction"):
         fit_frame(frank, {"body25": f.keypoints["body25"]}, FitOptions(body_pose_range_fraction=-1.0))
+
+
+def test_python_defaults_are_the_cpp_defaults():
+    """FitOptions passes every option to the core, and the `fit_frame` binary uses the C++
+    defaults: they must be the same, or the two would fit the same frame file differently."""
+    from dataclasses import asdict
+    from totalcapture import _core
+    cpp = _core.FrankModel.fit_option_defaults()
+    py = asdict(FitOptions())
+    icp = py.pop("icp")                # its own options, passed separately
+    assert set(py) == set(cpp)
+    assert {k: v for k, v in py.items() if v != cpp[k]} == {}
+    cpp_icp = _core.FrankModel.icp_option_defaults()
+    py_icp = FitOptions().icp.core_dict()
+    assert set(py_icp) == set(cpp_icp) and set(icp) == set(cpp_icp)
+    assert {k: v for k, v in py_icp.items() if v != cpp_icp[k]} == {}
