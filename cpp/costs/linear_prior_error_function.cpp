@@ -13,6 +13,7 @@ LinearPriorErrorFunction::LinearPriorErrorFunction(int block_size, std::vector<R
   for (const Row& r : rows_) {
     for (const auto& e : r) {
       if (e.first < 0 || e.first >= block_size_) throw std::invalid_argument("linear prior: column out of range");
+      if (!std::isfinite(e.second)) throw std::invalid_argument("linear prior: non-finite coefficient");
     }
   }
   set_num_residuals(static_cast<int>(rows_.size()));

@@ -36,6 +36,7 @@ int target_size(const LbsModel& m, PartTarget t) {
 }  // namespace
 
 void FrankModel::finalize() {
+  instance_ = InstanceId{};  // the parts may have changed: nothing cached for the old ones applies
   source_offset_[0] = 0;
   for (int p = 0; p < kNumParts; ++p) {
     parts[p].validate();

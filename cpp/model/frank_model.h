@@ -114,7 +114,8 @@ class FrankModel : public SkinnedPoints {
   /// identity stays the same: a tracked person's identity is fixed, so the blend (150 components
   /// for the face) runs once per vertex instead of at every evaluation and for every mesh.
   const double* identity_rest(int part, const ModelParameters& params, const std::vector<std::int32_t>& local) const;
-  /// A fresh number per constructed or copied model: what the kinematics cache is keyed on.
+  /// A fresh number per constructed, copied or finalized model: what the kinematics and
+  /// identity-rest caches are keyed on (parts must not change after finalize()).
   struct InstanceId {
     InstanceId();
     InstanceId(const InstanceId&);

@@ -34,6 +34,12 @@ void check_solver_options(const FrankFitOptions& o) {
     if (!(v >= 0) || !std::isfinite(v)) throw std::invalid_argument(std::string("options.") + name + ": must be finite and >= 0");
   };
   positive(o.trust_region_radius, "trust_region_radius");
+  positive(o.body_pose_sigma_rad, "body_pose_sigma_rad");
+  for (const auto& it : {std::make_pair(o.rigid_iterations, "rigid_iterations"), std::make_pair(o.body_iterations, "body_iterations"),
+                         std::make_pair(o.parts_iterations, "parts_iterations"), std::make_pair(o.pose_iterations, "pose_iterations"),
+                         std::make_pair(o.all_iterations, "all_iterations")}) {
+    if (it.first < 0) throw std::invalid_argument(std::string("options.") + it.second + ": must be >= 0");
+  }
   positive(o.warm_trust_region_radius, "warm_trust_region_radius");
   non_negative(o.function_tolerance, "function_tolerance");
   non_negative(o.body_function_tolerance, "body_function_tolerance");
@@ -108,6 +114,21 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   }
 
   auto block_size = [&](const std::string& name) { return model->block(name).size; };
+  // Joint limits: the model's own (from its file) unless the caller gives others.
+  std::vector<std::pair<std::string, std::vector<JointLimit>>> limits = o.limits;
+  if (limits.empty()) {
+    for (const FrankModel::BlockLimits& bl : model->limits) {
+      std::vector<JointLimit> joints(bl.lower.size() / 3);
+      for (std::size_t j = 0; j < joints.size(); ++j) {
+        for (int r = 0; r < 3; ++r) {
+          for (int c = 0; c < 3; ++c) joints[j].frame(r, c) = bl.frames[9 * j + 3 * r + c];
+          joints[j].lower[r] = bl.lower[3 * j + r];
+          joints[j].upper[r] = bl.upper[3 * j + r];
+        }
+      }
+      limits.emplace_back(bl.block, std::move(joints));
+    }
+  }
   // Priors: weak pulls to rest, soft joint limits, standard-normal identities, expressions in [0, 1].
   {
     // The root's rotation is where the person faces: no pull on it.
@@ -117,20 +138,24 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     // motion: the wide shoulder and hip swing more than the spine's or the neck's few tens of
     // degrees. Keypoints do not see how a bend splits along the spine, the neck and head, or a
     // twist between upper arm and forearm; a uniform pull split it evenly (no-noise vertex error
-    // 6.8 -> 6.3 mm over 30 frames, noisy 10.6 -> 10.3 mm). Axes without finite limits, and models
-    // without limits, keep the uniform body_pose_sigma_rad.
+    // 6.8 -> 6.4 mm over 100 frames, noisy 10.7 -> 10.5 mm). The limits are the ones the limit
+    // terms use; an axis without finite limits keeps body_pose_sigma_rad, a (nearly) locked one a
+    // spread of 1 mrad; no limits for the body: the uniform pull.
     std::vector<LinearPriorErrorFunction::Row> rows;
-    if (o.body_pose_range_fraction > 0) {
-      for (const FrankModel::BlockLimits& bl : model->limits) {
-        if (bl.block != "body_pose" || static_cast<int>(bl.lower.size()) != block_size("body_pose")) continue;
-        for (std::size_t j = 1; j < bl.lower.size() / 3; ++j) {  // joint 0, the root: no pull
-          for (int a = 0; a < 3; ++a) {
-            const double range = bl.upper[3 * j + a] - bl.lower[3 * j + a];
-            const double sigma = range > 0 && range < 1e3 ? o.body_pose_range_fraction * range : o.body_pose_sigma_rad;
-            LinearPriorErrorFunction::Row row;
-            for (int k = 0; k < 3; ++k) row.emplace_back(static_cast<int>(3 * j) + k, bl.frames[9 * j + 3 * k + a] / sigma);
-            rows.push_back(std::move(row));
-          }
+    for (const auto& lim : limits) {
+      if (o.body_pose_range_fraction <= 0 || lim.first != "body_pose" ||
+          3 * static_cast<int>(lim.second.size()) != block_size("body_pose")) {
+        continue;
+      }
+      for (std::size_t j = 1; j < lim.second.size(); ++j) {  // joint 0, the root: no pull
+        const JointLimit& jl = lim.second[j];
+        for (int a = 0; a < 3; ++a) {
+          const double range = jl.upper[a] - jl.lower[a];
+          const double sigma = std::isfinite(range) && range < 1e3 ? std::max(o.body_pose_range_fraction * range, 1e-3)
+                                                                   : o.body_pose_sigma_rad;
+          LinearPriorErrorFunction::Row row;
+          for (int k = 0; k < 3; ++k) row.emplace_back(static_cast<int>(3 * j) + k, jl.frame(k, a) / sigma);
+          rows.push_back(std::move(row));
         }
       }
     }
@@ -150,21 +175,6 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     PosePriorSpec spec = PosePriorErrorFunction::uniform(size, 1.0 / o.hand_pose_sigma_rad, -1e9, 1e9, 0.0);
     spec.neutral = relaxed_hand(*model, hand, o.hand_rest_curl);
     terms.priors.push_back({std::string(hand) + "_prior", hand, std::make_shared<PosePriorErrorFunction>(size, spec)});
-  }
-  // Joint limits: the model's own (from its file) unless the caller gives others.
-  std::vector<std::pair<std::string, std::vector<JointLimit>>> limits = o.limits;
-  if (limits.empty()) {
-    for (const FrankModel::BlockLimits& bl : model->limits) {
-      std::vector<JointLimit> joints(bl.lower.size() / 3);
-      for (std::size_t j = 0; j < joints.size(); ++j) {
-        for (int r = 0; r < 3; ++r) {
-          for (int c = 0; c < 3; ++c) joints[j].frame(r, c) = bl.frames[9 * j + 3 * r + c];
-          joints[j].lower[r] = bl.lower[3 * j + r];
-          joints[j].upper[r] = bl.upper[3 * j + r];
-        }
-      }
-      limits.emplace_back(bl.block, std::move(joints));
-    }
   }
   for (const auto& lim : limits) {
     terms.priors.push_back({lim.first + "_limits", lim.first,

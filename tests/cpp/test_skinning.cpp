@@ -207,6 +207,14 @@ TC_TEST(identity_rest_rows_give_identical_vertices_and_jacobians) {
   tc::skin_vertices_with_jacobian_into(m, state, p, tc::VertexSelection::of(ids), direct.data(), jd.data());
   TC_CHECK(std::memcmp(direct.data(), cached.data(), sizeof(double) * direct.size()) == 0);
   TC_CHECK(std::memcmp(jd.data(), jc.data(), sizeof(double) * jd.size()) == 0);
+  // The rows are what is skinned: moved rows move the posed vertices.
+  for (std::int32_t v : ids) rest[3 * v] += 0.01;
+  tc::skin_vertices_into(m, state, p, tc::VertexSelection::of(ids), cached.data(), 1, rest.data());
+  for (std::size_t i = 0; i < n; ++i) {
+    double d2 = 0;
+    for (int c = 0; c < 3; ++c) d2 += (cached[3 * i + c] - direct[3 * i + c]) * (cached[3 * i + c] - direct[3 * i + c]);
+    TC_CHECK(d2 > 1e-6);  // a rigidly skinned 1 cm shift stays ~1 cm
+  }
 }
 
 TC_TEST(jacobian_columns_fill_only_what_is_asked) {
@@ -220,11 +228,11 @@ TC_TEST(jacobian_columns_fill_only_what_is_asked) {
   std::vector<double> v(rows), full(rows * np), part(rows * np, 7.0);
   tc::skin_vertices_with_jacobian_into(m, state, p, tc::VertexSelection::of(ids), v.data(), full.data());
   tc::skin_vertices_with_jacobian_into(m, state, p, tc::VertexSelection::of(ids), v.data(), part.data(), 1,
-                                       tc::JacobianColumns{2, false});
+                                       tc::JacobianColumns{4, false});  // 4: the 4-wide loop, then column 4 skipped
   const int id0 = m.identity_offset(), ex0 = m.expression_offset();
   for (std::size_t r = 0; r < rows; ++r) {
     for (int c = 0; c < np; ++c) {
-      const bool skipped = (c >= id0 + 2 && c < ex0) || (c >= ex0 && c < ex0 + m.num_expressions());
+      const bool skipped = (c >= id0 + 4 && c < ex0) || (c >= ex0 && c < ex0 + m.num_expressions());
       if (skipped) {
         TC_CHECK(part[r * np + c] == 7.0);  // untouched
       } else {

@@ -199,22 +199,54 @@ def test_body_is_placed_from_the_other_keypoints_when_the_torso_is_hidden(frank,
 def test_body_pose_prior_spreads_with_each_joints_range(frank, ctx):
     """The body pose prior lets each axis of a joint (joint-limit frame) spread by a fraction of
     its range of motion, the root exempt; fraction 0 is the uniform pull. Checked against the
-    prior's cost recomputed here at the fitted parameters."""
+    prior's cost recomputed here at the fitted parameters, with the model's limits and with
+    limits in rotated frames (the model's are axis-aligned), which the limit terms use too."""
+    from scipy.spatial.transform import Rotation
+    from dataclasses import asdict
+    from totalcapture.fitting.model_keypoints import keypoint_regressors
     from totalcapture.synthetic.frames import make_frame
     f = make_frame(frank, 1, ["body25"], missing=0.1, ctx=ctx)
+    kp = f.keypoints["body25"]
+    indptr, ids, w = keypoint_regressors(frank)["body25"]
+    sets = [{"name": "body25", "group": "body", "indptr": indptr, "ids": ids, "weights": w,
+             "targets": np.nan_to_num(kp[:, :3]), "confidences": np.where(np.isnan(kp[:, 3]), 0.0, kp[:, 3]),
+             "torso": frank.keypoint_info["body25"]["torso"]}]
     frames, lo, hi = frank.limits["body_pose"]
-    for fraction in (0.35, 0.0):
-        o = FitOptions(body_pose_range_fraction=fraction)
-        r = fit_frame(frank, {"body25": f.keypoints["body25"]}, o)
-        theta = r.params[frank.block("body_pose")].reshape(-1, 3)[1:]
+    rotated = np.einsum("jab,jbc->jac", frames, Rotation.random(len(lo), random_state=3).as_matrix())
+    core = frank._core_model if getattr(frank, "_core_model", None) else None
+    if core is None:
+        from totalcapture import _core
+        core = _core.FrankModel.load(str(frank.metadata["path"]))
+    for fraction, limit_frames in ((0.35, frames), (0.35, rotated), (0.0, frames)):
+        o = asdict(FitOptions(body_pose_range_fraction=fraction))
+        o.pop("icp")
+        o["limits"] = [("body_pose", limit_frames, lo, hi)]
+        r = core.fit(sets, frank.zero_params(), o)
+        theta = np.asarray(r["params"])[frank.block("body_pose")].reshape(-1, 3)[1:]
         if fraction > 0:
-            u = np.einsum("jab,ja->jb", frames[1:], theta)          # each axis of the limit frame
+            u = np.einsum("jab,ja->jb", limit_frames[1:], theta)   # each axis of the limit frame
             expected = 0.5 * np.sum((u / (fraction * (hi[1:] - lo[1:]))) ** 2)
         else:
-            expected = 0.5 * np.sum((theta / o.body_pose_sigma_rad) ** 2)
-        assert r.term_costs["body_pose_prior"] == pytest.approx(expected, rel=1e-9)
-    with pytest.raises(ValueError, match="body_pose_range_fraction"):
-        fit_frame(frank, {"body25": f.keypoints["body25"]}, FitOptions(body_pose_range_fraction=-1.0))
+            expected = 0.5 * np.sum((theta / o["body_pose_sigma_rad"]) ** 2)
+        assert r["term_costs"]["body_pose_prior"] == pytest.approx(expected, rel=1e-9)
+    for bad in (dict(body_pose_range_fraction=-1.0), dict(body_pose_sigma_rad=0.0), dict(pose_iterations=-1)):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            fit_frame(frank, {"body25": kp}, FitOptions(**bad))
+
+
+def test_poses_stage_runs_cold_only(frank, ctx):
+    """Cold fits refine every pose with the identities held before the final stage; a warm
+    start (identities already known) and pose_iterations=0 go without it."""
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 2, ALL, missing=0.1, ctx=ctx)
+    kp = {c: f.keypoints[c] for c in ALL}
+    cold = fit_frame(frank, kp)
+    names = [s["name"] for s in cold.stages]
+    assert names == ["rigid", "body", "poses", "all"] and cold.iterations["poses"] > 0
+    warm = fit_frame(frank, kp, FitOptions(warm_start=True), initial=cold.params)
+    assert warm.iterations["poses"] == 0 and "skipped" in next(s for s in warm.stages if s["name"] == "poses")["termination"]
+    without = fit_frame(frank, kp, FitOptions(pose_iterations=0))
+    assert [s["name"] for s in without.stages] == ["rigid", "body", "all"]
 
 
 def test_python_defaults_are_the_cpp_defaults():

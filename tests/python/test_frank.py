@@ -39,11 +39,15 @@ def test_cpp_and_numpy_forward_agree(frank_pair):
 def test_forward_keeps_the_identity_blend_only_for_the_same_identity(frank_pair):
     # The C++ model keeps each part's identity-shaped rest vertices while the identity stays the
     # same (tracking): subsets, other identities in between and new poses must not leak through.
-    py, cpp, _ = frank_pair
+    from totalcapture import _core
+    py, cpp, path = frank_pair
     rng = np.random.default_rng(8)
     a, b = rng.normal(scale=0.3, size=(2, py.num_params))
     ids = rng.choice(cpp.num_unified, 300).astype(np.int32)
-    first = cpp.forward(a, ids)                      # part of the mesh at identity a
+    first = cpp.forward(a, ids)                      # part of the mesh at identity a...
+    np.testing.assert_allclose(cpp.forward(a), py.forward(a, reference=True), atol=1e-9, rtol=0)  # ...then all
+    other = _core.FrankModel.load(str(path))         # another instance: its own cache entries
+    np.testing.assert_allclose(other.forward(a), py.forward(a, reference=True), atol=1e-9, rtol=0)
     cpp.forward(b)                                   # all of it at identity b
     posed = a.copy()
     for name in ("body_pose", "left_hand_pose", "expression"):
