@@ -43,6 +43,10 @@ T get_or(const py::dict& d, const char* key, T fallback) {
   return d.contains(key) ? d[key].cast<T>() : fallback;
 }
 
+const char* loss_name(RobustLoss loss) {
+  return loss == RobustLoss::kNone ? "none" : loss == RobustLoss::kHuber ? "huber" : "cauchy";
+}
+
 RobustLoss loss_of(const std::string& name) {
   if (name == "none") return RobustLoss::kNone;
   if (name == "huber") return RobustLoss::kHuber;
@@ -172,7 +176,7 @@ py::dict fit_option_defaults() {
   d["body_sigma_m"] = o.body_sigma_m;
   d["hand_sigma_m"] = o.hand_sigma_m;
   d["face_sigma_m"] = o.face_sigma_m;
-  d["loss"] = o.loss == RobustLoss::kNone ? "none" : o.loss == RobustLoss::kHuber ? "huber" : "cauchy";
+  d["loss"] = loss_name(o.loss);
   d["loss_scale_sigmas"] = o.loss_scale_sigmas;
   d["seam_sigma_m"] = o.seam_sigma_m;
   d["body_pose_sigma_rad"] = o.body_pose_sigma_rad;
@@ -227,7 +231,7 @@ py::dict icp_option_defaults() {
   d["reverse_points"] = o.reverse_points;
   d["reverse_voxel_m"] = o.reverse_voxel_m;
   d["sigma_m"] = o.sigma_m;
-  d["loss"] = o.loss == RobustLoss::kNone ? "none" : o.loss == RobustLoss::kHuber ? "huber" : "cauchy";
+  d["loss"] = loss_name(o.loss);
   d["loss_scale_sigmas"] = o.loss_scale_sigmas;
   d["body_only"] = o.body_only;
   d["hold_hands"] = o.hold_hands;
