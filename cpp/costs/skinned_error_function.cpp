@@ -18,6 +18,7 @@ struct Scratch {
   std::vector<double> positions;
   std::vector<double> model_jacobian;
   std::vector<double> values;
+  std::vector<double> row;  // one residual row's Jacobian over the compact columns
   std::vector<int> wanted_blocks;
   std::vector<int> columns;
   std::vector<std::vector<std::pair<int, int>>> all_ranges;
@@ -167,25 +168,29 @@ bool SkinnedErrorFunction::evaluate_ranges(double const* const* parameters, doub
     error(s.positions.data(), residuals, with_jacobian ? s.values.data() : nullptr);
     if (!with_jacobian) return true;
 
-    // Chain rule, range by range: J_b[r, range] = sum_e value_e * dp[col_e, range].
+    // Chain rule, a row at a time over all compact columns (one long multiply-add per entry,
+    // not one per range: the ranges are often a few columns wide),
+    //   row[c] = sum_e value_e * dp[col_e, c],
+    // then copied out range by range: J_b[r, range] = row[offset of the range ..].
     const int rows = pattern_.num_rows();
     const double* dp = s.model_jacobian.data();
-    int offset = 0;
-    for (int i : wanted) {
-      double* jb = jacobians[i];
-      const int size = blocks[active_blocks_[i]].size;
-      for (const auto& range : ranges[i]) {
-        const int width = range.second - range.first;
-        for (int r = 0; r < rows; ++r) {
-          double* dst = jb + static_cast<std::size_t>(r) * size + range.first;
-          std::fill(dst, dst + width, 0.0);
-          for (int e = pattern_.row_begin[r]; e < pattern_.row_begin[r + 1]; ++e) {
-            const double v = s.values[e];
-            if (v == 0.0) continue;
-            axpy(dst, dp + static_cast<std::size_t>(pattern_.columns[e]) * num_compact + offset, v, width);
-          }
+    std::vector<double>& row = s.row;
+    row.resize(num_compact);
+    for (int r = 0; r < rows; ++r) {
+      std::fill(row.begin(), row.end(), 0.0);
+      for (int e = pattern_.row_begin[r]; e < pattern_.row_begin[r + 1]; ++e) {
+        const double v = s.values[e];
+        if (v == 0.0) continue;
+        axpy(row.data(), dp + static_cast<std::size_t>(pattern_.columns[e]) * num_compact, v, num_compact);
+      }
+      int offset = 0;
+      for (int i : wanted) {
+        double* jb = jacobians[i] + static_cast<std::size_t>(r) * blocks[active_blocks_[i]].size;
+        for (const auto& range : ranges[i]) {
+          const int width = range.second - range.first;
+          std::copy(row.data() + offset, row.data() + offset + width, jb + range.first);
+          offset += width;
         }
-        offset += width;
       }
     }
     return true;
