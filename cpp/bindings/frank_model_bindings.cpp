@@ -43,10 +43,6 @@ T get_or(const py::dict& d, const char* key, T fallback) {
   return d.contains(key) ? d[key].cast<T>() : fallback;
 }
 
-const char* loss_name(RobustLoss loss) {
-  return loss == RobustLoss::kNone ? "none" : loss == RobustLoss::kHuber ? "huber" : "cauchy";
-}
-
 RobustLoss loss_of(const std::string& name) {
   if (name == "none") return RobustLoss::kNone;
   if (name == "huber") return RobustLoss::kHuber;
@@ -141,7 +137,7 @@ FrankFitOptions fit_options(const py::dict& d) {
     if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
     else if (ls == "sparse") o.linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
     else if (ls == "dense_schur") o.linear_solver = ceres::DENSE_SCHUR;
-    else throw py::value_error("options.linear_solver: expected dense or sparse, got \"" + ls + "\"");
+    else throw py::value_error("options.linear_solver: expected dense, sparse or dense_schur, got \"" + ls + "\"");
   }
   if (d.contains("limits")) {
     for (auto item : d["limits"].cast<py::list>()) {
@@ -176,7 +172,7 @@ py::dict fit_option_defaults() {
   d["body_sigma_m"] = o.body_sigma_m;
   d["hand_sigma_m"] = o.hand_sigma_m;
   d["face_sigma_m"] = o.face_sigma_m;
-  d["loss"] = loss_name(o.loss);
+  d["loss"] = robust_loss_name(o.loss);
   d["loss_scale_sigmas"] = o.loss_scale_sigmas;
   d["seam_sigma_m"] = o.seam_sigma_m;
   d["body_pose_sigma_rad"] = o.body_pose_sigma_rad;
@@ -201,9 +197,12 @@ py::dict fit_option_defaults() {
   d["warm_function_tolerance"] = o.warm_function_tolerance;
   d["closed_form_start"] = o.closed_form_start;
   d["num_threads"] = o.num_threads;
-  d["linear_solver"] = o.linear_solver == ceres::DENSE_NORMAL_CHOLESKY ? "dense"
-                       : o.linear_solver == ceres::DENSE_SCHUR          ? "dense_schur"
-                                                                        : "sparse";
+  switch (o.linear_solver) {
+    case ceres::DENSE_NORMAL_CHOLESKY: d["linear_solver"] = "dense"; break;
+    case ceres::SPARSE_NORMAL_CHOLESKY: d["linear_solver"] = "sparse"; break;
+    case ceres::DENSE_SCHUR: d["linear_solver"] = "dense_schur"; break;
+    default: throw std::logic_error("fit_option_defaults: a default linear solver that options.linear_solver cannot name");
+  }
   d["trust_region_radius"] = o.trust_region_radius;
   d["face_identity_components"] = o.face_identity_components;
   d["finger_coupling_sigma_rad"] = o.finger_coupling_sigma_rad;
@@ -231,7 +230,7 @@ py::dict icp_option_defaults() {
   d["reverse_points"] = o.reverse_points;
   d["reverse_voxel_m"] = o.reverse_voxel_m;
   d["sigma_m"] = o.sigma_m;
-  d["loss"] = loss_name(o.loss);
+  d["loss"] = robust_loss_name(o.loss);
   d["loss_scale_sigmas"] = o.loss_scale_sigmas;
   d["body_only"] = o.body_only;
   d["hold_hands"] = o.hold_hands;

@@ -258,8 +258,8 @@ def test_python_defaults_are_the_cpp_defaults():
     py = asdict(FitOptions())
     icp = py.pop("icp")                # its own options, passed separately
     assert set(py) == set(cpp)
-    assert {k: v for k, v in py.items() if v != cpp[k]} == {}
+    assert {k: v for k, v in py.items() if v != cpp[k] or type(v) is not type(cpp[k])} == {}
     cpp_icp = _core.FrankModel.icp_option_defaults()
     py_icp = FitOptions().icp.core_dict()
     assert set(py_icp) == set(cpp_icp) and set(icp) == set(cpp_icp)
-    assert {k: v for k, v in py_icp.items() if v != cpp_icp[k]} == {}
+    assert {k: v for k, v in py_icp.items() if v != cpp_icp[k] or type(v) is not type(cpp_icp[k])} == {}
