@@ -5,7 +5,8 @@
 Cold start: each frame fitted from the rest pose (all keypoints: BODY_25, both hands, face 70,
 noise 10/5/2 mm, 10% missing). Warm start: the next frame of a short sequence (the same person,
 pose moved by ~2 degrees per joint, 2 cm) fitted from the previous frame's result.
-Prints medians and the accuracy of the same runs, and where the time of the last stage goes
+Prints medians and the accuracy of the same runs (and, warm, how much the fitted expression
+jitters although the true one did not change), and where the time of the last stage goes
 (per LM iteration: Ceres' residual, Jacobian and linear-solver seconds) next to what a fit spends
 outside its stages (setup, the result's mesh).
 """
@@ -34,7 +35,7 @@ def main() -> None:
     model = FrankModel.load(build_models(progress=False)["frank"])
     ctx = AssetContext(open_assets())
     regs = keypoint_regressors(model)
-    cold, warm, mpjpe_cold, mpjpe_warm, iters = [], [], [], [], []
+    cold, warm, mpjpe_cold, mpjpe_warm, iters, jitter = [], [], [], [], [], []
     split = {"cold": [], "warm": []}   # per fit: (residual, jacobian, linear) per final-stage iteration, outside
 
     def account(kind, result, seconds):
@@ -70,10 +71,19 @@ def main() -> None:
         vv = model.forward(r2.params)
         mpjpe_warm.append(np.mean(np.concatenate([np.linalg.norm(regress(regs[c], vv) - regress(regs[c], v), axis=1)
                                                   for c in ALL])))
+        # Tracking quality: the true expression did not change, so any change of the fitted one
+        # is jitter; measured on the mesh (the previous fit with only its expression replaced).
+        e = model.block("expression")
+        moved = r.params.copy()
+        moved[e] = r2.params[e]
+        jitter.append((np.abs(r2.params[e] - r.params[e]).max(),
+                       np.linalg.norm(model.forward(moved) - model.forward(r.params), axis=1).max()))
     print(json.dumps({
         "frames": args.frames, "cold_median_ms": float(np.median(cold) * 1e3),
         "warm_median_ms": float(np.median(warm) * 1e3), "cold_iterations_median": float(np.median(iters)),
         "cold_mpjpe_mm": float(np.mean(mpjpe_cold) * 1e3), "warm_mpjpe_mm": float(np.mean(mpjpe_warm) * 1e3),
+        "warm_expression_jitter": {"max_coefficient_change": float(np.mean([a for a, _ in jitter])),
+                                   "max_face_vertex_change_mm": float(np.mean([b for _, b in jitter]) * 1e3)},
         **{f"{kind}_final_stage": dict(zip(
             ["residual_ms_per_iteration", "jacobian_ms_per_iteration", "linear_solver_ms_per_iteration",
              "iterations", "outside_stages_ms"],
