@@ -1,5 +1,7 @@
 // _core.FrankModel: the stitched model's forward and Jacobian for Python
 // (the fitter itself stays in C++; this serves tests, checks and tools).
+#include <algorithm>
+#include <initializer_list>
 #include <string>
 #include <vector>
 
@@ -78,60 +80,90 @@ FrankKeypointSet keypoint_set(const py::dict& d, int num_points) {
   return s;
 }
 
-FrankFitOptions fit_options(const py::dict& d) {
-  FrankFitOptions o;
-  static const char* known[] = {"body_sigma_m", "hand_sigma_m", "face_sigma_m", "loss", "loss_scale_sigmas",
-                                "seam_sigma_m", "body_pose_sigma_rad", "body_pose_range_fraction", "hand_pose_sigma_rad",
-                                "face_pose_sigma_rad", "limit_sigma_rad", "identity_sigma", "expression_sigma",
-                                "expression_bound_weight", "rigid_iterations", "body_iterations", "parts_iterations", "pose_iterations",
-                                "all_iterations", "function_tolerance", "warm_start", "num_threads", "limits",
-                                "linear_solver", "trust_region_radius", "face_identity_components", "finger_coupling_sigma_rad",
-                                "finger_coupling_ratio", "log_progress", "body_function_tolerance", "closed_form_start",
-                                "warm_start_hold_identity", "warm_trust_region_radius", "warm_function_tolerance",
-                                "nonmonotonic_steps", "split_keypoint_terms", "min_cost_change", "hand_rest_curl", "hand_hinge_range_fraction"};
+/// Every scalar fit option, by the name Python gives it, once: fit_options() reads them,
+/// fit_option_defaults() reports them (`O` is FrankFitOptions or const FrankFitOptions).
+template <typename O, typename F>
+void for_each_scalar_fit_option(O& o, F&& f) {
+  f("body_sigma_m", o.body_sigma_m);
+  f("hand_sigma_m", o.hand_sigma_m);
+  f("face_sigma_m", o.face_sigma_m);
+  f("loss_scale_sigmas", o.loss_scale_sigmas);
+  f("seam_sigma_m", o.seam_sigma_m);
+  f("body_pose_sigma_rad", o.body_pose_sigma_rad);
+  f("body_pose_range_fraction", o.body_pose_range_fraction);
+  f("hand_pose_sigma_rad", o.hand_pose_sigma_rad);
+  f("face_pose_sigma_rad", o.face_pose_sigma_rad);
+  f("limit_sigma_rad", o.limit_sigma_rad);
+  f("identity_sigma", o.identity_sigma);
+  f("expression_sigma", o.expression_sigma);
+  f("expression_bound_weight", o.expression_bound_weight);
+  f("rigid_iterations", o.rigid_iterations);
+  f("body_iterations", o.body_iterations);
+  f("parts_iterations", o.parts_iterations);
+  f("pose_iterations", o.pose_iterations);
+  f("all_iterations", o.all_iterations);
+  f("function_tolerance", o.function_tolerance);
+  f("body_function_tolerance", o.body_function_tolerance);
+  f("min_cost_change", o.min_cost_change);
+  f("warm_start", o.warm_start);
+  f("warm_start_hold_identity", o.warm_start_hold_identity);
+  f("warm_trust_region_radius", o.warm_trust_region_radius);
+  f("warm_function_tolerance", o.warm_function_tolerance);
+  f("closed_form_start", o.closed_form_start);
+  f("num_threads", o.num_threads);
+  f("trust_region_radius", o.trust_region_radius);
+  f("face_identity_components", o.face_identity_components);
+  f("finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);
+  f("finger_coupling_ratio", o.finger_coupling_ratio);
+  f("hand_rest_curl", o.hand_rest_curl);
+  f("hand_hinge_range_fraction", o.hand_hinge_range_fraction);
+  f("log_progress", o.log_progress);
+  f("nonmonotonic_steps", o.nonmonotonic_steps);
+  f("split_keypoint_terms", o.split_keypoint_terms);
+}
+
+/// The same for the ICP options (some live in nested structs).
+template <typename O, typename F>
+void for_each_scalar_icp_option(O& o, F&& f) {
+  f("searches", o.searches);
+  f("lm_iterations", o.lm_iterations);
+  f("start_distance_m", o.start_distance_m);
+  f("end_distance_m", o.end_distance_m);
+  f("max_normal_angle_deg", o.max_normal_angle_deg);
+  f("reject_boundary", o.reject_boundary);
+  f("max_model_points", o.max_model_points);
+  f("reverse_points", o.reverse_points);
+  f("reverse_voxel_m", o.reverse_voxel_m);
+  f("sigma_m", o.sigma_m);
+  f("loss_scale_sigmas", o.loss_scale_sigmas);
+  f("body_only", o.body_only);
+  f("hold_hands", o.hold_hands);
+  f("stop_parameter_change", o.stop_parameter_change);
+  f("normal_neighbours", o.normals.neighbours);
+  f("boundary_ratio", o.normals.boundary_ratio);
+  f("crop_margin_m", o.preparation.crop_margin_m);
+  f("plane_distance_m", o.preparation.plane_distance_m);
+  f("max_cloud_points", o.preparation.max_points);
+}
+
+/// Refuses keys of `d` that are neither scalar options (`visit`) nor one of `others`.
+template <typename Visit>
+void refuse_unknown(const py::dict& d, Visit visit, std::initializer_list<const char*> others, const char* what) {
+  std::vector<std::string> known(others.begin(), others.end());
+  visit([&](const char* name, const auto&) { known.emplace_back(name); });
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
-    bool ok = false;
-    for (const char* n : known) ok = ok || k == n;
-    if (!ok) throw py::value_error("options: unknown option \"" + k + "\"");
+    if (std::find(known.begin(), known.end(), k) == known.end()) {
+      throw py::value_error(std::string(what) + ": unknown option \"" + k + "\"");
+    }
   }
-  o.body_sigma_m = get_or(d, "body_sigma_m", o.body_sigma_m);
-  o.hand_sigma_m = get_or(d, "hand_sigma_m", o.hand_sigma_m);
-  o.face_sigma_m = get_or(d, "face_sigma_m", o.face_sigma_m);
+}
+
+FrankFitOptions fit_options(const py::dict& d) {
+  FrankFitOptions o;
+  refuse_unknown(d, [&](auto&& f) { for_each_scalar_fit_option(o, f); }, {"loss", "linear_solver", "limits"}, "options");
+  for_each_scalar_fit_option(o, [&](const char* name, auto& value) { value = get_or(d, name, value); });
   if (d.contains("loss")) o.loss = loss_of(d["loss"].cast<std::string>());
-  o.loss_scale_sigmas = get_or(d, "loss_scale_sigmas", o.loss_scale_sigmas);
-  o.seam_sigma_m = get_or(d, "seam_sigma_m", o.seam_sigma_m);
-  o.body_pose_sigma_rad = get_or(d, "body_pose_sigma_rad", o.body_pose_sigma_rad);
-  o.body_pose_range_fraction = get_or(d, "body_pose_range_fraction", o.body_pose_range_fraction);
-  o.hand_pose_sigma_rad = get_or(d, "hand_pose_sigma_rad", o.hand_pose_sigma_rad);
-  o.face_pose_sigma_rad = get_or(d, "face_pose_sigma_rad", o.face_pose_sigma_rad);
-  o.limit_sigma_rad = get_or(d, "limit_sigma_rad", o.limit_sigma_rad);
-  o.identity_sigma = get_or(d, "identity_sigma", o.identity_sigma);
-  o.expression_sigma = get_or(d, "expression_sigma", o.expression_sigma);
-  o.expression_bound_weight = get_or(d, "expression_bound_weight", o.expression_bound_weight);
-  o.rigid_iterations = get_or(d, "rigid_iterations", o.rigid_iterations);
-  o.body_iterations = get_or(d, "body_iterations", o.body_iterations);
-  o.all_iterations = get_or(d, "all_iterations", o.all_iterations);
-  o.parts_iterations = get_or(d, "parts_iterations", o.parts_iterations);
-  o.pose_iterations = get_or(d, "pose_iterations", o.pose_iterations);
-  o.function_tolerance = get_or(d, "function_tolerance", o.function_tolerance);
-  o.warm_start = get_or(d, "warm_start", o.warm_start);
-  o.closed_form_start = get_or(d, "closed_form_start", o.closed_form_start);
-  o.num_threads = get_or(d, "num_threads", o.num_threads);
-  o.face_identity_components = get_or(d, "face_identity_components", o.face_identity_components);
-  o.finger_coupling_sigma_rad = get_or(d, "finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);
-  o.finger_coupling_ratio = get_or(d, "finger_coupling_ratio", o.finger_coupling_ratio);
-  o.log_progress = get_or(d, "log_progress", o.log_progress);
-  o.nonmonotonic_steps = get_or(d, "nonmonotonic_steps", o.nonmonotonic_steps);
-  o.split_keypoint_terms = get_or(d, "split_keypoint_terms", o.split_keypoint_terms);
-  o.min_cost_change = get_or(d, "min_cost_change", o.min_cost_change);
-  o.hand_rest_curl = get_or(d, "hand_rest_curl", o.hand_rest_curl);
-  o.hand_hinge_range_fraction = get_or(d, "hand_hinge_range_fraction", o.hand_hinge_range_fraction);
-  o.body_function_tolerance = get_or(d, "body_function_tolerance", o.body_function_tolerance);
-  o.trust_region_radius = get_or(d, "trust_region_radius", o.trust_region_radius);
-  o.warm_start_hold_identity = get_or(d, "warm_start_hold_identity", o.warm_start_hold_identity);
-  o.warm_trust_region_radius = get_or(d, "warm_trust_region_radius", o.warm_trust_region_radius);
-  o.warm_function_tolerance = get_or(d, "warm_function_tolerance", o.warm_function_tolerance);
   if (d.contains("linear_solver")) {
     const std::string ls = d["linear_solver"].cast<std::string>();
     if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
@@ -169,49 +201,14 @@ FrankFitOptions fit_options(const py::dict& d) {
 py::dict fit_option_defaults() {
   const FrankFitOptions o;
   py::dict d;
-  d["body_sigma_m"] = o.body_sigma_m;
-  d["hand_sigma_m"] = o.hand_sigma_m;
-  d["face_sigma_m"] = o.face_sigma_m;
+  for_each_scalar_fit_option(o, [&](const char* name, const auto& value) { d[name] = value; });
   d["loss"] = robust_loss_name(o.loss);
-  d["loss_scale_sigmas"] = o.loss_scale_sigmas;
-  d["seam_sigma_m"] = o.seam_sigma_m;
-  d["body_pose_sigma_rad"] = o.body_pose_sigma_rad;
-  d["body_pose_range_fraction"] = o.body_pose_range_fraction;
-  d["hand_pose_sigma_rad"] = o.hand_pose_sigma_rad;
-  d["face_pose_sigma_rad"] = o.face_pose_sigma_rad;
-  d["limit_sigma_rad"] = o.limit_sigma_rad;
-  d["identity_sigma"] = o.identity_sigma;
-  d["expression_sigma"] = o.expression_sigma;
-  d["expression_bound_weight"] = o.expression_bound_weight;
-  d["rigid_iterations"] = o.rigid_iterations;
-  d["body_iterations"] = o.body_iterations;
-  d["parts_iterations"] = o.parts_iterations;
-  d["pose_iterations"] = o.pose_iterations;
-  d["all_iterations"] = o.all_iterations;
-  d["function_tolerance"] = o.function_tolerance;
-  d["body_function_tolerance"] = o.body_function_tolerance;
-  d["min_cost_change"] = o.min_cost_change;
-  d["warm_start"] = o.warm_start;
-  d["warm_start_hold_identity"] = o.warm_start_hold_identity;
-  d["warm_trust_region_radius"] = o.warm_trust_region_radius;
-  d["warm_function_tolerance"] = o.warm_function_tolerance;
-  d["closed_form_start"] = o.closed_form_start;
-  d["num_threads"] = o.num_threads;
   switch (o.linear_solver) {
     case ceres::DENSE_NORMAL_CHOLESKY: d["linear_solver"] = "dense"; break;
     case ceres::SPARSE_NORMAL_CHOLESKY: d["linear_solver"] = "sparse"; break;
     case ceres::DENSE_SCHUR: d["linear_solver"] = "dense_schur"; break;
     default: throw std::logic_error("fit_option_defaults: a default linear solver that options.linear_solver cannot name");
   }
-  d["trust_region_radius"] = o.trust_region_radius;
-  d["face_identity_components"] = o.face_identity_components;
-  d["finger_coupling_sigma_rad"] = o.finger_coupling_sigma_rad;
-  d["finger_coupling_ratio"] = o.finger_coupling_ratio;
-  d["hand_rest_curl"] = o.hand_rest_curl;
-  d["hand_hinge_range_fraction"] = o.hand_hinge_range_fraction;
-  d["log_progress"] = o.log_progress;
-  d["nonmonotonic_steps"] = o.nonmonotonic_steps;
-  d["split_keypoint_terms"] = o.split_keypoint_terms;
   return d;
 }
 
@@ -220,62 +217,16 @@ py::dict fit_option_defaults() {
 py::dict icp_option_defaults() {
   const IcpOptions o;
   py::dict d;
-  d["searches"] = o.searches;
-  d["lm_iterations"] = o.lm_iterations;
-  d["start_distance_m"] = o.start_distance_m;
-  d["end_distance_m"] = o.end_distance_m;
-  d["max_normal_angle_deg"] = o.max_normal_angle_deg;
-  d["reject_boundary"] = o.reject_boundary;
-  d["max_model_points"] = o.max_model_points;
-  d["reverse_points"] = o.reverse_points;
-  d["reverse_voxel_m"] = o.reverse_voxel_m;
-  d["sigma_m"] = o.sigma_m;
+  for_each_scalar_icp_option(o, [&](const char* name, const auto& value) { d[name] = value; });
   d["loss"] = robust_loss_name(o.loss);
-  d["loss_scale_sigmas"] = o.loss_scale_sigmas;
-  d["body_only"] = o.body_only;
-  d["hold_hands"] = o.hold_hands;
   d["part_weights"] = std::vector<double>(o.part_weights.begin(), o.part_weights.end());
-  d["stop_parameter_change"] = o.stop_parameter_change;
-  d["normal_neighbours"] = o.normals.neighbours;
-  d["boundary_ratio"] = o.normals.boundary_ratio;
-  d["crop_margin_m"] = o.preparation.crop_margin_m;
-  d["plane_distance_m"] = o.preparation.plane_distance_m;
-  d["max_cloud_points"] = o.preparation.max_points;
   return d;
 }
 
 IcpOptions icp_options(const py::dict& d) {
   IcpOptions o;
-  static const char* known[] = {"searches", "lm_iterations", "start_distance_m", "end_distance_m",
-                                "max_normal_angle_deg", "reject_boundary", "max_model_points", "sigma_m", "loss",
-                                "loss_scale_sigmas", "part_weights", "stop_parameter_change", "normal_neighbours",
-                                "boundary_ratio", "body_only", "crop_margin_m", "max_cloud_points", "reverse_points", "hold_hands",
-                                "reverse_voxel_m", "plane_distance_m"};
-  for (auto item : d) {
-    const std::string k = item.first.cast<std::string>();
-    bool ok = false;
-    for (const char* n : known) ok = ok || k == n;
-    if (!ok) throw py::value_error("icp options: unknown option \"" + k + "\"");
-  }
-  o.searches = get_or(d, "searches", o.searches);
-  o.lm_iterations = get_or(d, "lm_iterations", o.lm_iterations);
-  o.start_distance_m = get_or(d, "start_distance_m", o.start_distance_m);
-  o.end_distance_m = get_or(d, "end_distance_m", o.end_distance_m);
-  o.max_normal_angle_deg = get_or(d, "max_normal_angle_deg", o.max_normal_angle_deg);
-  o.reject_boundary = get_or(d, "reject_boundary", o.reject_boundary);
-  o.max_model_points = get_or(d, "max_model_points", o.max_model_points);
-  o.sigma_m = get_or(d, "sigma_m", o.sigma_m);
-  o.loss_scale_sigmas = get_or(d, "loss_scale_sigmas", o.loss_scale_sigmas);
-  o.stop_parameter_change = get_or(d, "stop_parameter_change", o.stop_parameter_change);
-  o.body_only = get_or(d, "body_only", o.body_only);
-  o.reverse_points = get_or(d, "reverse_points", o.reverse_points);
-  o.hold_hands = get_or(d, "hold_hands", o.hold_hands);
-  o.preparation.crop_margin_m = get_or(d, "crop_margin_m", o.preparation.crop_margin_m);
-  o.preparation.plane_distance_m = get_or(d, "plane_distance_m", o.preparation.plane_distance_m);
-  o.reverse_voxel_m = get_or(d, "reverse_voxel_m", o.reverse_voxel_m);
-  o.preparation.max_points = get_or(d, "max_cloud_points", o.preparation.max_points);
-  o.normals.neighbours = get_or(d, "normal_neighbours", o.normals.neighbours);
-  o.normals.boundary_ratio = get_or(d, "boundary_ratio", o.normals.boundary_ratio);
+  refuse_unknown(d, [&](auto&& f) { for_each_scalar_icp_option(o, f); }, {"loss", "part_weights"}, "icp options");
+  for_each_scalar_icp_option(o, [&](const char* name, auto& value) { value = get_or(d, name, value); });
   if (d.contains("loss")) o.loss = robust_loss_from_name(d["loss"].cast<std::string>());
   if (d.contains("part_weights")) {
     const auto w = d["part_weights"].cast<std::vector<double>>();

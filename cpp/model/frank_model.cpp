@@ -1,8 +1,7 @@
 #include "model/frank_model.h"
 
-#include <atomic>
-
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -321,25 +320,6 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     std::vector<double>& pos = scratch.pos;
     std::vector<double>& jac = scratch.jac;
     pos.resize(3 * n);
-    // Only the identity and expression columns asked for are skinned (a warm start holds
-    // the identities; the face frees 40 of its 150); the others are never read below.
-    const std::vector<int>& part_global = part_to_global_[p];
-    JacobianColumns wanted{0, false};
-    if (want_jac) {
-      auto asked = [&](int c) { return part_global[c] >= 0 && column[part_global[c]] >= 0; };
-      for (int k = 0; k < part.num_identity(); ++k) {
-        if (asked(part.identity_offset() + k)) wanted.identity = k + 1;
-      }
-      for (int e = 0; e < part.num_expressions() && !wanted.expression; ++e) wanted.expression = asked(part.expression_offset() + e);
-      jac.resize(3 * static_cast<std::size_t>(n) * pp_size);
-    }
-    const VertexSelection sel = VertexSelection::of(local[p]);
-    const double* rest = identity_rest(p, pp[p], local[p]);
-    if (want_jac) {
-      skin_vertices_with_jacobian_into(part, state, pp[p], sel, pos.data(), jac.data(), 1, wanted, rest);
-    } else {
-      skin_vertices_into(part, state, pp[p], sel, pos.data(), 1, rest);
-    }
     // Attachment frame of a part (the identity transform for the body).
     Eigen::Matrix3d ra = Eigen::Matrix3d::Identity(), rg = Eigen::Matrix3d::Identity();
     Eigen::Vector3d ca = Eigen::Vector3d::Zero(), root = Eigen::Vector3d::Zero(), delta = Eigen::Vector3d::Zero();
@@ -352,6 +332,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       root = state.rest_positions[0];
       delta = attachments[p].offset;
     }
+    const std::vector<int>& part_global = part_to_global_[p];
     // The asked-for columns this part's points reach, worked out once for all its points:
     // through the part's own parameters (with the shift of the part root for its identity), and
     // for a part, through the body joints above its attachment, the body identity and translation.
@@ -398,6 +379,22 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
           if (g >= 0 && column[g] >= 0) body_shape.push_back(Wanted{r, column[g], unit});
         }
       }
+    }
+    // Only the identity and expression columns asked for are skinned (a warm start holds
+    // the identities; the face frees 40 of its 150); the others are never read.
+    JacobianColumns wanted{0, false};
+    for (const Wanted& w : own) {
+      const int k = w.c - part.identity_offset(), e = w.c - part.expression_offset();
+      if (k >= 0 && k < part.num_identity()) wanted.identity = std::max(wanted.identity, k + 1);
+      if (e >= 0 && e < part.num_expressions()) wanted.expression = true;
+    }
+    if (want_jac) jac.resize(3 * static_cast<std::size_t>(n) * pp_size);
+    const VertexSelection sel = VertexSelection::of(local[p]);
+    const double* rest = identity_rest(p, pp[p], local[p]);
+    if (want_jac) {
+      skin_vertices_with_jacobian_into(part, state, pp[p], sel, pos.data(), jac.data(), 1, wanted, rest);
+    } else {
+      skin_vertices_into(part, state, pp[p], sel, pos.data(), 1, rest);
     }
     for (int i = 0; i < n; ++i) {
       const int s = local[p][i] + source_offset_[p];

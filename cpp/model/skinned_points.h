@@ -65,9 +65,8 @@ class SkinnedPoints {
   using ColumnMask = std::vector<std::uint64_t>;
   /// The column masks of `point_ids`: the Jacobian's entries that are zero at two generic
   /// parameter vectors are its structural zeros (joints outside a point's chain, blendshapes that
-  /// vanish there). Each point's mask is
-  /// computed once and kept (thread-safe), so per-frame costs can ask for it freely. The model
-  /// must not change afterwards.
+  /// vanish there). Each point's mask is computed once and kept (thread-safe), so per-frame costs
+  /// can ask for it freely. The model must not change afterwards.
   std::vector<const ColumnMask*> column_masks(const std::vector<std::int32_t>& point_ids) const;
 
  private:

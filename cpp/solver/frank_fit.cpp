@@ -50,6 +50,18 @@ void check_solver_options(const FrankFitOptions& o) {
   if (!(o.hand_rest_curl >= 0.0 && o.hand_rest_curl <= 1.0)) throw std::invalid_argument("options.hand_rest_curl: must be in [0, 1]");
 }
 
+/// A linear prior row on one axis of a joint of a pose block: (axis . theta_joint) / sigma.
+LinearPriorErrorFunction::Row axis_row(int joint, const Eigen::Vector3d& axis, double sigma) {
+  LinearPriorErrorFunction::Row row;
+  for (int k = 0; k < 3; ++k) row.emplace_back(3 * joint + k, axis[k] / sigma);
+  return row;
+}
+
+/// Axis `a` (column a of the joint-limit frame) of joint `j` of a block's limits in the model file.
+Eigen::Vector3d limit_axis(const FrankModel::BlockLimits& bl, std::size_t j, int a) {
+  return Eigen::Vector3d(bl.frames[9 * j + 0 + a], bl.frames[9 * j + 3 + a], bl.frames[9 * j + 6 + a]);
+}
+
 /// A relaxed hand: every joint of `block` flexed by `curl` of its range along the flexion axis
 /// (the first axis of the joint-limit frame in the model file), as angle-axis. Joints without
 /// finite flexion bounds, and models without limits, stay at 0.
@@ -131,9 +143,6 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   }
   // Priors: weak pulls to rest, soft joint limits, standard-normal identities, expressions in [0, 1].
   {
-    // The root's rotation is where the person faces: no pull on it.
-    PosePriorSpec spec = PosePriorErrorFunction::uniform(block_size("body_pose"), 1.0 / o.body_pose_sigma_rad, -1e9, 1e9, 0.0);
-    spec.pull_weight.head(3).setZero();
     // Each axis of a joint (in its joint-limit frame) spreads by a fraction of its range of
     // motion: the wide shoulder and hip swing more than the spine's or the neck's few tens of
     // degrees. Keypoints do not see how a bend splits along the spine, the neck and head, or a
@@ -153,13 +162,14 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
           const double range = jl.upper[a] - jl.lower[a];
           const double sigma = std::isfinite(range) && range < 1e3 ? std::max(o.body_pose_range_fraction * range, 1e-3)
                                                                    : o.body_pose_sigma_rad;
-          LinearPriorErrorFunction::Row row;
-          for (int k = 0; k < 3; ++k) row.emplace_back(static_cast<int>(3 * j) + k, jl.frame(k, a) / sigma);
-          rows.push_back(std::move(row));
+          rows.push_back(axis_row(static_cast<int>(j), jl.frame.col(a), sigma));
         }
       }
     }
     if (rows.empty()) {
+      // The root's rotation is where the person faces: no pull on it.
+      PosePriorSpec spec = PosePriorErrorFunction::uniform(block_size("body_pose"), 1.0 / o.body_pose_sigma_rad, -1e9, 1e9, 0.0);
+      spec.pull_weight.head(3).setZero();
       terms.priors.push_back({"body_pose_prior", "body_pose", std::make_shared<PosePriorErrorFunction>(block_size("body_pose"), spec)});
     } else {
       terms.priors.push_back({"body_pose_prior", "body_pose",
@@ -216,9 +226,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
         for (int a = 1; a < 3; ++a) {
           const double sigma = o.hand_hinge_range_fraction * 0.5 * (bl.upper[3 * j + a] - bl.lower[3 * j + a]);
           if (!(sigma > 0) || !std::isfinite(sigma) || sigma > 1e3) continue;  // no finite off-axis range
-          LinearPriorErrorFunction::Row row;
-          for (int k = 0; k < 3; ++k) row.emplace_back(static_cast<int>(3 * j) + k, bl.frames[9 * j + 3 * k + a] / sigma);
-          rows.push_back(std::move(row));
+          rows.push_back(axis_row(static_cast<int>(j), limit_axis(bl, j, a), sigma));
         }
       }
       if (!rows.empty()) {
