@@ -24,22 +24,22 @@ void KeypointRegressor::validate(int num_points) const {
       point_ids.size() != weights.size()) {
     throw std::invalid_argument("regressor: inconsistent CSR arrays");
   }
+  // Messages are built only on failure: a fit validates its regressors every frame.
+  auto where = [](int k) { return "regressor: row " + std::to_string(k) + ": "; };
   for (int k = 0; k < num_keypoints(); ++k) {
-    std::ostringstream where;
-    where << "regressor: row " << k << ": ";
-    if (row_begin[k + 1] <= row_begin[k]) throw std::invalid_argument(where.str() + "empty");
+    if (row_begin[k + 1] <= row_begin[k]) throw std::invalid_argument(where(k) + "empty");
     double sum = 0.0;
     for (int e = row_begin[k]; e < row_begin[k + 1]; ++e) {
       if (point_ids[e] < 0 || point_ids[e] >= num_points) {
-        throw std::invalid_argument(where.str() + "point id " + std::to_string(point_ids[e]) +
+        throw std::invalid_argument(where(k) + "point id " + std::to_string(point_ids[e]) +
                                     " outside [0, " + std::to_string(num_points) + ")");
       }
-      if (!std::isfinite(weights[e])) throw std::invalid_argument(where.str() + "non-finite weight");
+      if (!std::isfinite(weights[e])) throw std::invalid_argument(where(k) + "non-finite weight");
       sum += weights[e];
     }
     if (std::abs(sum - 1.0) > 1e-6) {
       std::ostringstream msg;
-      msg << where.str() << "weights sum to " << sum << ", not 1";
+      msg << where(k) << "weights sum to " << sum << ", not 1";
       throw std::invalid_argument(msg.str());
     }
   }

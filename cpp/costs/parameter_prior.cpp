@@ -12,14 +12,14 @@ ParameterPriorErrorFunction::ParameterPriorErrorFunction(std::vector<ComponentPr
   if (components_.empty()) throw std::invalid_argument("prior: no components");
   for (std::size_t i = 0; i < components_.size(); ++i) {
     const ComponentPrior& c = components_[i];
-    const std::string where = "prior: component " + std::to_string(i) + ": ";
-    if (!std::isfinite(c.target)) throw std::invalid_argument(where + "non-finite target");
+    auto where = [i] { return "prior: component " + std::to_string(i) + ": "; };  // only on failure
+    if (!std::isfinite(c.target)) throw std::invalid_argument(where() + "non-finite target");
     if (!(c.pull_weight >= 0.0) || !std::isfinite(c.pull_weight) || !(c.limit_weight >= 0.0) ||
         !std::isfinite(c.limit_weight)) {
-      throw std::invalid_argument(where + "weights must be finite and >= 0");
+      throw std::invalid_argument(where() + "weights must be finite and >= 0");
     }
     if (std::isnan(c.lower) || std::isnan(c.upper) || c.lower > c.upper) {
-      throw std::invalid_argument(where + "needs lower <= upper");
+      throw std::invalid_argument(where() + "needs lower <= upper");
     }
   }
   const int n = size();

@@ -17,10 +17,10 @@ PointToPlaneErrorFunction::PointToPlaneErrorFunction(std::shared_ptr<const Skinn
   std::vector<std::int32_t> points;
   for (std::size_t i = 0; i < pairs_.size(); ++i) {
     const PlanePair& p = pairs_[i];
-    const std::string where = "pairs[" + std::to_string(i) + "]";
-    if (!p.target.allFinite() || !p.normal.allFinite()) throw std::invalid_argument(where + ": non-finite target or normal");
-    if (std::abs(p.normal.norm() - 1.0) > 1e-6) throw std::invalid_argument(where + ": normal is not unit length");
-    if (!(p.weight >= 0.0) || !std::isfinite(p.weight)) throw std::invalid_argument(where + ": weight must be finite and >= 0");
+    auto where = [i] { return "pairs[" + std::to_string(i) + "]"; };  // built only on failure
+    if (!p.target.allFinite() || !p.normal.allFinite()) throw std::invalid_argument(where() + ": non-finite target or normal");
+    if (std::abs(p.normal.norm() - 1.0) > 1e-6) throw std::invalid_argument(where() + ": normal is not unit length");
+    if (!(p.weight >= 0.0) || !std::isfinite(p.weight)) throw std::invalid_argument(where() + ": weight must be finite and >= 0");
     points.push_back(p.point);
   }
   std::sort(points.begin(), points.end());
