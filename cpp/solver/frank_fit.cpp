@@ -7,6 +7,7 @@
 #include "costs/expression_prior_error_function.h"
 #include "costs/identity_prior_error_function.h"
 #include "costs/linear_prior_error_function.h"
+#include "costs/parameter_prior.h"
 #include "solver/closed_form_start.h"
 #include "costs/pose_prior_error_function.h"
 
@@ -45,6 +46,8 @@ void check_solver_options(const FrankFitOptions& o) {
   non_negative(o.body_function_tolerance, "body_function_tolerance");
   non_negative(o.warm_function_tolerance, "warm_function_tolerance");
   non_negative(o.min_cost_change, "min_cost_change");
+  non_negative(o.temporal_pose_sigma_rad, "temporal_pose_sigma_rad");
+  non_negative(o.temporal_expression_sigma, "temporal_expression_sigma");
   non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
   non_negative(o.body_pose_range_fraction, "body_pose_range_fraction");
   if (!(o.hand_rest_curl >= 0.0 && o.hand_rest_curl <= 1.0)) throw std::invalid_argument("options.hand_rest_curl: must be in [0, 1]");
@@ -348,6 +351,27 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   return problem;
 }
 
+/// Tracking (METHOD.md 5): a warm start also pulls every joint angle (the root's too), and every
+/// expression, to the previous frame's value. The data decide where they can see; where they
+/// cannot (how a bend splits along the spine, which of two similar expression units moved), the
+/// fit stays where it was instead of drifting with the noise.
+namespace {
+void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previous, const FrankFitOptions& o,
+                         FrameTerms* terms) {
+  for (const ParameterBlock& b : model.blocks()) {
+    const bool pose = b.name.size() > 5 && b.name.compare(b.name.size() - 5, 5, "_pose") == 0;
+    const double sigma = pose ? o.temporal_pose_sigma_rad : b.name == "expression" ? o.temporal_expression_sigma : 0.0;
+    if (!(sigma > 0.0)) continue;
+    std::vector<ComponentPrior> components(static_cast<std::size_t>(b.size));
+    for (int i = 0; i < b.size; ++i) {
+      components[i].target = previous[b.offset + i];
+      components[i].pull_weight = 1.0 / sigma;
+    }
+    terms->priors.push_back({"temporal_" + b.name, b.name, std::make_shared<ParameterPriorErrorFunction>(components)});
+  }
+}
+}  // namespace
+
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                       const Eigen::VectorXd& initial, const FrankFitOptions& o) {
   const FrankProblem problem = build_frank_problem(model, sets, o);
@@ -366,8 +390,10 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
     }
   }
   if (!o.warm_start && o.closed_form_start) closed_form_start(*model, sets, &start);
+  FrameTerms terms = problem.terms;
+  if (o.warm_start) add_temporal_priors(*model, initial, o, &terms);
   FrameSolver solver(model);
-  return solver.solve(problem.terms, start, problem.solver);
+  return solver.solve(terms, start, problem.solver);
 }
 
 }  // namespace tc

@@ -61,6 +61,11 @@ struct FrankFitOptions {
   double warm_trust_region_radius = 0.3;   // LM's first trust region in a warm start (1e4 wasted 5 rejected steps)
   double warm_function_tolerance = 3e-3;   // warm start: relative cost change to stop at (1e-4 crept on for 15 more
                                            // iterations along the spine/hip valley for 0.02 mm)
+  // Warm start: each joint angle (not the root's) and expression is also pulled to the previous
+  // frame's value with this spread (0: off). Keypoints cannot see how a bend splits along the
+  // spine; without the pull LM crawled along that valley and the expressions flickered.
+  double temporal_pose_sigma_rad = 0.1;
+  double temporal_expression_sigma = 0.2;
   bool closed_form_start = true;  // limbs and fingers from the keypoints' bone directions (cold start)
   int num_threads = 1;
   bool log_progress = false;  // Ceres prints each iteration (for diagnosis)

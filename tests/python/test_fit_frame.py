@@ -24,6 +24,24 @@ def _errors(frank, frame, result, conventions):
     return kp.mean(), vert
 
 
+def _next_frame(frank, frame, seed):
+    """The next frame of a sequence: every joint moved ~2 degrees, 2 cm; fresh noise."""
+    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    rng = np.random.default_rng(seed)
+    x = frame.params.copy()
+    for b in frank.blocks:
+        if b["name"].endswith("pose"):
+            x[frank.block(b["name"])] += rng.normal(scale=np.radians(2), size=b["size"])
+    x[frank.block("translation")] += [0.02, 0.0, 0.0]
+    regs = keypoint_regressors(frank)
+    v = frank.forward(x)
+    clean = {c: regress(regs[c], v) for c in ALL}
+    kp = {c: np.concatenate([clean[c] + rng.normal(scale={"body25": 0.01, "face70": 0.002}.get(c, 0.005),
+                                                     size=clean[c].shape), np.ones((len(clean[c]), 1))], axis=1)
+          for c in ALL}
+    return kp, clean
+
+
 def test_noiseless_all_keypoints(frank, ctx):
     from totalcapture.synthetic.frames import make_frame
     errs = []
@@ -39,22 +57,10 @@ def test_noiseless_all_keypoints(frank, ctx):
 def test_warm_start_tracks_the_next_frame_with_the_identity_held(frank, ctx):
     """A warm start (tracking, METHOD.md 5) keeps the previous frame's identities and
     reaches the moved pose in fewer iterations than a cold fit; with the hold off they move."""
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
     from totalcapture.synthetic.frames import make_frame
     f = make_frame(frank, 4, ALL, missing=0.1, ctx=ctx)
     cold = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
-    rng = np.random.default_rng(5)
-    x = f.params.copy()
-    for b in frank.blocks:
-        if b["name"].endswith("pose"):
-            x[frank.block(b["name"])] += rng.normal(scale=np.radians(2), size=b["size"])
-    x[frank.block("translation")] += [0.02, 0.0, 0.0]
-    regs = keypoint_regressors(frank)
-    v = frank.forward(x)
-    clean = {c: regress(regs[c], v) for c in ALL}
-    kp = {c: np.concatenate([clean[c] + rng.normal(scale={"body25": 0.01, "face70": 0.002}.get(c, 0.005),
-                                                     size=clean[c].shape), np.ones((len(clean[c]), 1))], axis=1)
-          for c in ALL}
+    kp, clean = _next_frame(frank, f, 5)
     warm = fit_frame(frank, kp, FitOptions(warm_start=True), initial=cold.params)
     assert set(warm.iterations) >= {"all"} and warm.iterations["rigid"] == 0 and warm.iterations["body"] == 0
     for name in ("body_identity", "face_identity", "hand_identity"):
@@ -247,6 +253,39 @@ def test_poses_stage_runs_cold_only(frank, ctx):
     assert warm.iterations["poses"] == 0 and "skipped" in next(s for s in warm.stages if s["name"] == "poses")["termination"]
     without = fit_frame(frank, kp, FitOptions(pose_iterations=0))
     assert [s["name"] for s in without.stages] == ["rigid", "body", "all"]
+
+
+def test_warm_start_pulls_poses_and_expressions_to_the_previous_frame(frank, ctx):
+    """Tracking's temporal smoothness (METHOD.md 5): a warm start pulls every joint angle and
+    expression to the previous frame's. The expressions, which 70 landmarks do not pin, then
+    stop flickering although the true expression did not change; cold fits have no such term."""
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 4, ALL, missing=0.1, ctx=ctx)
+    cold = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
+    assert not any(k.startswith("temporal_") for k in cold.term_costs)
+    kp, clean = _next_frame(frank, f, 5)
+    off = FitOptions(warm_start=True, temporal_pose_sigma_rad=0.0, temporal_expression_sigma=0.0)
+    on = FitOptions(warm_start=True, temporal_pose_sigma_rad=0.1, temporal_expression_sigma=0.2)
+    free, pulled = (fit_frame(frank, kp, o, initial=cold.params) for o in (off, on))
+    assert not any(k.startswith("temporal_") for k in free.term_costs)
+    assert {"temporal_body_pose", "temporal_left_hand_pose", "temporal_face_pose", "temporal_expression"} <= set(pulled.term_costs)
+    e = frank.block("expression")
+    jump_free = np.abs(free.params[e] - cold.params[e]).max()
+    jump_pulled = np.abs(pulled.params[e] - cold.params[e]).max()
+    assert jump_pulled < 0.6 * jump_free, (jump_free, jump_pulled)
+    err = {n: np.concatenate([np.linalg.norm(r.keypoints[c] - clean[c], axis=1) for c in ALL]).mean()
+           for n, r in (("free", free), ("pulled", pulled))}
+    # The data still decide what they see (the pull holds this frame's fit to the previous one,
+    # itself fitted with 10 % of its keypoints missing: 5.2 against 4.6 mm here, 4.2 against
+    # 4.4 mm on average over 12 such pairs).
+    assert err["pulled"] < 6.5e-3, err
+    # A pull far stiffer than any motion holds the start (the root's rotation too).
+    stiff = fit_frame(frank, kp, FitOptions(warm_start=True, temporal_pose_sigma_rad=1e-5, temporal_expression_sigma=1e-5),
+                      initial=cold.params)
+    for name in ("body_pose", "left_hand_pose", "face_pose", "expression"):
+        assert np.abs(stiff.block(frank, name) - cold.block(frank, name)).max() < 1e-3, name
+    with pytest.raises(ValueError, match="temporal_pose_sigma_rad"):
+        fit_frame(frank, kp, FitOptions(warm_start=True, temporal_pose_sigma_rad=-0.1), initial=cold.params)
 
 
 def test_python_defaults_are_the_cpp_defaults():
