@@ -49,7 +49,7 @@ struct FrankFitOptions {
       all_iterations = 60;
   double function_tolerance = 1e-3;        // final stage: relative cost change to stop at (1e-4: 20% more time, same accuracy)
   double body_function_tolerance = 1e-4;   // body stage
-  double min_cost_change = 0.3;            // every stage: also stop when a step gains less (cost = 1/2 sum (r/sigma)^2)
+  double min_cost_change = 1.0;            // every stage: also stop when a step gains less (cost = 1/2 sum (r/sigma)^2)
   double hand_rest_curl = 0.3;             // the hand pose prior pulls to this fraction of each joint's flexion range
   double hand_hinge_range_fraction = 0.5;  // finger hinges: off-axis spread, as a fraction of the off-axis half-range
   double trust_region_radius = 1e4;        // LM's first trust region in the parts and final stages

@@ -49,7 +49,7 @@ class FitOptions:
     all_iterations: int = 60
     function_tolerance: float = 1e-3      # final stage: stop at this relative cost change
     body_function_tolerance: float = 1e-4  # body stage
-    min_cost_change: float = 0.3           # every stage also stops at a step that gains less (cost = 1/2 sum (r/sigma)^2)
+    min_cost_change: float = 1.0           # every stage also stops at a step that gains less (cost = 1/2 sum (r/sigma)^2)
     trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
