@@ -90,6 +90,11 @@ struct SolverStage {
   /// LM's first trust region (Ceres' default is 1e4: far too trusting for a
   /// strongly non-linear pose problem, whose first steps then get rejected).
   double initial_trust_region_radius = 1e4;
+  /// This stage's linear solver, if not SolverOptions::linear_solver (small stages still go
+  /// dense). Frank's final cold stage frees the identities, whose dense columns make the
+  /// normal equations dense too: DENSE_SCHUR then beats the sparse Cholesky.
+  bool has_linear_solver = false;
+  ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
 };
 
 /// Closed-form cold start: Kabsch on the chosen keypoints of one keypoint

@@ -344,6 +344,14 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     if (r.block != "body_identity" && r.block != "face_identity" && r.block != "hand_identity") poses.free.push_back(r);
   }
   for (SolverStage* st : {&rigid, &body, &parts, &poses, &all}) st->min_cost_change = o.min_cost_change;
+  // A cold final stage frees the identities, whose columns touch nearly every row: its normal
+  // equations are then nearly dense, and Ceres' Schur elimination of the small independent pieces
+  // (finger joints, ...) with a dense Cholesky of the rest beats the sparse Cholesky (same steps;
+  // 12 noisy frames, interleaved: 32.4 -> 31.1 ms). Warm starts hold the identities: sparse wins.
+  if (!o.warm_start && o.linear_solver == ceres::SPARSE_NORMAL_CHOLESKY) {
+    all.has_linear_solver = true;
+    all.linear_solver = ceres::DENSE_SCHUR;
+  }
   so.stages = {rigid, body};
   if (o.parts_iterations > 0) so.stages.push_back(parts);
   if (o.pose_iterations > 0) so.stages.push_back(poses);

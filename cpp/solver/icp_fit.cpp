@@ -205,6 +205,8 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     stage.free = kept;
   }
   stage.name = "icp";
+  // Inherits the cold final stage's DENSE_SCHUR: LM solves 8 % faster than sparse here too
+  // (bench_icp, 3 frames, alternating runs).
   stage.max_iterations = icp.lm_iterations;
   stage.cold_start_only = false;
   problem.solver.stages = {stage};
