@@ -89,6 +89,7 @@ void for_each_scalar_fit_option(O& o, F&& f) {
   f("face_sigma_m", o.face_sigma_m);
   f("loss_scale_sigmas", o.loss_scale_sigmas);
   f("seam_sigma_m", o.seam_sigma_m);
+  f("seam_pair_step", o.seam_pair_step);
   f("body_pose_sigma_rad", o.body_pose_sigma_rad);
   f("body_pose_range_fraction", o.body_pose_range_fraction);
   f("hand_pose_sigma_rad", o.hand_pose_sigma_rad);

@@ -46,6 +46,7 @@ void check_solver_options(const FrankFitOptions& o) {
   non_negative(o.body_function_tolerance, "body_function_tolerance");
   non_negative(o.warm_function_tolerance, "warm_function_tolerance");
   non_negative(o.min_cost_change, "min_cost_change");
+  if (o.seam_pair_step < 1) throw std::invalid_argument("options.seam_pair_step: must be >= 1");
   non_negative(o.temporal_pose_sigma_rad, "temporal_pose_sigma_rad");
   non_negative(o.temporal_expression_sigma, "temporal_expression_sigma");
   non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
@@ -119,8 +120,13 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
       SeamTerm seam;
       seam.name = "seam_" + model->part_names[p];
       seam.weight = 1.0 / (o.seam_sigma_m * o.seam_sigma_m);
+      // Every seam_pair_step-th pair along the ring, weighted by the step so the seam keeps its
+      // stiffness: the gap varies smoothly along a ring (pairs are 6-10 mm apart), and each seam
+      // row is among the costliest of the problem (it depends on the body's chain and the part).
+      int n = 0;
       for (std::size_t i = 0; i < pairs.size(); ++i) {
-        if (model->seams[i].part == p) seam.pairs.push_back(SeamPair{pairs[i].first, pairs[i].second, 1.0});
+        if (model->seams[i].part != p || n++ % o.seam_pair_step != 0) continue;
+        seam.pairs.push_back(SeamPair{pairs[i].first, pairs[i].second, static_cast<double>(o.seam_pair_step)});
       }
       if (seam.pairs.empty()) continue;
       seam_terms.push_back(seam.name);
