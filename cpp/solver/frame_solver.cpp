@@ -267,6 +267,7 @@ void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& piec
       out.push_back(std::move(term));
       continue;
     }
+    const std::uint64_t group_id = SubBlockCost::next_row_group_id();
     for (auto& g : groups) {
       Term part{term.name, term.cost, term.blocks, g.second, nullptr, {}};
       std::vector<std::vector<BlockPiece>> shown(1);
@@ -275,7 +276,7 @@ void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& piec
         part.pieces.push_back(term.pieces[q]);
         shown[0].push_back(BlockPiece{pieces[term.pieces[q]].begin, pieces[term.pieces[q]].size});
       }
-      part.ceres_cost = std::make_unique<SubBlockCost>(term.cost.get(), std::move(shown), g.second);
+      part.ceres_cost = std::make_unique<SubBlockCost>(term.cost.get(), std::move(shown), g.second, group_id);
       out.push_back(std::move(part));
     }
   }

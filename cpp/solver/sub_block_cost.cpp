@@ -3,6 +3,7 @@
 #include "costs/skinned_error_function.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -22,6 +23,19 @@ struct Scratch {
 Scratch& thread_scratch() {
   thread_local Scratch scratch;
   return scratch;
+}
+
+/// The last full evaluation of a wrapped cost split into row groups, per thread.
+struct RowGroupMemo {
+  std::uint64_t id = 0;
+  std::vector<double> values;  // the wrapped blocks, concatenated
+  bool has_jacobian = false;
+  std::vector<double> residuals, jacobian;
+};
+
+RowGroupMemo& thread_memo() {
+  thread_local RowGroupMemo memo;
+  return memo;
 }
 
 }  // namespace
@@ -51,9 +65,15 @@ SubBlockCost::SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vec
   if (parameter_block_sizes().empty()) throw std::invalid_argument("pieces: the cost would have no parameters");
 }
 
+std::uint64_t SubBlockCost::next_row_group_id() {
+  static std::atomic<std::uint64_t> next{1};
+  return next.fetch_add(1);
+}
+
 SubBlockCost::SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces,
-                           std::vector<int> rows)
+                           std::vector<int> rows, std::uint64_t group_id)
     : SubBlockCost(cost, std::move(pieces)) {
+  group_id_ = group_id;
   for (std::size_t i = 0; i < rows.size(); ++i) {
     if (rows[i] < 0 || rows[i] >= cost_->num_residuals() || (i > 0 && rows[i] <= rows[i - 1])) {
       throw std::invalid_argument("rows: must be ascending, distinct and below the cost's " +
@@ -131,10 +151,36 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
     all_residuals = s.residuals.data();
   }
   double** wrapped_jacobians = any_jacobian ? s.jacobians.data() : nullptr;
-  const bool ok = skinned_ != nullptr && any_jacobian
-                      ? skinned_->evaluate_ranges(s.blocks.data(), all_residuals, wrapped_jacobians, s.ranges)
-                      : cost_->Evaluate(s.blocks.data(), all_residuals, wrapped_jacobians);
-  if (!ok) return false;
+  const double* jacobian_base = s.jacobian.data();  // the wrapped blocks' Jacobians, packed
+  if (group_id_ != 0 && skinned_ == nullptr) {
+    // One row group of a split prior: the whole prior is evaluated once per point and thread.
+    RowGroupMemo& m = thread_memo();
+    bool hit = m.id == group_id_ && (m.has_jacobian || !any_jacobian);
+    for (std::size_t i = 0, at = 0; i < sizes.size() && hit; at += sizes[i], ++i) {
+      hit = std::memcmp(m.values.data() + at, s.blocks[i], sizeof(double) * static_cast<std::size_t>(sizes[i])) == 0;
+    }
+    if (!hit) {
+      m.id = 0;
+      m.values.clear();
+      for (std::size_t i = 0; i < sizes.size(); ++i) m.values.insert(m.values.end(), s.blocks[i], s.blocks[i] + sizes[i]);
+      m.residuals.resize(rows);
+      m.has_jacobian = any_jacobian;
+      std::vector<double*> whole(sizes.size(), nullptr);
+      if (any_jacobian) {
+        m.jacobian.resize(static_cast<std::size_t>(rows) * packed_size_);
+        for (std::size_t i = 0; i < sizes.size(); ++i) whole[i] = m.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
+      }
+      if (!cost_->Evaluate(s.blocks.data(), m.residuals.data(), any_jacobian ? whole.data() : nullptr)) return false;
+      m.id = group_id_;
+    }
+    all_residuals = m.residuals.data();
+    jacobian_base = m.jacobian.data();
+  } else {
+    const bool ok = skinned_ != nullptr && any_jacobian
+                        ? skinned_->evaluate_ranges(s.blocks.data(), all_residuals, wrapped_jacobians, s.ranges)
+                        : cost_->Evaluate(s.blocks.data(), all_residuals, wrapped_jacobians);
+    if (!ok) return false;
+  }
   for (std::size_t r = 0; r < rows_.size(); ++r) residuals[r] = all_residuals[rows_[r]];
   if (!any_jacobian) return true;
   const std::size_t shown_rows = rows_.empty() ? static_cast<std::size_t>(rows) : rows_.size();
@@ -143,7 +189,7 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
     for (const BlockPiece& p : pieces_[i]) {
       double* dst = jacobians[k++];
       if (dst == nullptr) continue;
-      const double* src = s.jacobians[i];
+      const double* src = jacobian_base + static_cast<std::size_t>(rows) * block_start_[i];
       for (std::size_t r = 0; r < shown_rows; ++r) {
         const std::size_t from = rows_.empty() ? r : static_cast<std::size_t>(rows_[r]);
         std::memcpy(dst + r * p.size, src + from * sizes[i] + p.begin, sizeof(double) * static_cast<std::size_t>(p.size));

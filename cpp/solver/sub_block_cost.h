@@ -15,6 +15,7 @@
 
 #include <ceres/cost_function.h>
 
+#include <cstdint>
 #include <vector>
 
 namespace tc {
@@ -33,8 +34,13 @@ class SubBlockCost final : public ceres::CostFunction {
   /// ascending and disjoint (may be empty); Ceres' parameter blocks are all of
   /// them, block after block. The wrapped cost must outlive this one.
   SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces);
-  /// Only the wrapped cost's residuals `rows` (ascending, distinct), in that order.
-  SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces, std::vector<int> rows);
+  /// Only the wrapped cost's residuals `rows` (ascending, distinct), in that order. The row
+  /// groups of one wrapped cost share a `group_id` (unique, e.g. from next_row_group_id()): they
+  /// are evaluated one after another at the same point, so the first evaluates the wrapped cost
+  /// and the others reuse that (per thread; 0: no reuse).
+  SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces, std::vector<int> rows,
+               std::uint64_t group_id = 0);
+  static std::uint64_t next_row_group_id();
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
 
@@ -50,6 +56,7 @@ class SubBlockCost final : public ceres::CostFunction {
   const SkinnedErrorFunction* skinned_ = nullptr;  // cost_, when it is one
   std::vector<std::vector<BlockPiece>> pieces_;
   std::vector<int> rows_;  // empty: every row
+  std::uint64_t group_id_ = 0;
   std::vector<const double*> block_values_;  // empty: not set
   std::vector<int> block_start_;  // offset of each wrapped block in one packed vector
   int packed_size_ = 0;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "costs/identity_prior_error_function.h"
+#include "costs/parameter_prior.h"
 #include "costs/pose_prior_error_function.h"
 #include "model/lbs_skinned_points.h"
 #include "model/skinning.h"
@@ -374,4 +375,71 @@ TC_TEST(sub_block_cost_matches_the_whole_cost_on_its_pieces) {
   auto overlapping = pieces;
   overlapping[0] = {{0, 6}, {3, 3}};
   TC_CHECK_THROWS(tc::SubBlockCost(&cost, overlapping), std::invalid_argument, "ascending, disjoint");
+}
+
+/// A prior that counts its evaluations.
+class CountingPrior final : public ceres::CostFunction {
+ public:
+  explicit CountingPrior(std::vector<tc::ComponentPrior> c) : inner_(std::move(c)) {
+    set_num_residuals(inner_.num_residuals());
+    mutable_parameter_block_sizes()->push_back(inner_.size());
+  }
+  bool Evaluate(double const* const* p, double* r, double** j) const override {
+    ++calls;
+    return inner_.Evaluate(p, r, j);
+  }
+  const tc::ParameterPriorErrorFunction& inner() const { return inner_; }
+  mutable int calls = 0;
+
+ private:
+  tc::ParameterPriorErrorFunction inner_;
+};
+
+TC_TEST(row_groups_of_one_prior_share_its_evaluation_and_never_a_stale_one) {
+  // Two priors over the same 6-component block, each split into two row groups; the groups of a
+  // prior share an id and, as in the solver, see the solver's whole block (set_block_values).
+  // Whatever the order and points, each group must give its prior's own rows.
+  std::vector<tc::ComponentPrior> ca(6), cb(6);
+  for (int i = 0; i < 6; ++i) {
+    ca[i].target = 0.1 * i;
+    ca[i].pull_weight = 1.0 + i;
+    cb[i].target = -0.2 * i;  // a different prior: at the same point it must not reuse a's values
+    cb[i].pull_weight = 2.0;
+  }
+  const CountingPrior a(ca), b(cb);
+  const std::vector<std::vector<tc::BlockPiece>> first{{{0, 3}}}, second{{{3, 3}}};
+  const std::uint64_t ida = tc::SubBlockCost::next_row_group_id(), idb = tc::SubBlockCost::next_row_group_id();
+  TC_REQUIRE(ida != idb && ida != 0);
+  tc::SubBlockCost a0(&a, first, {0, 1, 2}, ida), a1(&a, second, {3, 4, 5}, ida);
+  tc::SubBlockCost b0(&b, first, {0, 1, 2}, idb), b1(&b, second, {3, 4, 5}, idb);
+  std::vector<double> current(6);  // the solver's parameter block
+  for (tc::SubBlockCost* g : {&a0, &a1, &b0, &b1}) g->set_block_values({current.data()});
+  const std::vector<double> x1{0.3, -0.1, 0.7, 0.2, 0.0, -0.4}, x2{1.0, 2.0, 3.0, 4.0, 5.0, 6.0};
+  auto check = [&current](const CountingPrior& whole, const tc::SubBlockCost& group, int first_row,
+                          const std::vector<double>& x, bool with_jacobian) {
+    current = x;
+    std::vector<double> r_whole(6), j_whole(36), r(3), j(9, 7.0);
+    const double* wp[] = {x.data()};
+    double* wj[] = {j_whole.data()};
+    TC_REQUIRE(whole.inner().Evaluate(wp, r_whole.data(), wj));
+    const double* gp[] = {current.data() + first_row};
+    double* gj[] = {j.data()};
+    TC_REQUIRE(group.Evaluate(gp, r.data(), with_jacobian ? gj : nullptr));
+    for (int k = 0; k < 3; ++k) {
+      TC_CHECK_NEAR(r[k], r_whole[first_row + k], 1e-15);
+      for (int c = 0; c < 3; ++c) {
+        TC_CHECK(j[3 * k + c] == (with_jacobian ? j_whole[6 * (first_row + k) + first_row + c] : 7.0));
+      }
+    }
+  };
+  check(a, a0, 0, x1, true);
+  check(a, a1, 3, x1, false);  // served from a0's evaluation
+  TC_CHECK(a.calls == 1);
+  check(b, b0, 0, x1, false);  // same point, other prior: its own evaluation
+  check(b, b1, 3, x1, true);   // b0's had no Jacobian: evaluated again
+  TC_CHECK(b.calls == 2);
+  check(a, a1, 3, x2, true);   // new point
+  check(a, a0, 0, x1, true);   // back to the old point: not the stale x2 values
+  check(a, a0, 0, x2, false);
+  TC_CHECK(a.calls == 4);
 }
