@@ -7,7 +7,7 @@ Jacobians); this module checks the input, names what is wrong, and packages the 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Mapping, Optional
 
 import numpy as np
@@ -140,8 +140,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
         sets.append({"name": name, "group": info["group"], "indptr": indptr, "ids": ids,
                      "weights": w, "targets": np.nan_to_num(a[:, :3], nan=0.0),
                      "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]), "torso": info["torso"]})
-    o = asdict(opts)
-    o.pop("icp")
+    o = {f.name: getattr(opts, f.name) for f in fields(opts) if f.name != "icp"}  # asdict deep-copies: 0.3 ms
     x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
     t0 = time.perf_counter()
     warnings: list[str] = []
