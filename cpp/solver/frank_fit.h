@@ -65,7 +65,7 @@ struct FrankFitOptions {
   // Warm start: each joint angle (not the root's) and expression is also pulled to the previous
   // frame's value with this spread (0: off). Keypoints cannot see how a bend splits along the
   // spine; without the pull LM crawled along that valley and the expressions flickered.
-  double temporal_pose_sigma_rad = 0.1;
+  double temporal_pose_sigma_rad = 0.2;
   double temporal_expression_sigma = 0.2;
   bool closed_form_start = true;  // limbs and fingers from the keypoints' bone directions (cold start)
   int num_threads = 1;
