@@ -34,7 +34,6 @@ def main() -> None:
     from totalcapture.model.builder.asset_context import AssetContext
     from totalcapture.model.builder.build import build_models
     from totalcapture.model.frank_model import FrankModel
-    from totalcapture.pointcloud.cloud import PointCloud
     from totalcapture.studio.capture import CaptureOptions, Studio
     from totalcapture.studio.ground_truth import make_person
     model = FrankModel.load(build_models(progress=False)["frank"])

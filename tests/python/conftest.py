@@ -1,7 +1,6 @@
 """Shared fixtures: a small random skinned model and (when the assets can be had) the real parts."""
 from __future__ import annotations
 
-import os
 
 import numpy as np
 import pytest

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from totalcapture import PartModel
-from totalcapture.model.rotation import rodrigues
 
 EXPECTED = {  # name: (vertices, joints, seam ring)
     "body": (13380, 22, 0), "face": (4706, 5, 42), "left_hand": (1609, 16, 20),

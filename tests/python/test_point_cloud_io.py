@@ -2,12 +2,10 @@
 from __future__ import annotations
 
 import struct
-import warnings
 
 import numpy as np
 import pytest
 
-from totalcapture.cameras.camera import Camera
 from totalcapture.io.lzf import LZFError, lzf_compress, lzf_decompress
 from totalcapture.io.point_cloud import PointCloudWarning, read_point_cloud, write_point_cloud
 from totalcapture.pointcloud import PointCloud, backproject_depth, merge_clouds

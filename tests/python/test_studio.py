@@ -14,9 +14,9 @@ from scipy.spatial import cKDTree
 from totalcapture.io.studio_file import read_studio, write_studio
 from totalcapture.pointcloud import backproject_depth
 from totalcapture.studio import (CaptureOptions, DepthNoise, DomeOptions, Label, SceneMesh, SceneOptions, Studio,
-                                 StudioRig, dome_rig, is_person, look_at)
+                                 dome_rig, is_person, look_at)
 from totalcapture.studio.render import CameraRays, RayCaster
-from totalcapture.studio.rig import intrinsics, scale_camera
+from totalcapture.studio.rig import intrinsics
 from totalcapture.studio.scene import static_scene
 from totalcapture.studio.sensor_noise import apply_depth_noise
 
