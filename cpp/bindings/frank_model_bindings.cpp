@@ -90,6 +90,7 @@ void for_each_scalar_fit_option(O& o, F&& f) {
   f("loss_scale_sigmas", o.loss_scale_sigmas);
   f("seam_sigma_m", o.seam_sigma_m);
   f("seam_pair_step", o.seam_pair_step);
+  f("final_dense_schur", o.final_dense_schur);
   f("body_pose_sigma_rad", o.body_pose_sigma_rad);
   f("body_pose_range_fraction", o.body_pose_range_fraction);
   f("hand_pose_sigma_rad", o.hand_pose_sigma_rad);

@@ -120,14 +120,15 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
       SeamTerm seam;
       seam.name = "seam_" + model->part_names[p];
       seam.weight = 1.0 / (o.seam_sigma_m * o.seam_sigma_m);
-      // Every seam_pair_step-th pair along the ring, weighted by the step so the seam keeps its
-      // stiffness: the gap varies smoothly along a ring (pairs are 6-10 mm apart), and each seam
+      // Every seam_pair_step-th pair along the ring, weighted (ring pairs / kept pairs) so the seam
+      // keeps its stiffness: the gap varies smoothly along a ring (pairs are 6-10 mm apart), and each seam
       // row is among the costliest of the problem (it depends on the body's chain and the part).
       int n = 0;
       for (std::size_t i = 0; i < pairs.size(); ++i) {
         if (model->seams[i].part != p || n++ % o.seam_pair_step != 0) continue;
-        seam.pairs.push_back(SeamPair{pairs[i].first, pairs[i].second, static_cast<double>(o.seam_pair_step)});
+        seam.pairs.push_back(SeamPair{pairs[i].first, pairs[i].second, 1.0});
       }
+      for (SeamPair& pair : seam.pairs) pair.weight = static_cast<double>(n) / static_cast<double>(seam.pairs.size());
       if (seam.pairs.empty()) continue;
       seam_terms.push_back(seam.name);
       terms.seams.push_back(std::move(seam));
@@ -354,7 +355,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   // equations are then nearly dense, and Ceres' Schur elimination of the small independent pieces
   // (finger joints, ...) with a dense Cholesky of the rest beats the sparse Cholesky (same steps;
   // 12 noisy frames, interleaved: 32.4 -> 31.1 ms). Warm starts hold the identities: sparse wins.
-  if (!o.warm_start && o.linear_solver == ceres::SPARSE_NORMAL_CHOLESKY) {
+  if (!o.warm_start && o.final_dense_schur && o.linear_solver == ceres::SPARSE_NORMAL_CHOLESKY) {
     all.has_linear_solver = true;
     all.linear_solver = ceres::DENSE_SCHUR;
   }
@@ -365,13 +366,12 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   return problem;
 }
 
-/// Tracking (METHOD.md 5): a warm start also pulls every joint angle (the root's too), and every
-/// expression, to the previous frame's value. The data decide where they can see; where they
-/// cannot (how a bend splits along the spine, which of two similar expression units moved), the
-/// fit stays where it was instead of drifting with the noise.
-namespace {
 void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previous, const FrankFitOptions& o,
                          FrameTerms* terms) {
+  if (previous.size() != model.num_params() || !previous.allFinite()) {
+    throw std::invalid_argument("initial: expected " + std::to_string(model.num_params()) +
+                                " finite parameters (the previous frame's) for a warm start");
+  }
   for (const ParameterBlock& b : model.blocks()) {
     const bool pose = b.name.size() > 5 && b.name.compare(b.name.size() - 5, 5, "_pose") == 0;
     const double sigma = pose ? o.temporal_pose_sigma_rad : b.name == "expression" ? o.temporal_expression_sigma : 0.0;
@@ -384,7 +384,6 @@ void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previou
     terms->priors.push_back({"temporal_" + b.name, b.name, std::make_shared<ParameterPriorErrorFunction>(components)});
   }
 }
-}  // namespace
 
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                       const Eigen::VectorXd& initial, const FrankFitOptions& o) {
@@ -393,6 +392,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
     throw std::invalid_argument("initial: expected " + std::to_string(model->num_params()) + " parameters, got " +
                                 std::to_string(initial.size()));
   }
+  if (!initial.allFinite()) throw std::invalid_argument("initial: non-finite parameter");
   Eigen::VectorXd start = initial;
   if (!o.warm_start) {
     // A hand no keypoint sees is held (it would only spend iterations): hold it relaxed, the

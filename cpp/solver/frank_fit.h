@@ -62,8 +62,8 @@ struct FrankFitOptions {
   double warm_trust_region_radius = 0.3;   // LM's first trust region in a warm start (1e4 wasted 5 rejected steps)
   double warm_function_tolerance = 3e-3;   // warm start: relative cost change to stop at (1e-4 crept on for 15 more
                                            // iterations along the spine/hip valley for 0.02 mm)
-  // Warm start: each joint angle (not the root's) and expression is also pulled to the previous
-  // frame's value with this spread (0: off). Keypoints cannot see how a bend splits along the
+  // Warm start: each joint angle (the root's too) and expression is also pulled to the previous
+  // frame's value with this spread (0: off; add_temporal_priors). Keypoints cannot see how a bend splits along the
   // spine; without the pull LM crawled along that valley and the expressions flickered.
   double temporal_pose_sigma_rad = 0.2;
   double temporal_expression_sigma = 0.2;
@@ -76,6 +76,9 @@ struct FrankFitOptions {
   bool split_keypoint_terms = true;  // SolverOptions::split_keypoint_terms
   // The problem is block sparse (hands, face and body blocks meet only through the body).
   ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
+  // With the sparse solver, the cold final stage (and ICP after it) solves with DENSE_SCHUR: the
+  // free identities make its normal equations nearly dense (false: linear_solver everywhere).
+  bool final_dense_schur = true;
   // Joint limits of each pose block (block name, one limit per joint).
   std::vector<std::pair<std::string, std::vector<JointLimit>>> limits;
 };
@@ -92,5 +95,13 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
 
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                       const Eigen::VectorXd& initial, const FrankFitOptions& options);
+
+/// Tracking's temporal smoothness (METHOD.md 5), added to every warm start: each *_pose block and
+/// the expressions are pulled to `previous` (the previous frame's parameters) with the spreads
+/// temporal_pose_sigma_rad / temporal_expression_sigma, as priors "temporal_<block>". The data
+/// decide where they can see; where they cannot (how a bend splits along the spine, which of two
+/// similar expression units moved) the fit stays where it was instead of drifting with the noise.
+void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previous, const FrankFitOptions& options,
+                         FrameTerms* terms);
 
 }  // namespace tc

@@ -211,6 +211,8 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   stage.cold_start_only = false;
   problem.solver.stages = {stage};
   problem.solver.rigid_init.enabled = false;
+  // Tracking with a cloud: the ICP stage keeps the warm start's pull to the previous frame.
+  if (options.warm_start) add_temporal_priors(*model, initial, options, &problem.terms);
   FrameSolver solver(model);
 
   Eigen::VectorXd params = result.params;

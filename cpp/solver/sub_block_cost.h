@@ -37,7 +37,9 @@ class SubBlockCost final : public ceres::CostFunction {
   /// Only the wrapped cost's residuals `rows` (ascending, distinct), in that order. The row
   /// groups of one wrapped cost share a `group_id` (unique, e.g. from next_row_group_id()): they
   /// are evaluated one after another at the same point, so the first evaluates the wrapped cost
-  /// and the others reuse that (per thread; 0: no reuse).
+  /// and the others reuse that (per thread; 0: no reuse). The wrapped cost must then be a pure
+  /// function of its parameters (the priors are). Where Ceres reorders residual blocks (Schur
+  /// solvers) or splits them over threads, fewer evaluations are shared; results stay the same.
   SubBlockCost(const ceres::CostFunction* cost, std::vector<std::vector<BlockPiece>> pieces, std::vector<int> rows,
                std::uint64_t group_id = 0);
   static std::uint64_t next_row_group_id();

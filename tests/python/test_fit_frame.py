@@ -288,6 +288,18 @@ def test_warm_start_pulls_poses_and_expressions_to_the_previous_frame(frank, ctx
         fit_frame(frank, kp, FitOptions(warm_start=True, temporal_pose_sigma_rad=-0.1), initial=cold.params)
 
 
+def test_final_stage_solver_choice_gives_the_same_fit(frank, ctx):
+    """The cold final stage's dense Schur solve takes the same steps as the sparse Cholesky
+    (final_dense_schur=False): the same fit up to rounding."""
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 3, ALL, missing=0.1, ctx=ctx)
+    kp = {c: f.keypoints[c] for c in ALL}
+    schur = fit_frame(frank, kp)
+    sparse = fit_frame(frank, kp, FitOptions(final_dense_schur=False))
+    assert schur.iterations == sparse.iterations
+    assert np.abs(schur.vertices - sparse.vertices).max() < 1e-5
+
+
 def test_python_defaults_are_the_cpp_defaults():
     """FitOptions passes every option to the core, and the `fit_frame` binary uses the C++
     defaults: they must be the same, or the two would fit the same frame file differently."""

@@ -60,6 +60,21 @@ def test_icp_pulls_the_surface_onto_the_data(frank, capture):
     assert any(k.startswith("icp_") for k in fit.term_costs)
 
 
+def test_a_warm_start_keeps_its_temporal_pull_through_icp(frank, capture):
+    """Tracking with a cloud: the ICP stage keeps the warm start's pull to the previous frame
+    (a pull far stiffer than any motion holds the poses there), a cold fit has none."""
+    person, cap, kp = capture
+    previous = fit_frame(frank, kp).params
+    stiff = FitOptions(warm_start=True, temporal_pose_sigma_rad=1e-5, temporal_expression_sigma=1e-5)
+    fit = fit_frame(frank, kp, stiff, initial=previous, cloud=cap.merged)
+    assert fit.icp is not None and fit.icp["applied"]
+    assert "temporal_body_pose" in fit.term_costs and "temporal_expression" in fit.term_costs
+    for name in ("body_pose", "face_pose", "expression"):
+        assert np.abs(fit.block(frank, name) - previous[frank.block(name)]).max() < 1e-3, name
+    cold = fit_frame(frank, kp, cloud=cap.merged)
+    assert not any(k.startswith("temporal_") for k in cold.term_costs)
+
+
 def test_floor_and_clutter_do_not_pull_the_fit(frank, capture):
     """The issue's check: with the floor and clutter points vs without them (the person's points and
     the sensor's flying pixels at the person's edges stay: they are the person's data)."""

@@ -64,7 +64,8 @@ class FitOptions:
     log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)
     nonmonotonic_steps: bool = False   # LM may accept uphill steps: faster, but it lost hard frames
     split_keypoint_terms: bool = True  # keypoints as residual blocks grouped by their parameters (faster, same fit)
-    linear_solver: str = "sparse"      # sparse (block-sparse normal equations; the cold final stage: dense Schur) or dense
+    linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
+    final_dense_schur: bool = True     # with "sparse": the cold final stage and ICP solve with dense Schur
     icp: IcpOptions = field(default_factory=IcpOptions)   # used when fit_frame gets a cloud
 
 

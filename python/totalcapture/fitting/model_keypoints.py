@@ -32,8 +32,9 @@ def torso_indices(convention: str) -> list[int]:
 
 def regress(regressor, vertices: np.ndarray) -> np.ndarray:
     indptr, ids, w = regressor
-    if len(ids) and np.all(np.diff(indptr) > 0):     # CSR rows are runs: sum each run (5x add.at's speed)
-        return np.add.reduceat(w[:, None] * vertices[ids], indptr[:-1], axis=0)
+    if len(ids) and indptr[0] == 0 and indptr[-1] == len(ids) and np.all(np.diff(indptr) > 0):
+        # CSR rows are runs: sum each run (5x add.at's speed)
+        return np.add.reduceat(w[:, None] * vertices[ids], indptr[:-1], axis=0).astype(np.float64, copy=False)
     rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
     out = np.zeros((len(indptr) - 1, 3))
     np.add.at(out, rows, w[:, None] * vertices[ids])

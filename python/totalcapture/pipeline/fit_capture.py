@@ -139,6 +139,11 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                 fitted[pf.person] = 0                # a cold start learns the identity afresh
             if warm and fitted.get(pf.person, 0) < opts.identity_frames:
                 fopts = replace(fopts, warm_start_hold_identity=False)   # still learning who this is
+            if warm and frame - prev[0] > 1:
+                # The temporal pull's spreads are per frame: a skipped frame allows twice the motion.
+                gap = frame - prev[0]
+                fopts = replace(fopts, temporal_pose_sigma_rad=fopts.temporal_pose_sigma_rad * gap,
+                                temporal_expression_sigma=fopts.temporal_expression_sigma * gap)
             t0 = time.perf_counter()
             if pf.triangulation:
                 # The 3D points themselves, as a frame file (`totalcapture fit --frame` takes it).
