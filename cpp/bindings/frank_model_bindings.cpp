@@ -45,11 +45,13 @@ T get_or(const py::dict& d, const char* key, T fallback) {
   return d.contains(key) ? d[key].cast<T>() : fallback;
 }
 
-RobustLoss loss_of(const std::string& name) {
-  if (name == "none") return RobustLoss::kNone;
-  if (name == "huber") return RobustLoss::kHuber;
-  if (name == "cauchy") return RobustLoss::kCauchy;
-  throw py::value_error("options.loss: expected none, huber or cauchy, got \"" + name + "\"");
+/// robust_loss_from_name, with the error naming the option (`what`.loss).
+RobustLoss loss_of(const std::string& name, const char* what) {
+  try {
+    return robust_loss_from_name(name);
+  } catch (const std::invalid_argument&) {
+    throw py::value_error(std::string(what) + ".loss: expected none, huber or cauchy, got \"" + name + "\"");
+  }
 }
 
 FrankKeypointSet keypoint_set(const py::dict& d, int num_points) {
@@ -150,24 +152,38 @@ void for_each_scalar_icp_option(O& o, F&& f) {
   f("max_cloud_points", o.preparation.max_points);
 }
 
-/// Refuses keys of `d` that are neither scalar options (`visit`) nor one of `others`.
-template <typename Visit>
-void refuse_unknown(const py::dict& d, Visit visit, std::initializer_list<const char*> others, const char* what) {
+/// Reads the scalar options of `o` (`for_each(o, f)` names them) and its loss from `d`, refusing
+/// keys that are neither those nor one of `others` (which the caller reads).
+template <typename O, typename ForEach>
+void read_scalar_options(const py::dict& d, O& o, ForEach for_each, std::initializer_list<const char*> others,
+                         const char* what) {
   std::vector<std::string> known(others.begin(), others.end());
-  visit([&](const char* name, const auto&) { known.emplace_back(name); });
+  known.emplace_back("loss");
+  for_each(o, [&](const char* name, const auto&) { known.emplace_back(name); });
   for (auto item : d) {
     const std::string k = item.first.cast<std::string>();
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       throw py::value_error(std::string(what) + ": unknown option \"" + k + "\"");
     }
   }
+  for_each(o, [&](const char* name, auto& value) { value = get_or(d, name, value); });
+  if (d.contains("loss")) o.loss = loss_of(d["loss"].cast<std::string>(), what);
+}
+
+/// The C++ defaults of `O`'s scalar options and loss, by the names read_scalar_options() reads.
+template <typename O, typename ForEach>
+py::dict scalar_option_defaults(ForEach for_each) {
+  const O o;
+  py::dict d;
+  for_each(o, [&](const char* name, const auto& value) { d[name] = value; });
+  d["loss"] = robust_loss_name(o.loss);
+  return d;
 }
 
 FrankFitOptions fit_options(const py::dict& d) {
   FrankFitOptions o;
-  refuse_unknown(d, [&](auto&& f) { for_each_scalar_fit_option(o, f); }, {"loss", "linear_solver", "limits"}, "options");
-  for_each_scalar_fit_option(o, [&](const char* name, auto& value) { value = get_or(d, name, value); });
-  if (d.contains("loss")) o.loss = loss_of(d["loss"].cast<std::string>());
+  read_scalar_options(d, o, [](auto& opts, auto&& f) { for_each_scalar_fit_option(opts, f); },
+                      {"linear_solver", "limits"}, "options");
   if (d.contains("linear_solver")) {
     const std::string ls = d["linear_solver"].cast<std::string>();
     if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
@@ -203,11 +219,8 @@ FrankFitOptions fit_options(const py::dict& d) {
 /// The C++ defaults of every scalar fit option, by the names fit_options() reads: the Python
 /// FitOptions must agree with them (tested), so that the C++ binary and the Python API fit alike.
 py::dict fit_option_defaults() {
-  const FrankFitOptions o;
-  py::dict d;
-  for_each_scalar_fit_option(o, [&](const char* name, const auto& value) { d[name] = value; });
-  d["loss"] = robust_loss_name(o.loss);
-  switch (o.linear_solver) {
+  py::dict d = scalar_option_defaults<FrankFitOptions>([](auto& o, auto&& f) { for_each_scalar_fit_option(o, f); });
+  switch (FrankFitOptions{}.linear_solver) {
     case ceres::DENSE_NORMAL_CHOLESKY: d["linear_solver"] = "dense"; break;
     case ceres::SPARSE_NORMAL_CHOLESKY: d["linear_solver"] = "sparse"; break;
     case ceres::DENSE_SCHUR: d["linear_solver"] = "dense_schur"; break;
@@ -219,19 +232,16 @@ py::dict fit_option_defaults() {
 /// The C++ defaults of the ICP options, by the names icp_options() reads (tested against the
 /// Python IcpOptions, as fit_option_defaults()).
 py::dict icp_option_defaults() {
+  py::dict d = scalar_option_defaults<IcpOptions>([](auto& o, auto&& f) { for_each_scalar_icp_option(o, f); });
   const IcpOptions o;
-  py::dict d;
-  for_each_scalar_icp_option(o, [&](const char* name, const auto& value) { d[name] = value; });
-  d["loss"] = robust_loss_name(o.loss);
   d["part_weights"] = std::vector<double>(o.part_weights.begin(), o.part_weights.end());
   return d;
 }
 
 IcpOptions icp_options(const py::dict& d) {
   IcpOptions o;
-  refuse_unknown(d, [&](auto&& f) { for_each_scalar_icp_option(o, f); }, {"loss", "part_weights"}, "icp options");
-  for_each_scalar_icp_option(o, [&](const char* name, auto& value) { value = get_or(d, name, value); });
-  if (d.contains("loss")) o.loss = robust_loss_from_name(d["loss"].cast<std::string>());
+  read_scalar_options(d, o, [](auto& opts, auto&& f) { for_each_scalar_icp_option(opts, f); }, {"part_weights"},
+                      "icp options");
   if (d.contains("part_weights")) {
     const auto w = d["part_weights"].cast<std::vector<double>>();
     if (w.size() != o.part_weights.size()) throw py::value_error("icp options: part_weights: expected 4 (body, face, left hand, right hand)");
