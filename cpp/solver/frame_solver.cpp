@@ -671,9 +671,8 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
     so.use_nonmonotonic_steps = options.nonmonotonic_steps;
     // Few unknowns (a body-only problem): dense Cholesky beats the sparse one's bookkeeping.
-    so.linear_solver_type = free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY
-                            : stage.has_linear_solver         ? stage.linear_solver
-                                                              : options.linear_solver;
+    so.linear_solver_type =
+        free_count <= kDenseBelow ? ceres::DENSE_NORMAL_CHOLESKY : stage.linear_solver.value_or(options.linear_solver);
     so.sparse_linear_algebra_library_type = sparse_library();
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;

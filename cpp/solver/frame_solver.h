@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #include <map>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -93,8 +94,7 @@ struct SolverStage {
   /// This stage's linear solver, if not SolverOptions::linear_solver (small stages still go
   /// dense). Frank's final cold stage frees the identities, whose dense columns make the
   /// normal equations dense too: DENSE_SCHUR then beats the sparse Cholesky.
-  bool has_linear_solver = false;
-  ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
+  std::optional<ceres::LinearSolverType> linear_solver;
 };
 
 /// Closed-form cold start: Kabsch on the chosen keypoints of one keypoint

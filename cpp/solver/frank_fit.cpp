@@ -1,6 +1,8 @@
 #include "solver/frank_fit.h"
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <set>
 #include <stdexcept>
 
@@ -52,6 +54,12 @@ void check_solver_options(const FrankFitOptions& o) {
   non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
   non_negative(o.body_pose_range_fraction, "body_pose_range_fraction");
   if (!(o.hand_rest_curl >= 0.0 && o.hand_rest_curl <= 1.0)) throw std::invalid_argument("options.hand_rest_curl: must be in [0, 1]");
+}
+
+/// Frank's identity blocks (held by warm starts and by the poses stage).
+constexpr const char* kIdentityBlocks[] = {"body_identity", "face_identity", "hand_identity"};
+bool is_identity_block(const std::string& name) {
+  return std::find(std::begin(kIdentityBlocks), std::end(kIdentityBlocks), name) != std::end(kIdentityBlocks);
 }
 
 /// A linear prior row on one axis of a joint of a pose block: (axis . theta_joint) / sigma.
@@ -121,8 +129,9 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
       seam.name = "seam_" + model->part_names[p];
       seam.weight = 1.0 / (o.seam_sigma_m * o.seam_sigma_m);
       // Every seam_pair_step-th pair along the ring, weighted (ring pairs / kept pairs) so the seam
-      // keeps its stiffness: the gap varies smoothly along a ring (pairs are 6-10 mm apart), and each seam
-      // row is among the costliest of the problem (it depends on the body's chain and the part).
+      // keeps its stiffness: the gap varies smoothly along a ring (pairs are 6-10 mm apart), and
+      // each seam row is among the costliest of the problem (it depends on the body's chain and
+      // the part).
       int n = 0;
       for (std::size_t i = 0; i < pairs.size(); ++i) {
         if (model->seams[i].part != p || n++ % o.seam_pair_step != 0) continue;
@@ -245,7 +254,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
       }
     }
   }
-  for (const char* id : {"body_identity", "face_identity", "hand_identity"}) {
+  for (const char* id : kIdentityBlocks) {
     terms.priors.push_back({std::string(id) + "_prior", id,
                             std::make_shared<IdentityPriorErrorFunction>(block_size(id), 1.0 / o.identity_sigma)});
   }
@@ -325,8 +334,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   // landmarks can tell apart (the prior keeps the rest at the mean).
   for (const ParameterBlock& b : model->blocks()) {
     if (is_part_block(b.name) && !seen_blocks.count(static_cast<int>(&b - model->blocks().data()))) continue;
-    const bool identity = b.name == "body_identity" || b.name == "face_identity" || b.name == "hand_identity";
-    if (identity && o.warm_start && o.warm_start_hold_identity) continue;
+    if (is_identity_block(b.name) && o.warm_start && o.warm_start_hold_identity) continue;
     if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
       if (o.face_identity_components > 0) all.free.push_back(BlockRange{b.name, 0, o.face_identity_components});
     } else {
@@ -348,7 +356,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   poses.max_iterations = o.pose_iterations;
   poses.free.clear();
   for (const BlockRange& r : all.free) {
-    if (r.block != "body_identity" && r.block != "face_identity" && r.block != "hand_identity") poses.free.push_back(r);
+    if (!is_identity_block(r.block)) poses.free.push_back(r);
   }
   for (SolverStage* st : {&rigid, &body, &parts, &poses, &all}) st->min_cost_change = o.min_cost_change;
   // A cold final stage frees the identities, whose columns touch nearly every row: its normal
@@ -356,7 +364,6 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   // (finger joints, ...) with a dense Cholesky of the rest beats the sparse Cholesky (same steps;
   // 12 noisy frames, interleaved: 32.4 -> 31.1 ms). Warm starts hold the identities: sparse wins.
   if (!o.warm_start && o.final_dense_schur && o.linear_solver == ceres::SPARSE_NORMAL_CHOLESKY) {
-    all.has_linear_solver = true;
     all.linear_solver = ceres::DENSE_SCHUR;
   }
   so.stages = {rigid, body};

@@ -31,6 +31,7 @@ struct RowGroupMemo {
   std::vector<double> values;  // the wrapped blocks, concatenated
   bool has_jacobian = false;
   std::vector<double> residuals, jacobian;
+  std::vector<double*> blocks;  // into `jacobian`, one per wrapped block
 };
 
 RowGroupMemo& thread_memo() {
@@ -165,12 +166,12 @@ bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, 
       for (std::size_t i = 0; i < sizes.size(); ++i) m.values.insert(m.values.end(), s.blocks[i], s.blocks[i] + sizes[i]);
       m.residuals.resize(rows);
       m.has_jacobian = any_jacobian;
-      std::vector<double*> whole(sizes.size(), nullptr);
       if (any_jacobian) {
         m.jacobian.resize(static_cast<std::size_t>(rows) * packed_size_);
-        for (std::size_t i = 0; i < sizes.size(); ++i) whole[i] = m.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
+        m.blocks.resize(sizes.size());
+        for (std::size_t i = 0; i < sizes.size(); ++i) m.blocks[i] = m.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
       }
-      if (!cost_->Evaluate(s.blocks.data(), m.residuals.data(), any_jacobian ? whole.data() : nullptr)) return false;
+      if (!cost_->Evaluate(s.blocks.data(), m.residuals.data(), any_jacobian ? m.blocks.data() : nullptr)) return false;
       m.id = group_id_;
     }
     all_residuals = m.residuals.data();
