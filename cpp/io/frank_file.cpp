@@ -103,6 +103,13 @@ FrankModel read_frank(const std::string& path) {
       for (int c = 0; c < 3; ++c) a.gamma_rotation(r, c) = g.f64[4 * r + c];
       a.offset[r] = d.f64[r];
     }
+    // Files stitched before the attachment skin ride rigidly (empty arrays).
+    if (container.find("attach." + part + ".skin_indptr") != nullptr) {
+      a.skin_indptr = need(container, "attach." + part + ".skin_indptr", ArrayDType::kInt32, -1, path).i32;
+      a.skin_joints = need(container, "attach." + part + ".skin_joints", ArrayDType::kInt32, -1, path).i32;
+      a.skin_weights = need(container, "attach." + part + ".skin_weights", ArrayDType::kFloat64,
+                            static_cast<std::int64_t>(a.skin_joints.size()), path).f64;
+    }
     const StoredArray& sb = need(container, "seam." + part + ".body", ArrayDType::kInt32, -1, path);
     const StoredArray& sp = need(container, "seam." + part + ".part", ArrayDType::kInt32,
                                  sb.num_elements(), path);

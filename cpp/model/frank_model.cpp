@@ -79,9 +79,36 @@ void FrankModel::finalize() {
       throw std::invalid_argument("seam: vertex index out of range");
     }
   }
+  const LbsModel& body = parts[kBody];
+  body_depth_.assign(body.num_joints(), 0);
+  for (int j = 1; j < body.num_joints(); ++j) body_depth_[j] = body_depth_[body.parents[j]] + 1;
   for (int p = 1; p < kNumParts; ++p) {
-    if (attachments[p].body_joint < 0 || attachments[p].body_joint >= parts[kBody].num_joints()) {
+    const PartAttachment& att = attachments[p];
+    if (att.body_joint < 0 || att.body_joint >= body.num_joints()) {
       throw std::invalid_argument("attachments: body joint of " + part_names[p] + " out of range");
+    }
+    if (att.skin_indptr.empty() && att.skin_joints.empty() && att.skin_weights.empty()) continue;
+    const std::string field = "attach." + part_names[p] + ".skin_";
+    const std::vector<std::int32_t>& ptr = att.skin_indptr;
+    if (ptr.size() != static_cast<std::size_t>(parts[p].num_vertices()) + 1 || ptr[0] != 0 ||
+        ptr.back() != static_cast<std::int32_t>(att.skin_joints.size()) ||
+        att.skin_weights.size() != att.skin_joints.size()) {
+      throw std::invalid_argument(field + "indptr: not a CSR row pointer over the part's vertices");
+    }
+    // The Jacobian walks a's chain to the root: a vertex may ride on a and its parents only.
+    std::vector<char> on_chain(body.num_joints(), 0);
+    for (int j = att.body_joint; j >= 0; j = body.parents[j]) on_chain[j] = 1;
+    for (std::size_t v = 0; v + 1 < ptr.size(); ++v) {
+      if (ptr[v + 1] <= ptr[v]) throw std::invalid_argument(field + "indptr: a vertex rides on no joint");
+      double sum = 0.0;
+      for (int k = ptr[v]; k < ptr[v + 1]; ++k) {
+        const int j = att.skin_joints[k];
+        if (j < 0 || j >= body.num_joints() || !on_chain[j]) {
+          throw std::invalid_argument(field + "joints: not " + part_names[p] + "'s body joint or one of its parents");
+        }
+        sum += att.skin_weights[k];
+      }
+      if (!(std::abs(sum - 1.0) < 1e-9)) throw std::invalid_argument(field + "weights: a row does not sum to 1");
     }
   }
 }
@@ -321,16 +348,19 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     std::vector<double>& jac = scratch.jac;
     pos.resize(3 * n);
     // Attachment frame of a part (the identity transform for the body).
-    Eigen::Matrix3d ra = Eigen::Matrix3d::Identity(), rg = Eigen::Matrix3d::Identity();
+    Eigen::Matrix3d ra = Eigen::Matrix3d::Identity(), rg = Eigen::Matrix3d::Identity(), gamma = Eigen::Matrix3d::Identity();
     Eigen::Vector3d ca = Eigen::Vector3d::Zero(), root = Eigen::Vector3d::Zero(), delta = Eigen::Vector3d::Zero();
     int a = -1;
+    const PartAttachment* att = nullptr;
     if (p != kBody) {
-      a = attachments[p].body_joint;
+      att = &attachments[p];
+      a = att->body_joint;
       ra = body_state.rotations[a];
       ca = body_state.positions[a];
-      rg = ra * attachments[p].gamma_rotation;
+      gamma = att->gamma_rotation;
+      rg = ra * gamma;
       root = state.rest_positions[0];
-      delta = attachments[p].offset;
+      delta = att->offset;
     }
     const std::vector<int>& part_global = part_to_global_[p];
     // The asked-for columns this part's points reach, worked out once for all its points:
@@ -342,6 +372,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       Eigen::Vector3d vec;  // own: the part root's shift for an identity column; body_shape: the derivative
     };
     thread_local std::vector<Wanted> own, chain, body_shape;
+    int body_identity_count = 0;  // body_shape: the body identity columns first, then translation
     own.clear();
     chain.clear();
     body_shape.clear();
@@ -372,6 +403,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
                                                                    body_state.position_identity_jacobian(3 * a + 1, k),
                                                                    body_state.position_identity_jacobian(3 * a + 2, k))});
         }
+        body_identity_count = static_cast<int>(body_shape.size());  // then the translation columns
         for (int r = 0; r < 3; ++r) {
           const int g = body_global[body.translation_offset() + r];
           Eigen::Vector3d unit = Eigen::Vector3d::Zero();
@@ -396,11 +428,46 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     } else {
       skin_vertices_into(part, state, pp[p], sel, pos.data(), 1, rest);
     }
+    // A part vertex riding on several body joints (near the seam): v = sum_k w_k q_k with
+    // q_k = R_k (x + J_a - J_k) + c_k (PartAttachment). Its terms, for the Jacobian below.
+    struct Ride {
+      int joint;
+      double weight;
+      Eigen::Vector3d q;
+    };
+    thread_local std::vector<Ride> ride;
     for (int i = 0; i < n; ++i) {
       const int s = local[p][i] + source_offset_[p];
       const int row = slot[s];
       Eigen::Map<const Eigen::Vector3d> pi(pos.data() + 3 * i);
-      Eigen::Vector3d v = p == kBody ? Eigen::Vector3d(pi) : Eigen::Vector3d(rg * (pi - root) + ra * delta + ca);
+      ride.clear();
+      Eigen::Vector3d v;
+      Eigen::Matrix3d rv = rg;  // d v / d p: R_a gamma for a rigid ride
+      if (p == kBody) {
+        v = pi;
+      } else {
+        const Eigen::Vector3d x = gamma * (pi - root) + delta;
+        const int pv = local[p][i];
+        const bool rigid = att->skin_indptr.empty() || (att->skin_indptr[pv + 1] - att->skin_indptr[pv] == 1 &&
+                                                        att->skin_joints[att->skin_indptr[pv]] == a);
+        if (rigid) {
+          v = ra * x + ca;
+        } else {
+          v.setZero();
+          Eigen::Matrix3d rbar = Eigen::Matrix3d::Zero();
+          for (int k = att->skin_indptr[pv]; k < att->skin_indptr[pv + 1]; ++k) {
+            const int b = att->skin_joints[k];
+            const double wk = att->skin_weights[k];
+            const Eigen::Vector3d q =
+                body_state.rotations[b] * (x + body_state.rest_positions[a] - body_state.rest_positions[b]) +
+                body_state.positions[b];
+            v += wk * q;
+            rbar += wk * body_state.rotations[b];
+            ride.push_back(Ride{b, wk, q});
+          }
+          rv = rbar * gamma;
+        }
+      }
       for (int c = 0; c < 3; ++c) src_pos[3 * row + c] = v[c];
       if (!want_jac) continue;
       double* out = src_jac.data() + 3 * static_cast<std::size_t>(row) * nc;
@@ -408,22 +475,43 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       const double* dp = jac.data() + 3 * static_cast<std::size_t>(i) * pp_size;
       for (const Wanted& w : own) {
         Eigen::Vector3d d(dp[w.c], dp[pp_size + w.c], dp[2 * pp_size + w.c]);
-        if (p != kBody) d = rg * (d - w.vec);
+        if (p != kBody) d = rv * (d - w.vec);
         for (int r = 0; r < 3; ++r) out[r * nc + w.cg] += d[r];
       }
       if (p == kBody) continue;
-      // Through the body joints the part rides on (rigid below joint a), the body's shape and
-      // translation.
+      // Through the body joints the part rides on, the body's shape and translation. Joint j
+      // turns the terms of the joints at or below it on a's chain: u = sum w_k (q_k - c_j).
       for (const Wanted& w : chain) {
         const int j = w.c / 3, q = w.c % 3;
-        const Eigen::Vector3d u = v - body_state.positions[j];
+        Eigen::Vector3d u = v - body_state.positions[j];
+        if (!ride.empty()) {
+          u.setZero();
+          for (const Ride& rk : ride) {
+            if (body_depth_[rk.joint] >= body_depth_[j]) u += rk.weight * (rk.q - body_state.positions[j]);
+          }
+        }
         const auto axis = body_state.pose_axes[j].col(q);
         out[0 * nc + w.cg] += u.z() * axis.y() - u.y() * axis.z();  // -(u x axis)
         out[1 * nc + w.cg] += u.x() * axis.z() - u.z() * axis.x();
         out[2 * nc + w.cg] += u.y() * axis.x() - u.x() * axis.y();
       }
-      for (const Wanted& w : body_shape) {
-        for (int r = 0; r < 3; ++r) out[r * nc + w.cg] += w.vec[r];
+      for (int t = 0; t < static_cast<int>(body_shape.size()); ++t) {
+        const Wanted& w = body_shape[t];
+        Eigen::Vector3d d = w.vec;
+        if (!ride.empty() && t < body_identity_count) {
+          // d q_k / d phi = R_k dJ_a/dphi + D_k (D_k: the identity derivative of k's skinning offset)
+          const int kk = w.c;
+          const Eigen::Vector3d dja(body.identity_joint_basis(3 * a + 0, kk), body.identity_joint_basis(3 * a + 1, kk),
+                                    body.identity_joint_basis(3 * a + 2, kk));
+          d.setZero();
+          for (const Ride& rk : ride) {
+            const Eigen::Vector3d dk(body_state.skinning_identity_offset(3 * rk.joint + 0, kk),
+                                     body_state.skinning_identity_offset(3 * rk.joint + 1, kk),
+                                     body_state.skinning_identity_offset(3 * rk.joint + 2, kk));
+            d += rk.weight * (body_state.rotations[rk.joint] * dja + dk);
+          }
+        }
+        for (int r = 0; r < 3; ++r) out[r * nc + w.cg] += d[r];
       }
     }
   }

@@ -35,10 +35,19 @@ struct ParameterMap {
   int count = 0;
 };
 
+/// How a part rides on the body. A part vertex p (the part's own skinning, root unrotated) is
+/// x = gamma_rotation (p - root) + offset in the body's rest frame relative to joint a =
+/// body_joint, then skinned by body joints b with weights w_b (skin_*, CSR per part vertex):
+///   v = sum_b w_b (R_b (x + J_a - J_b) + c_b).
+/// Near the seam b runs over a and its parents with the weights of the body vertex the part
+/// vertex covers, so the part's ring bends with the body's; elsewhere w = {a: 1}, a rigid ride.
+/// Empty skin_* arrays: every vertex rides rigidly on a.
 struct PartAttachment {
   int body_joint = 0;
   Eigen::Matrix3d gamma_rotation = Eigen::Matrix3d::Identity();
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // delta
+  std::vector<std::int32_t> skin_indptr, skin_joints;
+  std::vector<double> skin_weights;
 };
 
 class FrankModel : public SkinnedPoints {
@@ -123,6 +132,7 @@ class FrankModel : public SkinnedPoints {
     std::uint64_t value;
   };
   InstanceId instance_;
+  std::vector<int> body_depth_;  // joints above each body joint (its ancestor test on one chain)
   int num_params_ = 0;
   std::array<int, kNumParts + 1> source_offset_{};
   // part_to_global_[part][c]: the full-vector index driving packed part

@@ -72,6 +72,73 @@ def test_seams_close_at_rest_and_parts_follow_the_body(frank_pair):
     assert py.seam_gaps(x)["left_hand"].mean() < 3e-3
 
 
+def _bent(py, joints: dict[str, list[float]]) -> np.ndarray:
+    x = py.zero_params()
+    names = py.parts["body"].joint_names
+    for joint, angles in joints.items():
+        j = names.index(joint)
+        x[py.block("body_pose")][3 * j: 3 * j + 3] = angles
+    return x
+
+
+def _rigid_copy(py, path, tmp_path):
+    """The same model as stitched before the attachment skin: every part vertex rides rigidly."""
+    from totalcapture.io.model_file import read_model_file, write_model_file
+    from totalcapture.model.frank_model import FrankModel
+    manifest, arrays = read_model_file(path)
+    arrays = {k: v for k, v in arrays.items() if ".skin_" not in k or not k.startswith("attach.")}
+    out = tmp_path / "rigid.tcm"
+    write_model_file(out, {k: v for k, v in manifest.items() if k != "arrays"}, arrays)
+    return FrankModel.load(out), out
+
+
+def test_bent_wrists_and_neck_keep_their_seams_closed(frank_pair, tmp_path):
+    """The part's seam ring is skinned like the body's ring it meets (lower arm and hand at the
+    wrist, spine and neck at the neck), so bending those joints opens no gap. A part riding
+    rigidly on its joint (files stitched before) opens several millimetres."""
+    from totalcapture import _core
+    py, cpp, path = frank_pair
+    x = _bent(py, {"hand_l": [0.0, 0.6, 0.3], "hand_r": [0.5, 0.0, -0.4], "neck_01": [0.5, 0.0, 0.3]})
+    gaps = {name: g.mean() for name, g in py.seam_gaps(x).items()}
+    # (the face's own skinning shares the head's turn with the neck a little differently)
+    assert gaps["left_hand"] < 0.1e-3 and gaps["right_hand"] < 0.1e-3 and gaps["face"] < 1e-3, gaps
+    rigid, rigid_path = _rigid_copy(py, path, tmp_path)
+    rigid_gaps = {name: g.mean() for name, g in rigid.seam_gaps(x).items()}
+    assert all(rigid_gaps[n] > 3 * gaps[n] + 2e-3 for n in gaps), (rigid_gaps, gaps)
+    np.testing.assert_allclose(_core.FrankModel.load(str(rigid_path)).forward(x), rigid.forward(x), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(cpp.forward(x), py.forward(x), atol=1e-9, rtol=0)
+    # Only the vertices near the seam ride on several joints; the rest of each part is rigid.
+    for name, (indptr, joints, weights) in py.attach_skin.items():
+        several = np.diff(indptr) > 1
+        assert 0 < several.sum() < 0.1 * len(several), name
+
+
+def test_attachment_skin_is_checked_on_load(frank_pair, tmp_path):
+    from totalcapture import _core
+    errors = (ModelFileError, _core.ModelFileError)
+    from totalcapture.io.model_file import read_model_file, write_model_file
+    from totalcapture.model.frank_model import FrankModel
+    _, _, path = frank_pair
+    manifest, arrays = read_model_file(path)
+    manifest = {k: v for k, v in manifest.items() if k != "arrays"}
+    bad_joint = dict(arrays)
+    joints = arrays["attach.left_hand.skin_joints"].copy()
+    joints[0] = 14   # thigh_l: not on the left hand's chain
+    bad_joint["attach.left_hand.skin_joints"] = joints
+    bad_weight = dict(arrays)
+    weights = arrays["attach.face.skin_weights"].copy()
+    weights[0] += 0.5
+    bad_weight["attach.face.skin_weights"] = weights
+    for arr, field in ((bad_joint, "attach.left_hand.skin_joints"), (bad_weight, "attach.face.skin_weights")):
+        out = tmp_path / "bad.tcm"
+        write_model_file(out, manifest, arr)
+        with pytest.raises(errors, match=field):
+            _core.FrankModel.load(str(out))
+        if field.endswith("weights"):
+            with pytest.raises(errors, match=field):
+                FrankModel.load(out)
+
+
 def test_the_models_own_people_close_their_seams(frank_pair, ctx):
     """A sampled person's body, face and hands meet at rest: no part's local shape modifier moves
     its seam ring (neck length or hand translation did, by 10-15 mm, and every fit then paid to
@@ -98,8 +165,10 @@ def test_jacobian_matches_central_differences(frank_pair):
     py, cpp, _ = frank_pair
     rng = np.random.default_rng(11)
     x = rng.normal(scale=0.25, size=py.num_params)
+    riding = [cpp.num_unified + cpp.source_offset(p) + np.nonzero(np.diff(py.attach_skin[n][0]) > 1)[0][:4]
+              for p, n in enumerate(("face", "left_hand", "right_hand"), start=1)]   # on several joints
     ids = np.concatenate([rng.choice(cpp.num_unified, 40), cpp.num_unified + rng.choice(cpp.num_sources, 20),
-                          [13380 + 3]]).astype(np.int32)   # unified, raw source, and an eyeball vertex
+                          [13380 + 3], *riding]).astype(np.int32)   # unified, raw source, an eyeball vertex
     _, jac = cpp.forward_with_jacobian(x, ids)
     linear = np.zeros(py.num_params, dtype=bool)          # identity, expression, translation: exact
     for b in py.blocks:

@@ -1,10 +1,14 @@
 """Frank: the body, face and hands stitched into one model driven by one parameter vector
 (METHOD.md section 2). V_U = C [V_B; V_F; V_LH; V_RH].
 
-Each part rides on a body joint a through a fixed alignment Γ found when the model is built:
-    v = R_a (Γ_R (p − J_p,root(φ_p)) + δ) + c_a,
-with p the part's own skinned vertex (its root unrotated, untranslated), R_a, c_a the body joint's
-world frame and δ the part root's rest offset from the body joint. The blending matrix C takes body
+Each part rides on a body joint a through a fixed alignment Γ found when the model is built. A
+part vertex, in the body's rest frame relative to joint a, is x = Γ_R (p − J_p,root(φ_p)) + δ, with
+p the part's own skinned vertex (its root unrotated, untranslated) and δ the part root's rest offset
+from a. It is then skinned by the body joints it rides on (attach_skin: a, and near the seam a's
+parents, with the weights of the body vertex it covers):
+    v = Σ_b w_b (R_b (x + J_a − J_b) + c_b),
+with R_b, c_b the body joint's world frame and J the body's rest joints; w = {a: 1} is a rigid
+ride, v = R_a x + c_a. The blending matrix C takes body
 vertices away from the parts, part vertices inside them, and blends over a few rings at the seams.
 """
 from __future__ import annotations
@@ -21,6 +25,24 @@ from .part_model import CORE_ARRAYS, PartModel, check_array
 PART_ORDER = ("body", "face", "left_hand", "right_hand")
 
 
+def _attach_skin(path, arrays: dict, name: str, parts: dict[str, PartModel], joint: str) -> tuple:
+    """The part's attach_skin arrays, checked; files stitched before them ride rigidly on `joint`."""
+    n = parts[name].num_vertices
+    key = f"attach.{name}.skin_"
+    if key + "indptr" not in arrays:
+        return (np.arange(n + 1, dtype=np.int32),
+                np.full(n, parts["body"].joint_names.index(joint), dtype=np.int32), np.ones(n))
+    indptr, joints, weights = (np.asarray(arrays[key + k]) for k in ("indptr", "joints", "weights"))
+    if indptr.shape != (n + 1,) or indptr[0] != 0 or np.any(np.diff(indptr) < 1) or indptr[-1] != len(joints) \
+            or weights.shape != joints.shape:
+        raise ModelFileError(path, f"arrays/{key}indptr", f"expected a CSR row pointer over the {n} vertices of {name}")
+    if joints.size and (joints.min() < 0 or joints.max() >= parts["body"].num_joints):
+        raise ModelFileError(path, f"arrays/{key}joints", "body joint index out of range")
+    if not np.allclose(np.add.reduceat(weights, indptr[:-1]), 1.0, atol=1e-9):
+        raise ModelFileError(path, f"arrays/{key}weights", "rows must sum to 1")
+    return indptr, joints, weights
+
+
 @dataclass
 class FrankModel:
     parts: dict[str, PartModel]
@@ -28,6 +50,8 @@ class FrankModel:
     attach_joint: dict[str, str]          # part -> body joint name
     gamma: dict[str, np.ndarray]          # part -> (4, 4) part rest space -> body rest space
     offset: dict[str, np.ndarray]         # part -> (3,) δ
+    # part -> CSR (indptr, body joints, weights) per part vertex: the body joints it rides on.
+    attach_skin: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
     blend_indptr: np.ndarray              # (N_U + 1,)
     blend_sources: np.ndarray             # (nnz,) index into the stacked part vertices
     blend_weights: np.ndarray             # (nnz,)
@@ -93,14 +117,21 @@ class FrankModel:
             if reference else (lambda m, s: m.forward(s["pose"], s["identity"], s["expression"], s["translation"]))
         out = {"body": fwd(body, b)}
         frames = body.joint_transforms(b["pose"], b["identity"], b["translation"])
+        rest_joints = body.joints + body.identity_joint_basis @ b["identity"]
         for name in PART_ORDER[1:]:
             part, s = self.parts[name], split[name]
             p = fwd(part, s)
             root = part.joints[0] + part.identity_joint_basis[0] @ s["identity"]
             g = self.gamma[name]
-            frame = frames[body.joint_names.index(self.attach_joint[name])]
-            local = (p - root) @ g[:3, :3].T + self.offset[name]
-            out[name] = local @ frame[:3, :3].T + frame[:3, 3]
+            a = body.joint_names.index(self.attach_joint[name])
+            x = (p - root) @ g[:3, :3].T + self.offset[name]
+            indptr, joints, weights = self.attach_skin[name]
+            rows = np.repeat(np.arange(len(p)), np.diff(indptr))
+            xb = x[rows] + (rest_joints[a] - rest_joints[joints])
+            q = np.einsum("nab,nb->na", frames[joints, :3, :3], xb) + frames[joints, :3, 3]
+            v = np.zeros_like(p)
+            np.add.at(v, rows, weights[:, None] * q)
+            out[name] = v
         return out
 
     def blend(self, stacked: np.ndarray) -> np.ndarray:
@@ -140,6 +171,8 @@ class FrankModel:
         for name in PART_ORDER[1:]:
             arrays[f"attach.{name}.gamma"] = self.gamma[name]
             arrays[f"attach.{name}.offset"] = self.offset[name]
+            (arrays[f"attach.{name}.skin_indptr"], arrays[f"attach.{name}.skin_joints"],
+             arrays[f"attach.{name}.skin_weights"]) = self.attach_skin[name]
             arrays[f"seam.{name}.body"], arrays[f"seam.{name}.part"] = self.seams[name]
         for conv, (indptr, ids, w) in self.keypoint_regressors.items():
             arrays[f"keypoints.{conv}.indptr"], arrays[f"keypoints.{conv}.ids"], arrays[f"keypoints.{conv}.weights"] = \
@@ -193,6 +226,7 @@ class FrankModel:
             parts=parts, blocks=manifest["parameter_blocks"], attach_joint=att,
             gamma={n: np.array(arrays[f"attach.{n}.gamma"]) for n in PART_ORDER[1:]},
             offset={n: np.array(arrays[f"attach.{n}.offset"]) for n in PART_ORDER[1:]},
+            attach_skin={n: _attach_skin(path, arrays, n, parts, att[n]) for n in PART_ORDER[1:]},
             blend_indptr=arrays["blend_indptr"], blend_sources=arrays["blend_sources"],
             blend_weights=arrays["blend_weights"], faces=arrays["faces"],
             seams={n: (arrays[f"seam.{n}.body"], arrays[f"seam.{n}.part"]) for n in PART_ORDER[1:]},

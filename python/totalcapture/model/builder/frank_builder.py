@@ -41,6 +41,49 @@ def ring_distance(num_vertices: int, faces: np.ndarray, seeds: np.ndarray) -> np
     return dist
 
 
+def attachment_skin(body: PartModel, cover: np.ndarray, body_joint: str,
+                    min_weight: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How each part vertex rides on the body: CSR (indptr, body joints, weights), rows sum to 1.
+
+    A part vertex takes the skinning weights of the body vertex it covers (the parts are cut from
+    the body's own mesh), so at the seam it bends with the body's ring instead of riding rigidly on
+    the attachment joint a while the ring blends two joints: a bent wrist or neck then opens no
+    gap. Weights on a or below it fold into a (the part's own skeleton moves what lies below a);
+    weights off a's chain to the root (a clavicle at the neck ring) are dropped; what is left is
+    renormalised. Vertices the body does not cover (eyeballs, teeth) ride rigidly on a."""
+    names = body.joint_names
+    a = names.index(body_joint)
+    chain = set()
+    j = a
+    while j >= 0:
+        chain.add(j)
+        j = int(body.parents[j])
+    below = np.zeros(body.num_joints, dtype=bool)     # a and every joint under it
+    for j in range(body.num_joints):
+        k = j
+        while k >= 0 and k != a:
+            k = int(body.parents[k])
+        below[j] = k == a
+    w_body = body.dense_weights()
+    indptr, joints, weights = [0], [], []
+    for c in cover:
+        row = {a: 1.0}
+        if c >= 0:
+            w = w_body[int(c)]
+            row = {a: float(w[below].sum())}
+            row.update({j: float(w[j]) for j in chain if j != a and w[j] > 0})
+            row = {j: x for j, x in row.items() if x >= min_weight}
+            if not row:
+                row = {a: 1.0}
+        total = sum(row.values())
+        for j in sorted(row):
+            joints.append(j)
+            weights.append(row[j] / total)
+        indptr.append(len(joints))
+    return (np.array(indptr, dtype=np.int32), np.array(joints, dtype=np.int32),
+            np.array(weights, dtype=np.float64))
+
+
 def keypoint_regressors_for(model: FrankModel) -> dict[str, tuple]:
     """Every convention's regressor (data_schema/conventions) re-indexed onto unified vertices."""
     from ...keypoints.regressors import build_keypoint_regressor, list_conventions
@@ -88,7 +131,7 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
     rows: list[list[tuple[int, float]]] = [[(u, 1.0)] for u in range(nb)]
     extra_rows: list[list[tuple[int, float]]] = []
     unified_of_part: dict[str, np.ndarray] = {}
-    gamma, delta, seams, attach, report = {}, {}, {}, {}, {}
+    gamma, delta, seams, attach, riding, report = {}, {}, {}, {}, {}, {}
     for att in ATTACHMENTS:
         name, part = att.part, parts[att.part]
         cover = part.extra_arrays["body_vertex_ids"]
@@ -99,6 +142,7 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
         delta[name] = root_in_body - body.joints[body.joint_names.index(att.body_joint)]
         attach[name] = att.body_joint
         seams[name] = (cover[seam].astype(np.int32), seam.astype(np.int32))
+        riding[name] = attachment_skin(body, cover, att.body_joint)
         skin = cover >= 0
         skin_faces = part.faces[skin[part.faces].all(axis=1)]
         dist = ring_distance(part.num_vertices, skin_faces, seam)
@@ -121,7 +165,8 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
                         "gamma_translation_mm": float(np.linalg.norm(g[:3, 3]) * 1e3),
                         "root_offset_mm": float(np.linalg.norm(delta[name]) * 1e3),
                         "seam_fit_rms_mm": float(np.sqrt((moved ** 2).mean()) * 1e3),
-                        "blended_vertices": int(((alpha > 0) & (alpha < 1) & skin).sum())}
+                        "blended_vertices": int(((alpha > 0) & (alpha < 1) & skin).sum()),
+                        "vertices_riding_on_several_joints": int((np.diff(riding[name][0]) > 1).sum())}
     all_rows = rows + extra_rows
     indptr = np.zeros(len(all_rows) + 1, dtype=np.int32)
     indptr[1:] = np.cumsum([len(r) for r in all_rows])
@@ -133,7 +178,7 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
     helper_tris = face.faces[helper[face.faces].all(axis=1)]
     faces = np.concatenate([body.faces, unified_of_part["face"][helper_tris]]).astype(np.int32)
     model = FrankModel(parts=parts, blocks=parameter_blocks(parts), attach_joint=attach, gamma=gamma,
-                       offset=delta, blend_indptr=indptr, blend_sources=sources, blend_weights=weights,
+                       offset=delta, attach_skin=riding, blend_indptr=indptr, blend_sources=sources, blend_weights=weights,
                        faces=faces, seams=seams,
                        metadata={"blend": {"seam_rings": seam_rings, "source_offsets": offsets}})
     model.limits = pose_block_limits(parts)
