@@ -376,11 +376,16 @@ std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost)
 /// rejected, with fingertips 90 mm off.
 class RelativeDecreaseStop final : public ceres::IterationCallback {
  public:
+  static constexpr double kForeseenRatio = 0.25;  // LM's own bar for a step the model predicted well
   RelativeDecreaseStop(double tolerance, double min_change) : tolerance_(tolerance), min_change_(min_change) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     if (s.iteration == 0 || !s.step_is_successful) return ceres::SOLVER_CONTINUE;
     const double before = s.cost + s.cost_change;   // cost_change = cost before - cost after
-    if (s.cost_change >= 0.0 && (s.cost_change <= tolerance_ * before || s.cost_change <= min_change_)) {
+    // A small gain means convergence only if the step's model foresaw it: a step that gained 0.4
+    // where the model promised 30 (relative_decrease 0.014) says the model is poor here, not that
+    // the minimum is near (a finger against its limit stopped 140 cost units short of it).
+    const bool foreseen = !(s.relative_decrease < kForeseenRatio);
+    if (s.cost_change >= 0.0 && foreseen && (s.cost_change <= tolerance_ * before || s.cost_change <= min_change_)) {
       stopped_ = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }

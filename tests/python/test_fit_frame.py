@@ -102,6 +102,22 @@ def test_seams_stay_closed_after_fitting(frank, ctx):
         assert gap.mean() < 2e-3
 
 
+def test_a_poorly_foreseen_small_step_does_not_end_the_fit(frank, ctx):
+    """Seed 72 (noisy, 10 % missing): the final stage once took a step that gained 0.4 where its
+    model promised 30, and stopped on the small gain with the left index finger bent back against
+    its limit (fingertip 73 mm off, cost 264 against 125 at the minimum)."""
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 72, ALL, missing=0.1, ctx=ctx)
+    kp = {c: f.keypoints[c] for c in ALL}
+    r = fit_frame(frank, kp)
+    tight = fit_frame(frank, kp, FitOptions(min_cost_change=0.0, function_tolerance=1e-8))
+    cost, best = sum(r.term_costs.values()), sum(tight.term_costs.values())
+    print(f"cost {cost:.1f} against {best:.1f} converged")
+    assert cost < 1.05 * best
+    tips = np.linalg.norm(r.keypoints["hand21_left"][[4, 8, 12, 16, 20]] - f.clean["hand21_left"][[4, 8, 12, 16, 20]], axis=1)
+    assert tips.max() < 25e-3
+
+
 def test_bad_input_is_named(frank):
     n = 25
     good = np.concatenate([np.random.default_rng(0).normal(scale=0.3, size=(n, 3)), np.ones((n, 1))], axis=1)
