@@ -34,7 +34,7 @@ struct FrankFitOptions {
   RobustLoss loss = RobustLoss::kCauchy;
   double loss_scale_sigmas = 10.0;  // robust loss scale in units of the group's sigma
   double seam_sigma_m = 0.002;  // stiffer seams slow LM down a lot
-  int seam_pair_step = 2;       // use every k-th pair of each seam ring, weighted to keep its stiffness (1: all)
+  int seam_pair_step = 4;       // use every k-th pair of each seam ring, weighted to keep its stiffness (1: all)
   double body_pose_sigma_rad = 0.3;   // pull towards the rest pose (root rotation exempt); 1.5 left flat valleys that cost LM 3x the iterations
   double body_pose_range_fraction = 0.35;  // body pose prior: spread per joint axis as a fraction of its range (0: uniform body_pose_sigma_rad)
   double hand_pose_sigma_rad = 1.0;

@@ -30,7 +30,7 @@ class FitOptions:
     loss: str = "cauchy"               # none, huber or cauchy
     loss_scale_sigmas: float = 10.0    # robust loss scale, in sigmas of the keypoint's group
     seam_sigma_m: float = 0.002    # stiffer seams slow LM down a lot
-    seam_pair_step: int = 2        # every k-th pair of each seam ring, weighted to keep its stiffness (1: all)
+    seam_pair_step: int = 4        # every k-th pair of each seam ring, weighted to keep its stiffness (1: all)
     body_pose_sigma_rad: float = 0.3   # pull to the rest pose (joints without limits, or range fraction 0); root exempt
     body_pose_range_fraction: float = 0.35  # body pose spread per joint axis: this fraction of its range of motion
     hand_pose_sigma_rad: float = 1.0
