@@ -358,6 +358,10 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   for (const BlockRange& r : all.free) {
     if (!is_identity_block(r.block)) poses.free.push_back(r);
   }
+  // No seams in the poses stage either: its identities are held and the parts' rings bend with
+  // the body's, so a seam gap there is the shapes' to close, in the final stage (12 frames:
+  // 29.6 -> 28.1 ms, same errors over 100).
+  for (const std::string& t : seam_terms) poses.weight_multipliers[t] = 0.0;
   for (SolverStage* st : {&rigid, &body, &parts, &poses, &all}) st->min_cost_change = o.min_cost_change;
   // A cold final stage frees the identities, whose columns touch nearly every row: its normal
   // equations are then nearly dense, and Ceres' Schur elimination of the small independent pieces
