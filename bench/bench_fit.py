@@ -39,10 +39,12 @@ def main() -> None:
     split = {"cold": [], "warm": []}   # per fit: (residual, jacobian, linear) per final-stage iteration, outside
 
     def account(kind, result, seconds):
-        s = result.stages[-1]
-        n = max(1, s["iterations"])
-        split[kind].append([s["residual_seconds"] / n, s["jacobian_seconds"] / n, s["linear_solver_seconds"] / n,
-                            s["iterations"], seconds - sum(st["seconds"] for st in result.stages)])
+        # Cold: the final stage. Warm: every stage it ran (all poses, then the body alone).
+        stages = result.stages[-1:] if kind == "cold" else [st for st in result.stages if not st["skipped"]]
+        n = max(1, sum(st["iterations"] for st in stages))
+        split[kind].append([sum(st[k] for st in stages) / n for k in ("residual_seconds", "jacobian_seconds",
+                                                                     "linear_solver_seconds")] +
+                           [n, seconds - sum(st["seconds"] for st in result.stages)])
     for seed in range(args.frames):
         f = make_frame(model, seed, ALL, missing=0.1, ctx=ctx)
         t = time.perf_counter()
@@ -84,7 +86,7 @@ def main() -> None:
         "cold_mpjpe_mm": float(np.mean(mpjpe_cold) * 1e3), "warm_mpjpe_mm": float(np.mean(mpjpe_warm) * 1e3),
         "warm_expression_jitter": {"max_coefficient_change": float(np.mean([a for a, _ in jitter])),
                                    "max_face_vertex_change_mm": float(np.mean([b for _, b in jitter]) * 1e3)},
-        **{f"{kind}_final_stage": dict(zip(
+        **{f"{kind}_{'final_stage' if kind == 'cold' else 'stages'}": dict(zip(
             ["residual_ms_per_iteration", "jacobian_ms_per_iteration", "linear_solver_ms_per_iteration",
              "iterations", "outside_stages_ms"],
             [float(v) for v in np.median(np.array(rows), axis=0) * np.array([1e3, 1e3, 1e3, 1, 1e3])]))

@@ -604,6 +604,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
   }
 
   // ---------------------------------------------------------------- stages
+  bool previous_capped = false;  // the last stage that ran stopped at its iteration limit
   for (const SolverStage& stage : options.stages) {
     const Clock::time_point stage_start = Clock::now();
     StageReport report;
@@ -614,6 +615,13 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       result.stages.push_back(report);
       continue;
     }
+    if (stage.only_after_capped_stage && !previous_capped) {
+      report.skipped = true;
+      report.termination = "skipped (the stage before converged)";
+      result.stages.push_back(report);
+      continue;
+    }
+    previous_capped = false;
     // Free mask per component of each block; pieces are wholly free or wholly held.
     std::vector<std::vector<char>> free(num_blocks);
     for (int b = 0; b < num_blocks; ++b) free[b].assign(blocks[b].size, stage.all_free ? 1 : 0);
@@ -692,6 +700,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.minimizer_progress_to_stdout = options.log_progress;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
+    previous_capped = !stop.stopped() && summary.termination_type == ceres::NO_CONVERGENCE;
 
     report.iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
     report.initial_cost = summary.initial_cost;

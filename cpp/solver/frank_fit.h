@@ -62,6 +62,11 @@ struct FrankFitOptions {
   double warm_trust_region_radius = 0.3;   // LM's first trust region in a warm start (1e4 wasted 5 rejected steps)
   double warm_function_tolerance = 3e-3;   // warm start: relative cost change to stop at (1e-4 crept on for 15 more
                                            // iterations along the spine/hip valley for 0.02 mm)
+  // Warm start: this many iterations with every pose free, then the body's pose alone until it
+  // stops (0: no body stage, all poses to the end). Hands, face and expressions settle in a few
+  // steps; the body then crawls along flat, curved valleys (spine bend, arm twist) for as many
+  // again, and those steps cost half as much without the parts' columns.
+  int warm_all_iterations = 5;
   // Warm start: each joint angle (the root's too) and expression is also pulled to the previous
   // frame's value with this spread (0: off; add_temporal_priors). Keypoints cannot see how a bend splits along the
   // spine; without the pull LM crawled along that valley and the expressions flickered.

@@ -271,6 +271,30 @@ def test_poses_stage_runs_cold_only(frank, ctx):
     assert [s["name"] for s in without.stages] == ["rigid", "body", "all"]
 
 
+def test_warm_start_finishes_the_body_alone_after_a_capped_all_poses_stage(frank, ctx):
+    """A warm start frees every pose for warm_all_iterations steps, then the body's pose alone
+    (warm_body) if that stage stopped at its cap; a small motion converges within it and skips
+    warm_body; warm_all_iterations=0 runs every pose to the end. The errors stay those of the
+    all-poses fit."""
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 6, ALL, missing=0.1, ctx=ctx)
+    cold = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
+    kp, clean = _next_frame(frank, f, 7)
+    tail = fit_frame(frank, kp, FitOptions(warm_start=True), initial=cold.params)
+    full = fit_frame(frank, kp, FitOptions(warm_start=True, warm_all_iterations=0), initial=cold.params)
+    stage = {s["name"]: s for s in tail.stages}
+    assert stage["all"]["iterations"] >= FitOptions().warm_all_iterations and stage["warm_body"]["iterations"] > 0
+    assert [s["name"] for s in full.stages if not s["skipped"]] == ["all"]
+    assert "warm_body" not in {s["name"] for s in full.stages}
+    for r in (tail, full):
+        err = np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - clean[c], axis=1) for c in ALL]))
+        print(f"warm MPJPE {err * 1e3:.2f} mm, stages {r.iterations}")
+    errs = [np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - clean[c], axis=1) for c in ALL])) for r in (tail, full)]
+    assert errs[0] < errs[1] + 0.3e-3
+    same = fit_frame(frank, {c: f.keypoints[c] for c in ALL}, FitOptions(warm_start=True), initial=cold.params)
+    assert "converged" in {s["name"]: s for s in same.stages}["warm_body"]["termination"]
+
+
 def test_warm_start_pulls_poses_and_expressions_to_the_previous_frame(frank, ctx):
     """Tracking's temporal smoothness (METHOD.md 5): a warm start pulls every joint angle and
     expression to the previous frame's. The expressions, which 70 landmarks do not pin, then
