@@ -374,6 +374,15 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   so.stages = {rigid, body};
   if (o.parts_iterations > 0) so.stages.push_back(parts);
   if (o.pose_iterations > 0) so.stages.push_back(poses);
+  // A hand's seam ring rides on the body exactly as the body's ring does (same joints, same
+  // weights; the hand's own skinning there is 99 % its root), so with the hand identity held its
+  // gap cannot change: tracking drops the term (12 warm pairs: 14.1 -> 13.6 ms, identical fits).
+  // The face's own skinning shares the head's turn differently at the neck: its seam stays.
+  if (o.warm_start && o.warm_start_hold_identity) {
+    for (const std::string& t : seam_terms) {
+      if (t.find("hand") != std::string::npos) all.weight_multipliers[t] = 0.0;
+    }
+  }
   so.stages.push_back(all);
   if (o.warm_start && o.warm_all_iterations > 0) {
     // Hands, face and expressions settle in the first steps; the body's valleys take as many
@@ -387,6 +396,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     body_tail.min_cost_change = o.min_cost_change;
     body_tail.initial_trust_region_radius = o.trust_region_radius;  // it starts close: LM's usual start
     body_tail.only_after_capped_stage = true;  // small motions converge within the first steps
+    body_tail.weight_multipliers = all.weight_multipliers;
     so.stages.push_back(body_tail);
   }
   return problem;

@@ -291,6 +291,10 @@ def test_warm_start_finishes_the_body_alone_after_a_capped_all_poses_stage(frank
         print(f"warm MPJPE {err * 1e3:.2f} mm, stages {r.iterations}")
     errs = [np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - clean[c], axis=1) for c in ALL])) for r in (tail, full)]
     assert errs[0] < errs[1] + 0.3e-3
+    # The hand seams are left out of warm starts (with the identity held their gap cannot move):
+    # the rings still meet.
+    for part, gap in frank.seam_gaps(tail.params).items():
+        assert gap.mean() < 1e-3, (part, gap.mean())
     same = fit_frame(frank, {c: f.keypoints[c] for c in ALL}, FitOptions(warm_start=True), initial=cold.params)
     assert "converged" in {s["name"]: s for s in same.stages}["warm_body"]["termination"]
 
