@@ -386,7 +386,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   so.stages.push_back(all);
   if (o.warm_start && o.warm_all_iterations > 0) {
     // Hands, face and expressions settle in the first steps; the body's valleys take as many
-    // again, in a problem without the parts' columns (12 warm pairs: 16.4 -> 12.9 ms, same errors).
+    // again, in a problem without the parts' columns (12 warm pairs: 17.4 -> 14.0 ms, same errors).
     so.stages.back().max_iterations = o.warm_all_iterations;
     SolverStage body_tail;
     body_tail.name = "warm_body";
