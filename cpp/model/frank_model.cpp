@@ -100,6 +100,9 @@ void FrankModel::finalize() {
     for (int j = att.body_joint; j >= 0; j = body.parents[j]) on_chain[j] = 1;
     for (std::size_t v = 0; v + 1 < ptr.size(); ++v) {
       if (ptr[v + 1] <= ptr[v]) throw std::invalid_argument(field + "indptr: a vertex rides on no joint");
+      if (ptr[v + 1] - ptr[v] > kMaxRideJoints) {
+        throw std::invalid_argument(field + "indptr: a vertex rides on more than " + std::to_string(kMaxRideJoints) + " joints");
+      }
       double sum = 0.0;
       for (int k = ptr[v]; k < ptr[v + 1]; ++k) {
         const int j = att.skin_joints[k];
@@ -435,12 +438,14 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       double weight;
       Eigen::Vector3d q;
     };
-    thread_local std::vector<Ride> ride;
+    // On the stack: a thread_local here cost a TLS lookup per vertex and per chain column.
+    std::array<Ride, kMaxRideJoints> ride_terms;
+    int num_ride = 0;
     for (int i = 0; i < n; ++i) {
       const int s = local[p][i] + source_offset_[p];
       const int row = slot[s];
       Eigen::Map<const Eigen::Vector3d> pi(pos.data() + 3 * i);
-      ride.clear();
+      num_ride = 0;
       Eigen::Vector3d v;
       Eigen::Matrix3d rv = rg;  // d v / d p: R_a gamma for a rigid ride
       if (p == kBody) {
@@ -463,7 +468,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
                 body_state.positions[b];
             v += wk * q;
             rbar += wk * body_state.rotations[b];
-            ride.push_back(Ride{b, wk, q});
+            ride_terms[num_ride++] = Ride{b, wk, q};
           }
           rv = rbar * gamma;
         }
@@ -484,9 +489,10 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       for (const Wanted& w : chain) {
         const int j = w.c / 3, q = w.c % 3;
         Eigen::Vector3d u = v - body_state.positions[j];
-        if (!ride.empty()) {
+        if (num_ride > 0) {
           u.setZero();
-          for (const Ride& rk : ride) {
+          for (int k = 0; k < num_ride; ++k) {
+            const Ride& rk = ride_terms[k];
             if (body_depth_[rk.joint] >= body_depth_[j]) u += rk.weight * (rk.q - body_state.positions[j]);
           }
         }
@@ -498,13 +504,14 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
       for (int t = 0; t < static_cast<int>(body_shape.size()); ++t) {
         const Wanted& w = body_shape[t];
         Eigen::Vector3d d = w.vec;
-        if (!ride.empty() && t < body_identity_count) {
+        if (num_ride > 0 && t < body_identity_count) {
           // d q_k / d phi = R_k dJ_a/dphi + D_k (D_k: the identity derivative of k's skinning offset)
           const int kk = w.c;
           const Eigen::Vector3d dja(body.identity_joint_basis(3 * a + 0, kk), body.identity_joint_basis(3 * a + 1, kk),
                                     body.identity_joint_basis(3 * a + 2, kk));
           d.setZero();
-          for (const Ride& rk : ride) {
+          for (int k = 0; k < num_ride; ++k) {
+            const Ride& rk = ride_terms[k];
             const Eigen::Vector3d dk(body_state.skinning_identity_offset(3 * rk.joint + 0, kk),
                                      body_state.skinning_identity_offset(3 * rk.joint + 1, kk),
                                      body_state.skinning_identity_offset(3 * rk.joint + 2, kk));

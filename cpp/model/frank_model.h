@@ -54,6 +54,7 @@ class FrankModel : public SkinnedPoints {
  public:
   static constexpr int kBody = 0;
   static constexpr int kNumParts = 4;  // body, face, left_hand, right_hand
+  static constexpr int kMaxRideJoints = 8;  // body joints one part vertex may ride on (PartAttachment)
 
   std::array<LbsModel, kNumParts> parts;
   std::array<std::string, kNumParts> part_names{{"body", "face", "left_hand", "right_hand"}};
