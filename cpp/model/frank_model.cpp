@@ -109,6 +109,7 @@ void FrankModel::finalize() {
         if (j < 0 || j >= body.num_joints() || !on_chain[j]) {
           throw std::invalid_argument(field + "joints: not " + part_names[p] + "'s body joint or one of its parents");
         }
+        if (!(att.skin_weights[k] >= 0.0)) throw std::invalid_argument(field + "weights: negative or not a number");
         sum += att.skin_weights[k];
       }
       if (!(std::abs(sum - 1.0) < 1e-9)) throw std::invalid_argument(field + "weights: a row does not sum to 1");

@@ -609,19 +609,20 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     const Clock::time_point stage_start = Clock::now();
     StageReport report;
     report.name = stage.name;
+    const bool after_capped = previous_capped;
+    previous_capped = false;  // a skipped stage caps nothing
     if (stage.cold_start_only && options.warm_start) {
       report.skipped = true;
       report.termination = "skipped (warm start)";
       result.stages.push_back(report);
       continue;
     }
-    if (stage.only_after_capped_stage && !previous_capped) {
+    if (stage.only_after_capped_stage && !after_capped) {
       report.skipped = true;
-      report.termination = "skipped (the stage before converged)";
+      report.termination = "skipped (the stage before did not stop at its iteration limit)";
       result.stages.push_back(report);
       continue;
     }
-    previous_capped = false;
     // Free mask per component of each block; pieces are wholly free or wholly held.
     std::vector<std::vector<char>> free(num_blocks);
     for (int b = 0; b < num_blocks; ++b) free[b].assign(blocks[b].size, stage.all_free ? 1 : 0);
@@ -700,9 +701,8 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.minimizer_progress_to_stdout = options.log_progress;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
-    previous_capped = !stop.stopped() && summary.termination_type == ceres::NO_CONVERGENCE;
-
     report.iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
+    previous_capped = !stop.stopped() && summary.termination_type == ceres::NO_CONVERGENCE && report.iterations > 0;
     report.initial_cost = summary.initial_cost;
     report.final_cost = summary.final_cost;
     report.termination = stop.stopped() ? "Function tolerance reached (an accepted step lowered the cost by <= " +

@@ -88,8 +88,9 @@ struct SolverStage {
   double gradient_tolerance = 1e-12;
   double parameter_tolerance = 1e-10;
   bool cold_start_only = false;  // skipped when SolverOptions::warm_start
-  /// Skipped unless the stage before it ran and stopped at its iteration limit (a follow-up
-  /// that only finishes what a capped stage left; one that converged needs none).
+  /// Skipped unless the stage just before it in the list ran (not skipped) and stopped at its
+  /// iteration limit: a follow-up that finishes what a capped stage left; one that converged
+  /// needs none.
   bool only_after_capped_stage = false;
   /// LM's first trust region (Ceres' default is 1e4: far too trusting for a
   /// strongly non-linear pose problem, whose first steps then get rejected).

@@ -376,22 +376,26 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   if (o.pose_iterations > 0) so.stages.push_back(poses);
   // A hand's seam ring rides on the body exactly as the body's ring does (same joints, same
   // weights; the hand's own skinning there is 99 % its root), so with the hand identity held its
-  // gap cannot change: tracking drops the term (12 warm pairs: 14.1 -> 13.6 ms, identical fits).
-  // The face's own skinning shares the head's turn differently at the neck: its seam stays.
+  // gap barely changes (0.02 mm for a 0.5 rad hand pose): tracking drops the term (warm
+  // 13.7-14.2 -> 12.8-13.0 ms, same fits). The face's own skinning shares the head's turn
+  // differently at the neck: its seam stays.
   if (o.warm_start && o.warm_start_hold_identity) {
     for (const std::string& t : seam_terms) {
       if (t.find("hand") != std::string::npos) all.weight_multipliers[t] = 0.0;
     }
   }
   so.stages.push_back(all);
-  if (o.warm_start && o.warm_all_iterations > 0) {
+  // Only when tracking holds the identities: a warm start that still learns them (the capture
+  // pipeline's first frames) needs the all-free stage's full budget for them.
+  if (o.warm_start && o.warm_start_hold_identity && o.warm_all_iterations > 0 &&
+      o.warm_all_iterations < o.all_iterations) {
     // Hands, face and expressions settle in the first steps; the body's valleys take as many
     // again, in a problem without the parts' columns (12 warm pairs: 17.4 -> 14.0 ms, same errors).
     so.stages.back().max_iterations = o.warm_all_iterations;
     SolverStage body_tail;
     body_tail.name = "warm_body";
     body_tail.free = {BlockRange{"body_pose"}, BlockRange{"translation"}};
-    body_tail.max_iterations = o.all_iterations;
+    body_tail.max_iterations = o.all_iterations - o.warm_all_iterations;  // the rest of the budget
     body_tail.function_tolerance = o.warm_function_tolerance;
     body_tail.min_cost_change = o.min_cost_change;
     body_tail.initial_trust_region_radius = o.trust_region_radius;  // it starts close: LM's usual start

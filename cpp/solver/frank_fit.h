@@ -62,8 +62,8 @@ struct FrankFitOptions {
   double warm_trust_region_radius = 0.3;   // LM's first trust region in a warm start (1e4 wasted 5 rejected steps)
   double warm_function_tolerance = 3e-3;   // warm start: relative cost change to stop at (1e-4 crept on for 15 more
                                            // iterations along the spine/hip valley for 0.02 mm)
-  // Warm start: this many iterations with every pose free, then the body's pose alone until it
-  // stops (0: no body stage, all poses to the end). Hands, face and expressions settle in a few
+  // Warm start holding the identities: this many iterations with every pose free, then the body's
+  // pose alone for the rest of all_iterations (0: no body stage, all poses to the end). Hands, face and expressions settle in a few
   // steps; the body then crawls along flat, curved valleys (spine bend, arm twist) for as many
   // again, and those steps cost half as much without the parts' columns.
   int warm_all_iterations = 5;

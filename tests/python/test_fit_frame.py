@@ -296,7 +296,10 @@ def test_warm_start_finishes_the_body_alone_after_a_capped_all_poses_stage(frank
     for part, gap in frank.seam_gaps(tail.params).items():
         assert gap.mean() < 1e-3, (part, gap.mean())
     same = fit_frame(frank, {c: f.keypoints[c] for c in ALL}, FitOptions(warm_start=True), initial=cold.params)
-    assert "converged" in {s["name"]: s for s in same.stages}["warm_body"]["termination"]
+    assert {s["name"]: s for s in same.stages}["warm_body"]["skipped"]
+    # A warm start that still learns the identities keeps one all-free stage with its whole budget.
+    learn = fit_frame(frank, kp, FitOptions(warm_start=True, warm_start_hold_identity=False), initial=cold.params)
+    assert [s["name"] for s in learn.stages if not s["skipped"]] == ["all"] and "warm_body" not in learn.iterations
 
 
 def test_warm_start_pulls_poses_and_expressions_to_the_previous_frame(frank, ctx):

@@ -134,9 +134,8 @@ def test_attachment_skin_is_checked_on_load(frank_pair, tmp_path):
         write_model_file(out, manifest, arr)
         with pytest.raises(errors, match=field):
             _core.FrankModel.load(str(out))
-        if field.endswith("weights"):
-            with pytest.raises(errors, match=field):
-                FrankModel.load(out)
+        with pytest.raises(ModelFileError, match=field):
+            FrankModel.load(out)
 
 
 def test_the_models_own_people_close_their_seams(frank_pair, ctx):

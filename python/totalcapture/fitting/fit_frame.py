@@ -57,7 +57,7 @@ class FitOptions:
     warm_start_hold_identity: bool = True   # tracking: keep the previous frame's identities (METHOD.md 5)
     warm_trust_region_radius: float = 0.3   # LM's first trust region in a warm start
     warm_function_tolerance: float = 3e-3   # warm start: stop at this relative cost change
-    warm_all_iterations: int = 5            # warm start: iterations with every pose free, then the body pose alone (0: all to the end)
+    warm_all_iterations: int = 5            # warm start holding the identities: iterations with every pose free, then the body pose alone (0: all to the end)
     temporal_pose_sigma_rad: float = 0.2    # warm start: every joint angle pulled to the previous frame's (0: off)
     temporal_expression_sigma: float = 0.2  # warm start: every expression pulled to the previous frame's (0: off)
     closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions

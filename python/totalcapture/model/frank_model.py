@@ -36,10 +36,15 @@ def _attach_skin(path, arrays: dict, name: str, parts: dict[str, PartModel], joi
     if indptr.shape != (n + 1,) or indptr[0] != 0 or np.any(np.diff(indptr) < 1) or indptr[-1] != len(joints) \
             or weights.shape != joints.shape:
         raise ModelFileError(path, f"arrays/{key}indptr", f"expected a CSR row pointer over the {n} vertices of {name}")
-    if joints.size and (joints.min() < 0 or joints.max() >= parts["body"].num_joints):
-        raise ModelFileError(path, f"arrays/{key}joints", "body joint index out of range")
-    if not np.allclose(np.add.reduceat(weights, indptr[:-1]), 1.0, atol=1e-9):
-        raise ModelFileError(path, f"arrays/{key}weights", "rows must sum to 1")
+    body = parts["body"]
+    chain, j = set(), body.joint_names.index(joint)
+    while j >= 0:
+        chain.add(j)
+        j = int(body.parents[j])
+    if joints.size and not np.isin(joints, sorted(chain)).all():
+        raise ModelFileError(path, f"arrays/{key}joints", f"not {name}'s body joint {joint} or one of its parents")
+    if not (weights >= 0).all() or not np.allclose(np.add.reduceat(weights, indptr[:-1]), 1.0, atol=1e-9):
+        raise ModelFileError(path, f"arrays/{key}weights", "rows must be >= 0 and sum to 1")
     return indptr, joints, weights
 
 
