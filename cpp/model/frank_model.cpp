@@ -115,6 +115,23 @@ void FrankModel::finalize() {
       if (!(std::abs(sum - 1.0) < 1e-9)) throw std::invalid_argument(field + "weights: a row does not sum to 1");
     }
   }
+  // Seam rings that ride on the body exactly as the body's ring is skinned.
+  for (int p = 1; p < kNumParts; ++p) {
+    const PartAttachment& att = attachments[p];
+    bool same = !att.skin_indptr.empty();
+    for (const Seam& s : seams) {
+      if (s.part != p || !same) continue;
+      std::vector<double> ride(body.num_joints(), 0.0), skin(body.num_joints(), 0.0);
+      for (int k = att.skin_indptr[s.part_vertex]; k < att.skin_indptr[s.part_vertex + 1]; ++k) {
+        ride[att.skin_joints[k]] += att.skin_weights[k];
+      }
+      for (int k = body.skin_indptr[s.body_vertex]; k < body.skin_indptr[s.body_vertex + 1]; ++k) {
+        skin[body.skin_joints[k]] += body.skin_weights[k];
+      }
+      for (int j = 0; j < body.num_joints(); ++j) same = same && std::abs(ride[j] - skin[j]) < 1e-9;
+    }
+    seam_rides_with_body_[p] = same;
+  }
 }
 
 std::vector<int> FrankModel::blocks_moving(const std::vector<std::int32_t>& point_ids) const {

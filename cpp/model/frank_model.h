@@ -91,6 +91,10 @@ class FrankModel : public SkinnedPoints {
   const KeypointConvention* convention(const std::string& name) const;
   /// The seams as point ids (N_U + stacked source id) for the seam term.
   std::vector<std::pair<std::int32_t, std::int32_t>> seam_point_pairs() const;
+  /// Whether every seam vertex of `part` rides on the body joints of its body vertex with that
+  /// vertex's own skinning weights (PartAttachment): its ring then bends exactly as the body's,
+  /// and with the identities fixed the seam gap barely moves with the pose.
+  bool seam_rides_with_body(int part) const { return seam_rides_with_body_[part]; }
   std::vector<ParameterMap> maps;
 
   /// Call after filling the fields: checks them (std::invalid_argument naming
@@ -134,6 +138,7 @@ class FrankModel : public SkinnedPoints {
   };
   InstanceId instance_;
   std::vector<int> body_depth_;  // joints above each body joint (its ancestor test on one chain)
+  std::array<bool, kNumParts> seam_rides_with_body_{};
   int num_params_ = 0;
   std::array<int, kNumParts + 1> source_offset_{};
   // part_to_global_[part][c]: the full-vector index driving packed part

@@ -123,6 +123,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   // Seams: each part's seam ring against the body vertices it replaces; one term per part so
   // that each only involves the body's and that part's blocks (a sparse problem).
   std::vector<std::string> seam_terms;
+  std::vector<std::string> riding_seam_terms;  // rings skinned exactly like the body's (the hands')
   {
     const auto pairs = model->seam_point_pairs();
     for (int p = 1; p < FrankModel::kNumParts; ++p) {
@@ -141,6 +142,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
       for (SeamPair& pair : seam.pairs) pair.weight = static_cast<double>(n) / static_cast<double>(seam.pairs.size());
       if (seam.pairs.empty()) continue;
       seam_terms.push_back(seam.name);
+      if (model->seam_rides_with_body(p)) riding_seam_terms.push_back(seam.name);
       terms.seams.push_back(std::move(seam));
     }
   }
@@ -374,15 +376,13 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   so.stages = {rigid, body};
   if (o.parts_iterations > 0) so.stages.push_back(parts);
   if (o.pose_iterations > 0) so.stages.push_back(poses);
-  // A hand's seam ring rides on the body exactly as the body's ring does (same joints, same
+  // A hand's seam ring rides on the body exactly as the body's ring is skinned (same joints, same
   // weights; the hand's own skinning there is 99 % its root), so with the hand identity held its
   // gap barely changes (0.02 mm for a 0.5 rad hand pose): tracking drops the term (warm
-  // 13.7-14.2 -> 12.8-13.0 ms, same fits). The face's own skinning shares the head's turn
-  // differently at the neck: its seam stays.
+  // 13.7-14.2 -> 12.8-13.0 ms, same fits). The face's ring rides differently (its own skinning
+  // shares the head's turn at the neck): its seam stays.
   if (o.warm_start && o.warm_start_hold_identity) {
-    for (const std::string& t : seam_terms) {
-      if (t.find("hand") != std::string::npos) all.weight_multipliers[t] = 0.0;
-    }
+    for (const std::string& t : riding_seam_terms) all.weight_multipliers[t] = 0.0;
   }
   so.stages.push_back(all);
   // Only when tracking holds the identities: a warm start that still learns them (the capture
