@@ -25,6 +25,15 @@ from .part_model import CORE_ARRAYS, PartModel, check_array
 PART_ORDER = ("body", "face", "left_hand", "right_hand")
 
 
+def chain_to_root(parents: np.ndarray, joint: int) -> list[int]:
+    """`joint` and its ancestors, up to the root."""
+    out = []
+    while joint >= 0:
+        out.append(joint)
+        joint = int(parents[joint])
+    return out
+
+
 def _attach_skin(path, arrays: dict, name: str, parts: dict[str, PartModel], joint: str) -> tuple:
     """The part's attach_skin arrays, checked; files stitched before them ride rigidly on `joint`."""
     n = parts[name].num_vertices
@@ -37,11 +46,7 @@ def _attach_skin(path, arrays: dict, name: str, parts: dict[str, PartModel], joi
             or weights.shape != joints.shape:
         raise ModelFileError(path, f"arrays/{key}indptr", f"expected a CSR row pointer over the {n} vertices of {name}")
     body = parts["body"]
-    chain, j = set(), body.joint_names.index(joint)
-    while j >= 0:
-        chain.add(j)
-        j = int(body.parents[j])
-    if joints.size and not np.isin(joints, sorted(chain)).all():
+    if joints.size and not np.isin(joints, chain_to_root(body.parents, body.joint_names.index(joint))).all():
         raise ModelFileError(path, f"arrays/{key}joints", f"not {name}'s body joint {joint} or one of its parents")
     if not (weights >= 0).all() or not np.allclose(np.add.reduceat(weights, indptr[:-1]), 1.0, atol=1e-9):
         raise ModelFileError(path, f"arrays/{key}weights", "rows must be >= 0 and sum to 1")

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..frank_layout import ATTACHMENTS, parameter_blocks
 from ..joint_limits import body_limits, face_limits, hand_limits
-from ..frank_model import PART_ORDER, FrankModel
+from ..frank_model import PART_ORDER, FrankModel, chain_to_root
 from ..part_model import PartModel
 
 DEFAULT_SEAM_RINGS = 3   # C blends from body (at the seam) to part over this many edge rings
@@ -51,19 +51,9 @@ def attachment_skin(body: PartModel, cover: np.ndarray, body_joint: str,
     gap. Weights on a or below it fold into a (the part's own skeleton moves what lies below a);
     weights off a's chain to the root (a clavicle at the neck ring) are dropped; what is left is
     renormalised. Vertices the body does not cover (eyeballs, teeth) ride rigidly on a."""
-    names = body.joint_names
-    a = names.index(body_joint)
-    chain = set()
-    j = a
-    while j >= 0:
-        chain.add(j)
-        j = int(body.parents[j])
-    below = np.zeros(body.num_joints, dtype=bool)     # a and every joint under it
-    for j in range(body.num_joints):
-        k = j
-        while k >= 0 and k != a:
-            k = int(body.parents[k])
-        below[j] = k == a
+    a = body.joint_names.index(body_joint)
+    chain = chain_to_root(body.parents, a)
+    below = np.array([a in chain_to_root(body.parents, j) for j in range(body.num_joints)])  # a and under it
     w_body = body.dense_weights()
     indptr, joints, weights = [0], [], []
     for c in cover:
