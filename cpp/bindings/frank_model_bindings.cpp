@@ -113,7 +113,7 @@ void for_each_scalar_fit_option(O& o, F&& f) {
   f("warm_start_hold_identity", o.warm_start_hold_identity);
   f("warm_trust_region_radius", o.warm_trust_region_radius);
   f("warm_function_tolerance", o.warm_function_tolerance);
-  f("warm_all_iterations", o.warm_all_iterations);
+  f("warm_loss_widen_to_median", o.warm_loss_widen_to_median);
   f("temporal_pose_sigma_rad", o.temporal_pose_sigma_rad);
   f("temporal_expression_sigma", o.temporal_expression_sigma);
   f("closed_form_start", o.closed_form_start);
@@ -333,6 +333,9 @@ py::dict result_dict(const FrameResult& r) {
     d["parameter_blocks"] = s.parameter_blocks;
     d["termination"] = s.termination;
     d["skipped"] = s.skipped;
+    py::dict widened;
+    for (const auto& w : s.loss_scale_multipliers) widened[py::str(w.first)] = w.second;
+    d["loss_scale_multipliers"] = widened;
     stages.append(d);
   }
   out["stages"] = stages;

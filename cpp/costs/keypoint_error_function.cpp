@@ -60,7 +60,8 @@ KeypointErrorFunction::KeypointErrorFunction(std::shared_ptr<const SkinnedPoints
       regressor_(std::move(regressor)),
       targets_(std::move(targets)),
       confidences_(std::move(confidences)),
-      options_(options) {
+      options_(options),
+      loss_scale_(options.loss_scale) {
   regressor_.validate(this->model().num_points());
   const int count = regressor_.num_keypoints();
   if (targets_.rows() != count) throw std::invalid_argument("targets: expected one row per keypoint");
@@ -118,6 +119,13 @@ KeypointErrorFunction::KeypointErrorFunction(std::shared_ptr<const SkinnedPoints
   set_points(std::move(points), std::move(pattern));
 }
 
+void KeypointErrorFunction::set_loss_scale_multiplier(double multiplier) {
+  if (!(multiplier > 0.0) || !std::isfinite(multiplier)) {
+    throw std::invalid_argument("loss scale multiplier: must be finite and > 0");
+  }
+  loss_scale_ = options_.loss_scale * multiplier;
+}
+
 void KeypointErrorFunction::error(const double* positions, double* residuals,
                                   double* jacobian_values) const {
   const bool robust = options_.loss != RobustLoss::kNone;
@@ -136,7 +144,7 @@ void KeypointErrorFunction::error(const double* positions, double* residuals,
     for (int c = 0; c < 3; ++c) err[c] = x[c] - targets_(k, c);
     const double sqrt_weight = std::sqrt(options_.weight * confidences_[k]);
     const double s = err[0] * err[0] + err[1] * err[1] + err[2] * err[2];
-    const RobustFactors rf = robust ? robust_factors(options_.loss, options_.loss_scale, s)
+    const RobustFactors rf = robust ? robust_factors(options_.loss, loss_scale_, s)
                                     : RobustFactors{s, 1.0, 0.0};
     const double scale = sqrt_weight * rf.f;
     for (int c = 0; c < 3; ++c) residuals[3 * a + c] = scale * err[c];

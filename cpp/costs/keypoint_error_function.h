@@ -63,6 +63,11 @@ class KeypointErrorFunction final : public SkinnedErrorFunction {
   const Targets& targets() const { return targets_; }
   const Eigen::VectorXd& confidences() const { return confidences_; }
   const KeypointErrorOptions& options() const { return options_; }
+  /// The robust loss's scale is options().loss_scale times this (1 at construction). A solver
+  /// stage may widen it for a few steps (FrameSolver's loss_scale_multipliers); cost functions
+  /// are made per fit, so this is never shared between fits.
+  void set_loss_scale_multiplier(double multiplier);
+  double loss_scale() const { return loss_scale_; }
   /// Indices into points() that the a-th used keypoint (used_keypoints()[a]) is regressed from.
   std::vector<int> local_points(int a) const;
 
@@ -80,6 +85,7 @@ class KeypointErrorFunction final : public SkinnedErrorFunction {
   Targets targets_;
   Eigen::VectorXd confidences_;
   KeypointErrorOptions options_;
+  double loss_scale_;  // options_.loss_scale x the stage's multiplier
   std::vector<int> used_;
   // Regressor entries of the used keypoints with local point indices.
   std::vector<int> local_begin_;

@@ -80,6 +80,7 @@ struct Term {
   // What Ceres sees: the cost over the pieces it depends on (indices into the pieces list).
   std::unique_ptr<SubBlockCost> ceres_cost;
   std::vector<int> pieces;
+  KeypointErrorFunction* keypoints = nullptr;  // `cost`, for a keypoint term (stage loss scales)
 };
 
 /// Components [begin, begin + size) of model block `block`: one Ceres parameter block.
@@ -93,6 +94,7 @@ double multiplier(const SolverStage& stage, const std::string& name) {
   const auto it = stage.weight_multipliers.find(name);
   return it == stage.weight_multipliers.end() ? 1.0 : it->second;
 }
+
 
 /// 1/2 |r|^2 of `term` at the full parameter vector.
 double term_cost(const SkinnedPoints& model, const Term& term, const Eigen::VectorXd& params) {
@@ -529,7 +531,8 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     const std::vector<std::vector<int>> groups =
         options.split_keypoint_terms ? group_keypoints(*cost) : std::vector<std::vector<int>>{};
     if (groups.size() <= 1) {
-      terms.push_back(Term{kt.name, std::const_pointer_cast<KeypointErrorFunction>(cost), cost->active_blocks(), {}, {}, {}});
+      auto whole = std::const_pointer_cast<KeypointErrorFunction>(cost);
+      terms.push_back(Term{kt.name, whole, cost->active_blocks(), {}, {}, {}, whole.get()});
       continue;
     }
     // One residual block per group, under the term's name (stage multipliers and the reported
@@ -538,7 +541,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       Eigen::VectorXd confidences = Eigen::VectorXd::Zero(kt.confidences.size());
       for (int k : group) confidences[k] = kt.confidences[k];
       auto part = std::make_shared<KeypointErrorFunction>(model_, kt.regressor, kt.targets, confidences, kt.options);
-      terms.push_back(Term{kt.name, part, part->active_blocks(), {}, {}, {}});
+      terms.push_back(Term{kt.name, part, part->active_blocks(), {}, {}, {}, part.get()});
     }
   }
   for (const SeamTerm& st : frame.seams) {
@@ -565,6 +568,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     terms.push_back(Term{pt.name, pt.cost, {b}, {}, {}, {}});
   }
   for (const SolverStage& stage : options.stages) {
+    if (!(stage.widen_loss_to_median >= 0.0) || !std::isfinite(stage.widen_loss_to_median)) {
+      throw std::invalid_argument("stage '" + stage.name + "': widen_loss_to_median must be finite and >= 0");
+    }
     for (const auto& m : stage.weight_multipliers) {
       if (!names.count(m.first)) {
         throw std::invalid_argument("stage '" + stage.name + "': weight multiplier for unknown term '" +
@@ -604,22 +610,22 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
   }
 
   // ---------------------------------------------------------------- stages
-  bool previous_capped = false;  // the last stage that ran stopped at its iteration limit
+  bool previous_widened = false;  // the last stage ran with widened keypoint losses
   for (const SolverStage& stage : options.stages) {
     const Clock::time_point stage_start = Clock::now();
     StageReport report;
     report.name = stage.name;
-    const bool after_capped = previous_capped;
-    previous_capped = false;  // a skipped stage caps nothing
+    const bool after_widened = previous_widened;
+    previous_widened = false;  // a skipped stage widens nothing
     if (stage.cold_start_only && options.warm_start) {
       report.skipped = true;
       report.termination = "skipped (warm start)";
       result.stages.push_back(report);
       continue;
     }
-    if (stage.only_after_capped_stage && !after_capped) {
+    if (stage.only_after_widened_loss && !after_widened) {
       report.skipped = true;
-      report.termination = "skipped (the stage before did not stop at its iteration limit)";
+      report.termination = "skipped (the stage before did not widen a loss)";
       result.stages.push_back(report);
       continue;
     }
@@ -632,6 +638,28 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
         const int b = block_index(r.block);
         for (int i = range.first; i < range.second; ++i) free[b][i] = 1;
       }
+    }
+    // Graduated start: the keypoint losses this stage widens, from the keypoints' median distance.
+    std::map<std::string, double>& widened = report.loss_scale_multipliers;
+    if (stage.widen_loss_to_median > 0.0) {
+      for (std::size_t i = 0; i < keypoint_costs.size(); ++i) {
+        const KeypointErrorFunction& cost = *keypoint_costs[i];
+        if (cost.options().loss == RobustLoss::kNone || cost.num_residuals() == 0) continue;
+        const Eigen::VectorXd d = cost.distances(params.data());
+        std::vector<double> present;
+        for (int k = 0; k < d.size(); ++k) {
+          if (std::isfinite(d[k])) present.push_back(d[k]);
+        }
+        auto mid = present.begin() + static_cast<std::ptrdiff_t>(present.size() / 2);
+        std::nth_element(present.begin(), mid, present.end());
+        const double m = stage.widen_loss_to_median * *mid / cost.options().loss_scale;
+        if (m > 1.0) widened[frame.keypoints[i].name] = m;
+      }
+    }
+    for (Term& t : terms) {
+      if (t.keypoints == nullptr) continue;
+      const auto it = widened.find(t.name);
+      t.keypoints->set_loss_scale_multiplier(it == widened.end() ? 1.0 : it->second);
     }
     std::vector<char> piece_free(pieces.size(), 0);
     for (std::size_t id = 0; id < pieces.size(); ++id) piece_free[id] = free[pieces[id].block][pieces[id].begin];
@@ -665,6 +693,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       ++added;
     }
     if (added == 0) {
+      widened.clear();
       report.skipped = true;
       report.termination = "skipped (no term touches a free parameter)";
       result.stages.push_back(report);
@@ -702,7 +731,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
     report.iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
-    previous_capped = !stop.stopped() && summary.termination_type == ceres::NO_CONVERGENCE && report.iterations > 0;
+    previous_widened = !widened.empty();
     report.initial_cost = summary.initial_cost;
     report.final_cost = summary.final_cost;
     report.termination = stop.stopped() ? "Function tolerance reached (an accepted step lowered the cost by <= " +
@@ -720,6 +749,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
 
   // ---------------------------------------------------------------- report
   result.params = params;
+  for (Term& t : terms) {
+    if (t.keypoints != nullptr) t.keypoints->set_loss_scale_multiplier(1.0);  // costs on the stated loss
+  }
   for (const Term& t : terms) result.term_costs[t.name] += term_cost(model, t, params);
   for (std::size_t i = 0; i < frame.keypoints.size(); ++i) {
     const auto& cost = keypoint_costs[i];

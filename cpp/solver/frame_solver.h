@@ -80,6 +80,12 @@ struct SolverStage {
   bool all_free = false;  // every block free (ignores `free`)
   /// Per-term weight multipliers (by term name; absent = 1, 0 drops the term).
   std::map<std::string, double> weight_multipliers;
+  /// Graduated start (> 0): each robust keypoint term's loss scale is widened, for this stage, to
+  /// this many times the median distance of its keypoints at the stage's start (never narrowed).
+  /// A part that moved as a whole since the last frame, by tens of its sigmas, then stays inside
+  /// the loss's convex range, where Gauss-Newton steps are long and accurate; a lone outlier does
+  /// not move the median.
+  double widen_loss_to_median = 0.0;
   int max_iterations = 50;
   double function_tolerance = 1e-10;
   /// Also stop when an accepted step lowers the cost by no more than this, in cost units (0:
@@ -88,10 +94,9 @@ struct SolverStage {
   double gradient_tolerance = 1e-12;
   double parameter_tolerance = 1e-10;
   bool cold_start_only = false;  // skipped when SolverOptions::warm_start
-  /// Skipped unless the stage just before it in the list ran (not skipped) and stopped at its
-  /// iteration limit: a follow-up that finishes what a capped stage left; one that converged
-  /// needs none.
-  bool only_after_capped_stage = false;
+  /// Skipped unless the stage just before it in the list ran with a widened loss: the finish on
+  /// the stated losses.
+  bool only_after_widened_loss = false;
   /// LM's first trust region (Ceres' default is 1e4: far too trusting for a
   /// strongly non-linear pose problem, whose first steps then get rejected).
   double initial_trust_region_radius = 1e4;
@@ -153,6 +158,9 @@ struct StageReport {
   int parameter_blocks = 0;
   std::string termination;  // Ceres' message
   bool skipped = false;     // warm start, or no residuals touch a free parameter
+  /// Keypoint terms whose loss this stage widened (SolverStage::widen_loss_to_median): the
+  /// multiplier of their scale.
+  std::map<std::string, double> loss_scale_multipliers;
 };
 
 struct FrameResult {

@@ -40,11 +40,11 @@ void check_solver_options(const FrankFitOptions& o) {
   positive(o.body_pose_sigma_rad, "body_pose_sigma_rad");
   for (const auto& it : {std::make_pair(o.rigid_iterations, "rigid_iterations"), std::make_pair(o.body_iterations, "body_iterations"),
                          std::make_pair(o.parts_iterations, "parts_iterations"), std::make_pair(o.pose_iterations, "pose_iterations"),
-                         std::make_pair(o.all_iterations, "all_iterations"),
-                         std::make_pair(o.warm_all_iterations, "warm_all_iterations")}) {
+                         std::make_pair(o.all_iterations, "all_iterations")}) {
     if (it.first < 0) throw std::invalid_argument(std::string("options.") + it.second + ": must be >= 0");
   }
   positive(o.warm_trust_region_radius, "warm_trust_region_radius");
+  non_negative(o.warm_loss_widen_to_median, "warm_loss_widen_to_median");
   non_negative(o.function_tolerance, "function_tolerance");
   non_negative(o.body_function_tolerance, "body_function_tolerance");
   non_negative(o.warm_function_tolerance, "warm_function_tolerance");
@@ -384,24 +384,25 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   if (o.warm_start && o.warm_start_hold_identity) {
     for (const std::string& t : riding_seam_terms) all.weight_multipliers[t] = 0.0;
   }
-  so.stages.push_back(all);
-  // Only when tracking holds the identities: a warm start that still learns them (the capture
-  // pipeline's first frames) needs the all-free stage's full budget for them.
-  if (o.warm_start && o.warm_start_hold_identity && o.warm_all_iterations > 0 &&
-      o.warm_all_iterations < o.all_iterations) {
-    // Hands, face and expressions settle in the first steps; the body's valleys take as many
-    // again, in a problem without the parts' columns (12 warm pairs: 17.4 -> 14.0 ms, same errors).
-    so.stages.back().max_iterations = o.warm_all_iterations;
-    SolverStage body_tail;
-    body_tail.name = "warm_body";
-    body_tail.free = {BlockRange{"body_pose"}, BlockRange{"translation"}};
-    body_tail.max_iterations = o.all_iterations - o.warm_all_iterations;  // the rest of the budget
-    body_tail.function_tolerance = o.warm_function_tolerance;
-    body_tail.min_cost_change = o.min_cost_change;
-    body_tail.initial_trust_region_radius = o.trust_region_radius;  // it starts close: LM's usual start
-    body_tail.only_after_capped_stage = true;  // small motions converge within the first steps
-    body_tail.weight_multipliers = all.weight_multipliers;
-    so.stages.push_back(body_tail);
+  // A warm start's first stage widens the keypoint losses; a second one finishes on the stated
+  // ones. Since the last frame the face (2 mm sigma) and the hands (5 mm) move as wholes by
+  // centimetres, 15-45 sigmas, past the Cauchy loss's convex range (10 sigmas): there LM's long
+  // steps were rejected and its short ones crawled (11 iterations; the body stood still while the
+  // parts moved). Widened to 1.5x the median distance, the first stage takes the whole motion in
+  // 2-3 long steps, and the finish needs 1-2 (12 warm pairs: 12.3 -> 10.4 ms, MPJPE 3.74 -> 3.71
+  // mm; real captures 2.9 -> 2.4 and 6.1 -> 4.7 ms per frame). Small motions widen nothing and
+  // skip the finish. A lone outlier does not move the median.
+  if (o.warm_start && o.warm_loss_widen_to_median > 0.0) {
+    all.widen_loss_to_median = o.warm_loss_widen_to_median;
+    SolverStage finish = all;
+    finish.name = "warm_finish";
+    finish.widen_loss_to_median = 0.0;
+    finish.only_after_widened_loss = true;
+    finish.initial_trust_region_radius = o.trust_region_radius;  // it starts close
+    so.stages.push_back(all);
+    so.stages.push_back(finish);
+  } else {
+    so.stages.push_back(all);
   }
   return problem;
 }

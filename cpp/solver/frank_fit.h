@@ -59,14 +59,15 @@ struct FrankFitOptions {
   // Tracking (METHOD.md 5): a warm start keeps the person's identities (body, face, hands) from
   // the previous frame and fits only pose, expression and translation.
   bool warm_start_hold_identity = true;
-  double warm_trust_region_radius = 0.3;   // LM's first trust region in a warm start (1e4 wasted 5 rejected steps)
+  double warm_trust_region_radius = 1e4;   // LM's first trust region in a warm start (with the widened losses below;
+                                           // without them 0.3: 1e4 wasted 5 rejected steps)
   double warm_function_tolerance = 3e-3;   // warm start: relative cost change to stop at (1e-4 crept on for 15 more
                                            // iterations along the spine/hip valley for 0.02 mm)
-  // Warm start holding the identities: this many iterations with every pose free, then the body's
-  // pose alone for the rest of all_iterations (0: no body stage, all poses to the end). Hands, face and expressions settle in a few
-  // steps; the body then crawls along flat, curved valleys (spine bend, arm twist) for as many
-  // again, and those steps cost half as much without the parts' columns.
-  int warm_all_iterations = 5;
+  // Warm start: the first stage widens each keypoint loss's scale to this times the median
+  // keypoint distance at the start (0: off), then a stage on the stated losses finishes. Since the
+  // last frame a part moves as a whole, by tens of its sigmas (the face, at 2 mm, by centimetres):
+  // outside the robust loss's convex range, where LM takes short steps (long ones are rejected).
+  double warm_loss_widen_to_median = 1.5;
   // Warm start: each joint angle (the root's too) and expression is also pulled to the previous
   // frame's value with this spread (0: off; add_temporal_priors). Keypoints cannot see how a bend splits along the
   // spine; without the pull LM crawled along that valley and the expressions flickered.

@@ -223,6 +223,55 @@ TC_TEST(warm_start_skips_rigid_stage) {
   TC_CHECK_LE(max_distance(r.keypoint_distances.at("body")), 1e-6);
 }
 
+TC_TEST(a_widened_stage_takes_a_whole_shift_and_the_finish_keeps_the_stated_loss) {
+  // Every target 0.3 m off (a part that moved as a whole, 15 loss scales) and one outlier 5 m
+  // off: the first stage widens the Cauchy loss to 1.5x the median distance (the outlier does not
+  // move it), the second finishes on the stated loss, and the reported cost is the stated one.
+  const Scene s = make_scene(107);
+  tc::KeypointErrorFunction::Targets targets = s.clean;
+  targets.rowwise() += Eigen::RowVector3d(0.3, 0.0, 0.0);
+  targets.row(5) += Eigen::RowVector3d(0.0, 5.0, 0.0);
+  tc::FrameTerms terms = keypoint_terms(s, targets, Eigen::VectorXd::Ones(s.clean.rows()));
+  terms.keypoints[0].options.loss = tc::RobustLoss::kCauchy;
+  terms.keypoints[0].options.loss_scale = 0.02;
+  tc::SolverOptions o;
+  tc::SolverStage wide;
+  wide.name = "wide";
+  wide.all_free = true;
+  wide.widen_loss_to_median = 1.5;
+  tc::SolverStage finish = wide;
+  finish.name = "finish";
+  finish.widen_loss_to_median = 0.0;
+  finish.only_after_widened_loss = true;
+  o.stages = {wide, finish};
+  const tc::FrameSolver solver(s.points);
+  const tc::FrameResult r = solver.solve(terms, s.truth, o);
+  TC_REQUIRE(r.stages.size() == 2);
+  TC_REQUIRE(r.stages[0].loss_scale_multipliers.count("body") == 1);
+  TC_CHECK_NEAR(r.stages[0].loss_scale_multipliers.at("body"), 1.5 * 0.3 / 0.02, 1e-9);
+  TC_CHECK(!r.stages[1].skipped && r.stages[1].loss_scale_multipliers.empty());
+  const Eigen::VectorXd d = r.keypoint_distances.at("body");
+  double inlier_worst = 0.0, stated = 0.0;
+  for (Eigen::Index k = 0; k < d.size(); ++k) {
+    if (k != 5) inlier_worst = std::max(inlier_worst, d[k]);
+    stated += 0.5 * 0.02 * 0.02 * std::log1p(d[k] * d[k] / (0.02 * 0.02));
+  }
+  TC_CHECK_LE(inlier_worst, 1e-4);
+  TC_CHECK(d[5] > 4.9);
+  TC_CHECK_NEAR(r.term_costs.at("body"), stated, 1e-9 * stated);
+  // Targets where the model is: nothing to widen, and the finish is skipped.
+  const tc::FrameTerms at_rest = [&] {
+    tc::FrameTerms t = keypoint_terms(s, s.clean, Eigen::VectorXd::Ones(s.clean.rows()));
+    t.keypoints[0].options = terms.keypoints[0].options;
+    return t;
+  }();
+  const tc::FrameResult still = solver.solve(at_rest, s.truth, o);
+  TC_CHECK(still.stages[0].loss_scale_multipliers.empty());
+  TC_CHECK(still.stages[1].skipped);
+  o.stages[0].widen_loss_to_median = -1.0;
+  TC_CHECK_THROWS(solver.solve(terms, s.truth, o), std::invalid_argument, "widen_loss_to_median");
+}
+
 TC_TEST(bad_input_is_refused) {
   const Scene s = make_scene(106);
   Eigen::VectorXd conf = Eigen::VectorXd::Zero(s.clean.rows());

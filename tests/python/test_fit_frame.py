@@ -271,35 +271,48 @@ def test_poses_stage_runs_cold_only(frank, ctx):
     assert [s["name"] for s in without.stages] == ["rigid", "body", "all"]
 
 
-def test_warm_start_finishes_the_body_alone_after_a_capped_all_poses_stage(frank, ctx):
-    """A warm start frees every pose for warm_all_iterations steps, then the body's pose alone
-    (warm_body) if that stage stopped at its cap; a small motion converges within it and skips
-    warm_body; warm_all_iterations=0 runs every pose to the end. The errors stay those of the
-    all-poses fit."""
+def test_warm_start_widens_the_losses_of_parts_that_moved_then_finishes_on_the_stated_ones(frank, ctx):
+    """Since the last frame the face and hands moved as wholes by tens of their sigmas, past the
+    Cauchy loss's convex range: the warm start's first stage widens each keypoint loss to 1.5x
+    its median distance, then warm_finish runs on the stated losses. Fewer iterations than
+    without the widening, the same errors, costs reported on the stated losses; a frame that
+    did not move widens nothing and skips the finish."""
     from totalcapture.synthetic.frames import make_frame
     f = make_frame(frank, 6, ALL, missing=0.1, ctx=ctx)
     cold = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
     kp, clean = _next_frame(frank, f, 7)
-    tail = fit_frame(frank, kp, FitOptions(warm_start=True), initial=cold.params)
-    full = fit_frame(frank, kp, FitOptions(warm_start=True, warm_all_iterations=0), initial=cold.params)
-    stage = {s["name"]: s for s in tail.stages}
-    assert stage["all"]["iterations"] >= FitOptions().warm_all_iterations and stage["warm_body"]["iterations"] > 0
-    assert [s["name"] for s in full.stages if not s["skipped"]] == ["all"]
-    assert "warm_body" not in {s["name"] for s in full.stages}
-    for r in (tail, full):
-        err = np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - clean[c], axis=1) for c in ALL]))
-        print(f"warm MPJPE {err * 1e3:.2f} mm, stages {r.iterations}")
-    errs = [np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - clean[c], axis=1) for c in ALL])) for r in (tail, full)]
-    assert errs[0] < errs[1] + 0.3e-3
+    warm = fit_frame(frank, kp, FitOptions(warm_start=True), initial=cold.params)
+    stage = {s["name"]: s for s in warm.stages}
+    widened = stage["all"]["loss_scale_multipliers"]
+    print("widened", widened, "iterations", warm.iterations)
+    assert widened["face70"] > 2 and set(widened) <= set(ALL)
+    assert not stage["warm_finish"]["skipped"] and stage["warm_finish"]["loss_scale_multipliers"] == {}
+    narrow = fit_frame(frank, kp, FitOptions(warm_start=True, warm_loss_widen_to_median=0.0,
+                                             warm_trust_region_radius=0.3), initial=cold.params)
+    assert [s["name"] for s in narrow.stages if not s["skipped"]] == ["all"]
+    assert not any(s["loss_scale_multipliers"] for s in narrow.stages)
+    assert sum(warm.iterations.values()) < sum(narrow.iterations.values())
+    errs = [np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - clean[c], axis=1) for c in ALL]))
+            for r in (warm, narrow)]
+    print(f"warm MPJPE widened {errs[0] * 1e3:.2f} mm, stated losses throughout {errs[1] * 1e3:.2f} mm")
+    assert errs[0] < errs[1] + 0.2e-3
+    # The reported cost is the stated Cauchy loss (scale 10 sigmas), not the widened one.
+    o = FitOptions()
+    d = warm.residuals_m["face70"][np.isfinite(warm.residuals_m["face70"])]
+    a = o.loss_scale_sigmas * o.face_sigma_m
+    stated = 0.5 / o.face_sigma_m ** 2 * np.sum(a * a * np.log1p((d / a) ** 2))
+    assert warm.term_costs["face70"] == pytest.approx(stated, rel=1e-6)
     # The hand seams are left out of warm starts (with the identity held their gap cannot move):
     # the rings still meet.
-    for part, gap in frank.seam_gaps(tail.params).items():
+    for part, gap in frank.seam_gaps(warm.params).items():
         assert gap.mean() < 1e-3, (part, gap.mean())
+    # The frame just fitted: residuals of a sigma or two widen nothing, and the finish is skipped.
     same = fit_frame(frank, {c: f.keypoints[c] for c in ALL}, FitOptions(warm_start=True), initial=cold.params)
-    assert {s["name"]: s for s in same.stages}["warm_body"]["skipped"]
-    # A warm start that still learns the identities keeps one all-free stage with its whole budget.
+    same_stage = {s["name"]: s for s in same.stages}
+    assert same_stage["all"]["loss_scale_multipliers"] == {} and same_stage["warm_finish"]["skipped"]
+    # A warm start that still learns the identities widens and finishes the same way.
     learn = fit_frame(frank, kp, FitOptions(warm_start=True, warm_start_hold_identity=False), initial=cold.params)
-    assert [s["name"] for s in learn.stages if not s["skipped"]] == ["all"] and "warm_body" not in learn.iterations
+    assert [s["name"] for s in learn.stages if not s["skipped"]] == ["all", "warm_finish"]
 
 
 def test_warm_start_pulls_poses_and_expressions_to_the_previous_frame(frank, ctx):

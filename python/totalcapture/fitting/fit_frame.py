@@ -55,9 +55,9 @@ class FitOptions:
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
     warm_start_hold_identity: bool = True   # tracking: keep the previous frame's identities (METHOD.md 5)
-    warm_trust_region_radius: float = 0.3   # LM's first trust region in a warm start
+    warm_trust_region_radius: float = 1e4   # LM's first trust region in a warm start (0.3 without the widened losses)
     warm_function_tolerance: float = 3e-3   # warm start: stop at this relative cost change
-    warm_all_iterations: int = 5            # warm start holding the identities: iterations with every pose free, then the body pose alone (0: all to the end)
+    warm_loss_widen_to_median: float = 1.5  # warm start: first stage's keypoint loss scales widened to this x the median keypoint distance, then the stated ones (0: off)
     temporal_pose_sigma_rad: float = 0.2    # warm start: every joint angle pulled to the previous frame's (0: off)
     temporal_expression_sigma: float = 0.2  # warm start: every expression pulled to the previous frame's (0: off)
     closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
