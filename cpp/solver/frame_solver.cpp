@@ -571,6 +571,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     if (!(stage.widen_loss_to_median >= 0.0) || !std::isfinite(stage.widen_loss_to_median)) {
       throw std::invalid_argument("stage '" + stage.name + "': widen_loss_to_median must be finite and >= 0");
     }
+    if (stage.widened_max_iterations < 0) {
+      throw std::invalid_argument("stage '" + stage.name + "': widened_max_iterations must be >= 0");
+    }
     for (const auto& m : stage.weight_multipliers) {
       if (!names.count(m.first)) {
         throw std::invalid_argument("stage '" + stage.name + "': weight multiplier for unknown term '" +
@@ -719,6 +722,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     so.sparse_linear_algebra_library_type = sparse_library();
     so.initial_trust_region_radius = stage.initial_trust_region_radius;
     so.max_num_iterations = stage.max_iterations;
+    if (!widened.empty() && stage.widened_max_iterations > 0) {
+      so.max_num_iterations = std::min(stage.max_iterations, stage.widened_max_iterations);
+    }
     // The relative-decrease stop is ours (accepted steps only); Ceres' is kept for exact stalls.
     so.function_tolerance = 1e-12;
     RelativeDecreaseStop stop(stage.function_tolerance, stage.min_cost_change);

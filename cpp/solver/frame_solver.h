@@ -86,6 +86,9 @@ struct SolverStage {
   /// the loss's convex range, where Gauss-Newton steps are long and accurate; a lone outlier does
   /// not move the median.
   double widen_loss_to_median = 0.0;
+  /// When this stage widens a loss: at most this many iterations (0: max_iterations). The
+  /// widened steps take the gross motion; the stage after it (only_after_widened_loss) refines.
+  int widened_max_iterations = 0;
   int max_iterations = 50;
   double function_tolerance = 1e-10;
   /// Also stop when an accepted step lowers the cost by no more than this, in cost units (0:

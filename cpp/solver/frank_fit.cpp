@@ -40,7 +40,8 @@ void check_solver_options(const FrankFitOptions& o) {
   positive(o.body_pose_sigma_rad, "body_pose_sigma_rad");
   for (const auto& it : {std::make_pair(o.rigid_iterations, "rigid_iterations"), std::make_pair(o.body_iterations, "body_iterations"),
                          std::make_pair(o.parts_iterations, "parts_iterations"), std::make_pair(o.pose_iterations, "pose_iterations"),
-                         std::make_pair(o.all_iterations, "all_iterations")}) {
+                         std::make_pair(o.all_iterations, "all_iterations"),
+                         std::make_pair(o.warm_widened_iterations, "warm_widened_iterations")}) {
     if (it.first < 0) throw std::invalid_argument(std::string("options.") + it.second + ": must be >= 0");
   }
   positive(o.warm_trust_region_radius, "warm_trust_region_radius");
@@ -394,6 +395,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   // skip the finish. A lone outlier does not move the median.
   if (o.warm_start && o.warm_loss_widen_to_median > 0.0) {
     all.widen_loss_to_median = o.warm_loss_widen_to_median;
+    all.widened_max_iterations = o.warm_widened_iterations;
     SolverStage finish = all;
     finish.name = "warm_finish";
     finish.widen_loss_to_median = 0.0;

@@ -68,6 +68,7 @@ struct FrankFitOptions {
   // last frame a part moves as a whole, by tens of its sigmas (the face, at 2 mm, by centimetres):
   // outside the robust loss's convex range, where LM takes short steps (long ones are rejected).
   double warm_loss_widen_to_median = 1.5;
+  int warm_widened_iterations = 3;  // the widened stage's steps (0: all_iterations); the finish refines
   // Warm start: each joint angle (the root's too) and expression is also pulled to the previous
   // frame's value with this spread (0: off; add_temporal_priors). Keypoints cannot see how a bend splits along the
   // spine; without the pull LM crawled along that valley and the expressions flickered.

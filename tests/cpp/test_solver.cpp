@@ -268,6 +268,13 @@ TC_TEST(a_widened_stage_takes_a_whole_shift_and_the_finish_keeps_the_stated_loss
   const tc::FrameResult still = solver.solve(at_rest, s.truth, o);
   TC_CHECK(still.stages[0].loss_scale_multipliers.empty());
   TC_CHECK(still.stages[1].skipped);
+  // A widened stage's own step budget; the finish refines to the same fit.
+  tc::SolverOptions capped = o;
+  capped.stages[0].widened_max_iterations = 1;
+  const tc::FrameResult short_first = solver.solve(terms, s.truth, capped);
+  // (Ceres counts the start as a successful step: one step reports 2.)
+  TC_CHECK(short_first.stages[0].iterations == 2 && r.stages[0].iterations > 2);
+  TC_CHECK_LE(max_distance(short_first.keypoint_distances.at("body").head(5)), 1e-4);
   o.stages[0].widen_loss_to_median = -1.0;
   TC_CHECK_THROWS(solver.solve(terms, s.truth, o), std::invalid_argument, "widen_loss_to_median");
 }

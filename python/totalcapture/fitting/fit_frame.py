@@ -58,6 +58,7 @@ class FitOptions:
     warm_trust_region_radius: float = 1e4   # LM's first trust region in a warm start (0.3 without the widened losses)
     warm_function_tolerance: float = 3e-3   # warm start: stop at this relative cost change
     warm_loss_widen_to_median: float = 1.5  # warm start: first stage's keypoint loss scales widened to this x the median keypoint distance, then the stated ones (0: off)
+    warm_widened_iterations: int = 3        # warm start: steps of a widened first stage (0: all_iterations); the finish refines
     temporal_pose_sigma_rad: float = 0.2    # warm start: every joint angle pulled to the previous frame's (0: off)
     temporal_expression_sigma: float = 0.2  # warm start: every expression pulled to the previous frame's (0: off)
     closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
