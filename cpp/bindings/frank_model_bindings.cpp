@@ -318,6 +318,13 @@ py::dict result_dict(const FrameResult& r) {
   for (const auto& kv : r.missing_keypoints) missing[py::str(kv.first)] = kv.second;
   out["term_costs"] = costs;
   out["keypoint_distances"] = dists;
+  py::dict positions;
+  for (const auto& kv : r.keypoint_positions) {
+    py::array_t<double> a({py::ssize_t(kv.second.rows()), py::ssize_t{3}});
+    std::copy(kv.second.data(), kv.second.data() + kv.second.size(), a.mutable_data());  // row-major both
+    positions[py::str(kv.first)] = a;
+  }
+  out["keypoint_positions"] = positions;
   out["missing_keypoints"] = missing;
   py::list stages;
   for (const StageReport& s : r.stages) {

@@ -762,7 +762,11 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
   for (std::size_t i = 0; i < frame.keypoints.size(); ++i) {
     const auto& cost = keypoint_costs[i];
     if (cost->num_residuals() == 0) result.term_costs[frame.keypoints[i].name] = 0.0;
-    result.keypoint_distances[frame.keypoints[i].name] = cost->distances(params.data());
+    const KeypointErrorFunction::Targets x = cost->model_keypoints(params.data());
+    Eigen::VectorXd d = Eigen::VectorXd::Constant(cost->num_keypoints(), std::nan(""));
+    for (int k : cost->used_keypoints()) d[k] = (x.row(k) - cost->targets().row(k)).norm();
+    result.keypoint_distances[frame.keypoints[i].name] = d;
+    result.keypoint_positions[frame.keypoints[i].name] = x;
   }
   for (const SeamTerm& st : frame.seams) {
     if (!result.term_costs.count(st.name)) result.term_costs[st.name] = 0.0;

@@ -174,6 +174,8 @@ struct FrameResult {
   /// |x_k - y_k| in metres for every keypoint of each keypoint term (NaN
   /// for missing ones), by term name.
   std::map<std::string, Eigen::VectorXd> keypoint_distances;
+  /// The model's keypoints x_k (K, 3) at the final parameters, missing ones too, by term name.
+  std::map<std::string, KeypointErrorFunction::Targets> keypoint_positions;
   std::map<std::string, int> missing_keypoints;
   int total_missing = 0;
   std::vector<StageReport> stages;

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, fields
-from typing import Mapping, Optional
+from typing import Callable, Mapping, Optional
 
 import numpy as np
 
@@ -74,7 +74,6 @@ class FitOptions:
 @dataclass
 class FitResult:
     params: np.ndarray                      # (P,) Frank parameter vector
-    vertices: np.ndarray                    # (N_U, 3) fitted unified mesh, metres
     keypoints: dict[str, np.ndarray]        # convention -> (N, 3) fitted model keypoints
     residuals_m: dict[str, np.ndarray]      # convention -> (N,) distance to the target, NaN if missing
     missing: dict[str, int]                 # convention -> missing points (NaN, inf, conf 0)
@@ -84,6 +83,16 @@ class FitResult:
     stages: list = field(default_factory=list)
     icp: Optional[dict] = None              # what ICP did (searches, pairs, timings), with a cloud
     warnings: list = field(default_factory=list)   # e.g. a cloud that could not be used
+    _pose: Optional[Callable[[np.ndarray], np.ndarray]] = field(default=None, repr=False, compare=False)
+    _vertices: Optional[np.ndarray] = field(default=None, repr=False, compare=False)
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(N_U, 3) fitted unified mesh, metres. Posed on first use (about 1 ms, which tracking
+        that keeps only parameters and keypoints does not pay), then kept."""
+        if self._vertices is None:
+            self._vertices = self._pose(self.params)
+        return self._vertices
 
     def block(self, model: FrankModel, name: str) -> np.ndarray:
         return self.params[model.block(name)]
@@ -166,11 +175,9 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
             if icp["skipped_reason"] and icp["skipped_reason"] not in warnings:
                 warnings.append(f"cloud: ICP not applied: {icp['skipped_reason']}")
             icp = None
-    verts = core.forward(params)
-    fitted = {name: regress(regs[name], verts) for name in kp}
-    resid = {name: np.where(np.isnan(kp[name][:, 0]), np.nan, np.linalg.norm(fitted[name] - kp[name][:, :3], axis=1))
-             for name in kp}
-    return FitResult(params=params, vertices=verts, keypoints=fitted, residuals_m=resid,
+    fitted = {name: np.asarray(r["keypoint_positions"][name]) for name in kp}
+    resid = {name: np.asarray(r["keypoint_distances"][name]) for name in kp}   # NaN where missing
+    return FitResult(params=params, keypoints=fitted, residuals_m=resid, _pose=core.forward,
                      missing={n: int(np.isnan(a[:, 0]).sum()) for n, a in kp.items()},
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
