@@ -47,4 +47,9 @@ bool JointLimitErrorFunction::Evaluate(double const* const* parameters, double* 
   return true;
 }
 
+void JointLimitErrorFunction::row_components(int row, std::vector<int>* components) const {
+  const int joint = row / 3;
+  for (int c = 0; c < 3; ++c) components->push_back(3 * joint + c);
+}
+
 }  // namespace tc

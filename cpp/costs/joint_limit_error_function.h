@@ -10,6 +10,8 @@
 #include <ceres/cost_function.h>
 #include <Eigen/Core>
 
+#include "costs/row_support.h"
+
 namespace tc {
 
 struct JointLimit {
@@ -18,11 +20,13 @@ struct JointLimit {
   Eigen::Vector3d upper = Eigen::Vector3d::Constant(1e9);
 };
 
-class JointLimitErrorFunction final : public ceres::CostFunction {
+class JointLimitErrorFunction final : public ceres::CostFunction, public RowSupport {
  public:
   /// One limit per joint of a pose block of 3 * limits.size() parameters.
   JointLimitErrorFunction(std::vector<JointLimit> limits, double weight);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+  /// Row 3 j + c (limit axis c of joint j) depends on that joint's three components.
+  void row_components(int row, std::vector<int>* components) const override;
 
  private:
   std::vector<JointLimit> limits_;

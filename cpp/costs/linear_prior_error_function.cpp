@@ -36,4 +36,8 @@ bool LinearPriorErrorFunction::Evaluate(double const* const* parameters, double*
   return true;
 }
 
+void LinearPriorErrorFunction::row_components(int row, std::vector<int>* components) const {
+  for (const auto& entry : rows_[static_cast<std::size_t>(row)]) components->push_back(entry.first);
+}
+
 }  // namespace tc

@@ -9,13 +9,16 @@
 
 #include <ceres/cost_function.h>
 
+#include "costs/row_support.h"
+
 namespace tc {
 
-class LinearPriorErrorFunction final : public ceres::CostFunction {
+class LinearPriorErrorFunction final : public ceres::CostFunction, public RowSupport {
  public:
   using Row = std::vector<std::pair<int, double>>;
   LinearPriorErrorFunction(int block_size, std::vector<Row> rows, double weight);
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+  void row_components(int row, std::vector<int>* components) const override;
 
  private:
   int block_size_;

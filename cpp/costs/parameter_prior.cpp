@@ -63,4 +63,9 @@ bool ParameterPriorErrorFunction::Evaluate(double const* const* parameters, doub
   return true;
 }
 
+void ParameterPriorErrorFunction::row_components(int row, std::vector<int>* components) const {
+  const int pulls = static_cast<int>(pull_rows_.size());
+  components->push_back(row < pulls ? pull_rows_[row] : limit_rows_[row - pulls]);
+}
+
 }  // namespace tc

@@ -14,6 +14,8 @@
 
 #include <ceres/cost_function.h>
 
+#include "costs/row_support.h"
+
 #include <limits>
 #include <vector>
 
@@ -27,7 +29,7 @@ struct ComponentPrior {
   double limit_weight = 0.0;
 };
 
-class ParameterPriorErrorFunction : public ceres::CostFunction {
+class ParameterPriorErrorFunction : public ceres::CostFunction, public RowSupport {
  public:
   /// Throws std::invalid_argument: empty, negative / non-finite weights,
   /// lower > upper, NaN bounds or targets.
@@ -38,6 +40,7 @@ class ParameterPriorErrorFunction : public ceres::CostFunction {
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override;
+  void row_components(int row, std::vector<int>* components) const override;
 
  private:
   std::vector<ComponentPrior> components_;

@@ -2,6 +2,7 @@
 
 #include "solver/rigid_fit.h"
 #include "solver/sub_block_cost.h"
+#include "costs/row_support.h"
 
 #include <ceres/evaluation_callback.h>
 #include <ceres/loss_function.h>
@@ -242,20 +243,38 @@ void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& piec
     const int rows = term.cost->num_residuals();
     const std::size_t np = term.pieces.size();
     std::vector<std::vector<char>> dep(rows, std::vector<char>(np, 0));
-    std::vector<double> x(blk.size), r(rows), jac(static_cast<std::size_t>(rows) * blk.size);
-    for (int probe = 0; probe < 3; ++probe) {
-      for (int k = 0; k < blk.size; ++k) {
-        const double s = std::sin(1.7 * k + 0.5);
-        x[k] = probe == 0 ? 0.3 * s : (probe == 1 ? 1.0 : -1.0) * (40.0 + 10.0 * s);
+    if (const auto* support = dynamic_cast<const RowSupport*>(term.cost.get())) {
+      // The prior says which components each row reads.
+      std::vector<int> piece_of(blk.size, -1);  // block component -> index into term.pieces
+      for (std::size_t q = 0; q < np; ++q) {
+        const Piece& p = pieces[term.pieces[q]];
+        for (int c = p.begin; c < p.begin + p.size; ++c) piece_of[c] = static_cast<int>(q);
       }
-      const double* params[] = {x.data()};
-      double* jacobians[] = {jac.data()};
-      if (!term.cost->Evaluate(params, r.data(), jacobians)) continue;
+      std::vector<int> components;
       for (int row = 0; row < rows; ++row) {
-        for (std::size_t q = 0; q < np; ++q) {
-          const Piece& p = pieces[term.pieces[q]];
-          for (int c = p.begin; c < p.begin + p.size; ++c) {
-            if (jac[static_cast<std::size_t>(row) * blk.size + c] != 0.0) dep[row][q] = 1;
+        components.clear();
+        support->row_components(row, &components);
+        for (int c : components) {
+          if (c >= 0 && c < blk.size && piece_of[c] >= 0) dep[row][piece_of[c]] = 1;
+        }
+      }
+    } else {
+      // Otherwise its Jacobian's non-zeros at three generic points tell.
+      std::vector<double> x(blk.size), r(rows), jac(static_cast<std::size_t>(rows) * blk.size);
+      for (int probe = 0; probe < 3; ++probe) {
+        for (int k = 0; k < blk.size; ++k) {
+          const double s = std::sin(1.7 * k + 0.5);
+          x[k] = probe == 0 ? 0.3 * s : (probe == 1 ? 1.0 : -1.0) * (40.0 + 10.0 * s);
+        }
+        const double* params[] = {x.data()};
+        double* jacobians[] = {jac.data()};
+        if (!term.cost->Evaluate(params, r.data(), jacobians)) continue;
+        for (int row = 0; row < rows; ++row) {
+          for (std::size_t q = 0; q < np; ++q) {
+            const Piece& p = pieces[term.pieces[q]];
+            for (int c = p.begin; c < p.begin + p.size; ++c) {
+              if (jac[static_cast<std::size_t>(row) * blk.size + c] != 0.0) dep[row][q] = 1;
+            }
           }
         }
       }

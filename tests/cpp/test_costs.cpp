@@ -16,6 +16,9 @@
 #include "costs/autodiff_keypoint_cost.h"
 #include "costs/expression_prior_error_function.h"
 #include "costs/identity_prior_error_function.h"
+#include "costs/joint_limit_error_function.h"
+#include "costs/linear_prior_error_function.h"
+#include "costs/row_support.h"
 #include "costs/keypoint_error_function.h"
 #include "costs/point_to_plane_error_function.h"
 #include "costs/pose_prior_error_function.h"
@@ -363,6 +366,55 @@ TC_TEST(priors_values_and_jacobians) {
 
   spec.lower[0] = 2.0;
   TC_CHECK_THROWS(tc::PosePriorErrorFunction(6, spec), std::invalid_argument, "lower <= upper");
+}
+
+namespace {
+
+// Every non-zero of the prior's Jacobian, at points inside and outside its limits, lies in a
+// component its row_components() names for that row (the solver relies on it to split rows).
+void check_row_support(const ceres::CostFunction& cost, const tc::RowSupport& support, int size) {
+  const int rows = cost.num_residuals();
+  std::mt19937 rng(11);
+  std::normal_distribution<double> normal(0.0, 2.0);
+  std::vector<double> x(size), r(rows), jac(static_cast<std::size_t>(rows) * size);
+  for (int trial = 0; trial < 20; ++trial) {
+    for (double& v : x) v = normal(rng);
+    const double* params[] = {x.data()};
+    double* jacobians[] = {jac.data()};
+    TC_REQUIRE(cost.Evaluate(params, r.data(), jacobians));
+    for (int row = 0; row < rows; ++row) {
+      std::vector<int> named;
+      support.row_components(row, &named);
+      for (int c = 0; c < size; ++c) {
+        if (jac[static_cast<std::size_t>(row) * size + c] == 0.0) continue;
+        TC_CHECK(std::find(named.begin(), named.end(), c) != named.end());
+      }
+    }
+  }
+}
+
+}  // namespace
+
+TC_TEST(priors_name_the_components_each_row_reads) {
+  tc::PosePriorSpec spec = tc::PosePriorErrorFunction::uniform(6, 0.5, -1.0, 1.0, 10.0);
+  spec.pull_weight[1] = 0.0;  // no pull row for component 1
+  const tc::PosePriorErrorFunction pose(6, spec);
+  check_row_support(pose, pose, 6);
+  const tc::ExpressionPriorErrorFunction expression(5, 0.1, 5.0);
+  check_row_support(expression, expression, 5);
+  std::vector<tc::JointLimit> limits(2);
+  limits[1].frame = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  limits[0].lower = Eigen::Vector3d(-0.5, -0.1, -2.0);
+  limits[0].upper = Eigen::Vector3d(0.5, 0.1, 2.0);
+  limits[1].lower = -limits[0].upper;
+  limits[1].upper = -limits[0].lower;
+  const tc::JointLimitErrorFunction joint_limits(limits, 3.0);
+  check_row_support(joint_limits, joint_limits, 6);
+  const tc::LinearPriorErrorFunction linear(7, {{{1, 1.0}, {4, -0.67}}, {{6, 2.0}}}, 2.0);
+  check_row_support(linear, linear, 7);
+  std::vector<int> named;
+  linear.row_components(0, &named);
+  TC_CHECK(named == std::vector<int>({1, 4}));
 }
 
 TC_TEST(autodiff_keypoint_cost_matches_analytic) {
