@@ -8,7 +8,8 @@ pose moved by ~2 degrees per joint, 2 cm) fitted from the previous frame's resul
 Prints medians and the accuracy of the same runs (and, warm, how much the fitted expression
 jitters although the true one did not change), and where the time of the last stage goes
 (per LM iteration: Ceres' residual, Jacobian and linear-solver seconds) next to what a fit spends
-outside its stages (setup, the result's mesh).
+outside its stages (setup). fit_frame poses the whole mesh only when result.vertices is first
+read; "*_with_mesh" adds that (tracking that keeps parameters and keypoints skips it).
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def main() -> None:
     model = FrankModel.load(build_models(progress=False)["frank"])
     ctx = AssetContext(open_assets())
     regs = keypoint_regressors(model)
-    cold, warm, mpjpe_cold, mpjpe_warm, iters, jitter = [], [], [], [], [], []
+    cold, warm, cold_mesh, mesh, mpjpe_cold, mpjpe_warm, iters, jitter = [], [], [], [], [], [], [], []
     split = {"cold": [], "warm": []}   # per fit: (residual, jacobian, linear) per final-stage iteration, outside
 
     def account(kind, result, seconds):
@@ -50,6 +51,9 @@ def main() -> None:
         t = time.perf_counter()
         r = fit_frame(model, {c: f.keypoints[c] for c in ALL})
         cold.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        r.vertices  # posed on first use: a new identity's whole-mesh blend
+        cold_mesh.append(time.perf_counter() - t)
         account("cold", r, cold[-1])
         iters.append(sum(r.iterations.values()))
         mpjpe_cold.append(np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in ALL])))
@@ -69,6 +73,9 @@ def main() -> None:
         t = time.perf_counter()
         r2 = fit_frame(model, kp, FitOptions(warm_start=True), initial=r.params)
         warm.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        r2.vertices  # posed on first use
+        mesh.append(time.perf_counter() - t)
         account("warm", r2, warm[-1])
         vv = model.forward(r2.params)
         mpjpe_warm.append(np.mean(np.concatenate([np.linalg.norm(regress(regs[c], vv) - regress(regs[c], v), axis=1)
@@ -82,7 +89,10 @@ def main() -> None:
                        np.linalg.norm(model.forward(moved) - model.forward(r.params), axis=1).max()))
     print(json.dumps({
         "frames": args.frames, "cold_median_ms": float(np.median(cold) * 1e3),
-        "warm_median_ms": float(np.median(warm) * 1e3), "cold_iterations_median": float(np.median(iters)),
+        "cold_with_mesh_median_ms": float(np.median(np.add(cold, cold_mesh)) * 1e3),
+        "warm_median_ms": float(np.median(warm) * 1e3),
+        "warm_with_mesh_median_ms": float(np.median(np.add(warm, mesh)) * 1e3),
+        "cold_iterations_median": float(np.median(iters)),
         "cold_mpjpe_mm": float(np.mean(mpjpe_cold) * 1e3), "warm_mpjpe_mm": float(np.mean(mpjpe_warm) * 1e3),
         "warm_expression_jitter": {"max_coefficient_change": float(np.mean([a for a, _ in jitter])),
                                    "max_face_vertex_change_mm": float(np.mean([b for _, b in jitter]) * 1e3)},
