@@ -313,11 +313,12 @@ void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& piec
 /// `kGroupOverhead` multiply-adds.
 constexpr double kGroupOverhead = 2e4;
 
-std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost) {
+/// The greedy grouping below of keypoints `used` (sorted keypoint indices) whose columns are
+/// `bits` (one mask of `words` words each).
+std::vector<std::vector<int>> merge_keypoint_groups(const std::vector<int>& used,
+                                                    const std::vector<SkinnedPoints::ColumnMask>& keypoint_bits,
+                                                    std::size_t words) {
   using Bits = SkinnedPoints::ColumnMask;
-  const std::vector<const Bits*> point_masks = cost.model().column_masks(cost.points());
-  const std::vector<int>& used = cost.used_keypoints();
-  const std::size_t words = (static_cast<std::size_t>(cost.model().num_params()) + 63) / 64;
   struct Group {
     Bits bits;
     int columns = 0;
@@ -332,10 +333,7 @@ std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost)
   };
   std::map<Bits, Group> same;
   for (std::size_t a = 0; a < used.size(); ++a) {
-    Bits bits(words, 0);
-    for (int p : cost.local_points(static_cast<int>(a))) {
-      for (std::size_t w = 0; w < words; ++w) bits[w] |= (*point_masks[p])[w];
-    }
+    const Bits& bits = keypoint_bits[a];
     Group& g = same[bits];
     g.bits = bits;
     g.rows += 3;
@@ -389,6 +387,34 @@ std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost)
   }
   std::sort(out.begin(), out.end());  // deterministic order
   return out;
+}
+
+/// The groups depend only on which keypoints are present and on the columns that move each, so a
+/// sequence of frames with the same keypoints present regroups from a cache (the face's 70
+/// points took 0.16 ms a frame). Keyed by those exactly; per thread, and cleared when it fills.
+std::vector<std::vector<int>> group_keypoints(const KeypointErrorFunction& cost) {
+  using Bits = SkinnedPoints::ColumnMask;
+  const std::vector<const Bits*> point_masks = cost.model().column_masks(cost.points());
+  const std::vector<int>& used = cost.used_keypoints();
+  const std::size_t words = (static_cast<std::size_t>(cost.model().num_params()) + 63) / 64;
+  std::vector<Bits> keypoint_bits(used.size(), Bits(words, 0));
+  std::vector<std::uint64_t> key;
+  key.reserve(used.size() * (words + 1) + 1);
+  key.push_back(words);
+  for (std::size_t a = 0; a < used.size(); ++a) {
+    for (int p : cost.local_points(static_cast<int>(a))) {
+      for (std::size_t w = 0; w < words; ++w) keypoint_bits[a][w] |= (*point_masks[p])[w];
+    }
+    key.push_back(static_cast<std::uint64_t>(used[a]));
+    key.insert(key.end(), keypoint_bits[a].begin(), keypoint_bits[a].end());
+  }
+  thread_local std::map<std::vector<std::uint64_t>, std::vector<std::vector<int>>> cache;
+  const auto hit = cache.find(key);
+  if (hit != cache.end()) return hit->second;
+  std::vector<std::vector<int>> groups = merge_keypoint_groups(used, keypoint_bits, words);
+  if (cache.size() >= 256) cache.clear();
+  cache.emplace(std::move(key), groups);
+  return groups;
 }
 
 /// Stops the stage when an accepted step lowers the cost by less than `tolerance` of it. Ceres'
