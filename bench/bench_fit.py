@@ -40,7 +40,7 @@ def main() -> None:
     split = {"cold": [], "warm": []}   # per fit: (residual, jacobian, linear) per final-stage iteration, outside
 
     def account(kind, result, seconds):
-        # Cold: the final stage. Warm: every stage it ran (all poses, then the body alone).
+        # Cold: the final stage. Warm: every stage it ran (widened losses, then the finish).
         stages = result.stages[-1:] if kind == "cold" else [st for st in result.stages if not st["skipped"]]
         n = max(1, sum(st["iterations"] for st in stages))
         split[kind].append([sum(st[k] for st in stages) / n for k in ("residual_seconds", "jacobian_seconds",

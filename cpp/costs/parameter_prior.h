@@ -38,9 +38,10 @@ class ParameterPriorErrorFunction : public ceres::CostFunction, public RowSuppor
   int size() const { return static_cast<int>(components_.size()); }
   const std::vector<ComponentPrior>& components() const { return components_; }
 
+  // Final: row_components() describes these rows, so a subclass may not compute others.
   bool Evaluate(double const* const* parameters, double* residuals,
-                double** jacobians) const override;
-  void row_components(int row, std::vector<int>* components) const override;
+                double** jacobians) const final;
+  void row_components(int row, std::vector<int>* components) const final;
 
  private:
   std::vector<ComponentPrior> components_;

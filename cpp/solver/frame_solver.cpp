@@ -227,10 +227,11 @@ std::vector<Piece> make_pieces(const SkinnedPoints& model, const SolverOptions& 
 /// Priors (one-block costs not on model points) shown to Ceres as one residual block per group of
 /// rows that constrain the same pieces. The body pose's joint limits are 66 rows, three per joint,
 /// but as one residual block Ceres multiplies all its pieces out against each other, through its
-/// slow kernels for 3-wide blocks. Which pieces a row depends on comes from its Jacobian at three
-/// probes: a generic point and two points with every component far from 0 (+-30..50 rad), so
-/// that soft-limit rows (zero inside their bounds) usually show theirs. A row that shows none
-/// keeps every piece (always correct, only slower).
+/// slow kernels for 3-wide blocks. Which pieces a row depends on, a prior that implements
+/// RowSupport says; for any other, its Jacobian at three probes tells: a generic point and two
+/// points with every component far from 0 (+-30..50 rad), so that soft-limit rows (zero inside
+/// their bounds) usually show theirs. A row that shows none keeps every piece (always correct,
+/// only slower).
 void split_prior_rows(const SkinnedPoints& model, const std::vector<Piece>& pieces, std::vector<Term>* terms) {
   std::vector<Term> out;
   for (Term& term : *terms) {
@@ -687,28 +688,6 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
         for (int i = range.first; i < range.second; ++i) free[b][i] = 1;
       }
     }
-    // Graduated start: the keypoint losses this stage widens, from the keypoints' median distance.
-    std::map<std::string, double>& widened = report.loss_scale_multipliers;
-    if (stage.widen_loss_to_median > 0.0) {
-      for (std::size_t i = 0; i < keypoint_costs.size(); ++i) {
-        const KeypointErrorFunction& cost = *keypoint_costs[i];
-        if (cost.options().loss == RobustLoss::kNone || cost.num_residuals() == 0) continue;
-        const Eigen::VectorXd d = cost.distances(params.data());
-        std::vector<double> present;
-        for (int k = 0; k < d.size(); ++k) {
-          if (std::isfinite(d[k])) present.push_back(d[k]);
-        }
-        auto mid = present.begin() + static_cast<std::ptrdiff_t>(present.size() / 2);
-        std::nth_element(present.begin(), mid, present.end());
-        const double m = stage.widen_loss_to_median * *mid / cost.options().loss_scale;
-        if (m > 1.0) widened[frame.keypoints[i].name] = m;
-      }
-    }
-    for (Term& t : terms) {
-      if (t.keypoints == nullptr) continue;
-      const auto it = widened.find(t.name);
-      t.keypoints->set_loss_scale_multiplier(it == widened.end() ? 1.0 : it->second);
-    }
     std::vector<char> piece_free(pieces.size(), 0);
     for (std::size_t id = 0; id < pieces.size(); ++id) piece_free[id] = free[pieces[id].block][pieces[id].begin];
 
@@ -724,6 +703,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
     ceres::Problem problem(problem_options);
     std::vector<char> in_problem(pieces.size(), 0);
+    std::set<std::string> in_stage;  // names of the terms this stage's problem has
     int added = 0;
     for (const Term& t : terms) {
       const double m = multiplier(stage, t.name);
@@ -738,10 +718,37 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       }
       ceres::LossFunction* loss = m == 1.0 ? nullptr : new ceres::ScaledLoss(nullptr, m, ceres::TAKE_OWNERSHIP);
       problem.AddResidualBlock(t.ceres_cost.get(), loss, ptrs);
+      in_stage.insert(t.name);
       ++added;
     }
+    // Graduated start: the keypoint terms of this stage whose median distance lies beyond their
+    // loss's scale (outside its convex range) get a scale of widen_loss_to_median x that median.
+    // Costs read their scale when Ceres evaluates them, so setting it here, after the blocks are
+    // added, is in time; every stage sets every term's, so none carries over.
+    std::map<std::string, double>& widened = report.loss_scale_multipliers;
+    if (stage.widen_loss_to_median > 0.0) {
+      for (std::size_t i = 0; i < keypoint_costs.size(); ++i) {
+        const KeypointErrorFunction& cost = *keypoint_costs[i];
+        if (cost.options().loss == RobustLoss::kNone || !in_stage.count(frame.keypoints[i].name)) continue;
+        const Eigen::VectorXd d = cost.distances(params.data());
+        std::vector<double> present;
+        for (int k = 0; k < d.size(); ++k) {
+          if (std::isfinite(d[k])) present.push_back(d[k]);
+        }
+        if (present.empty()) continue;
+        auto mid = present.begin() + static_cast<std::ptrdiff_t>(present.size() / 2);
+        std::nth_element(present.begin(), mid, present.end());
+        if (*mid > cost.options().loss_scale) {
+          widened[frame.keypoints[i].name] = stage.widen_loss_to_median * *mid / cost.options().loss_scale;
+        }
+      }
+    }
+    for (Term& t : terms) {
+      if (t.keypoints == nullptr) continue;
+      const auto it = widened.find(t.name);
+      t.keypoints->set_loss_scale_multiplier(it == widened.end() ? 1.0 : it->second);
+    }
     if (added == 0) {
-      widened.clear();
       report.skipped = true;
       report.termination = "skipped (no term touches a free parameter)";
       result.stages.push_back(report);

@@ -80,11 +80,11 @@ struct SolverStage {
   bool all_free = false;  // every block free (ignores `free`)
   /// Per-term weight multipliers (by term name; absent = 1, 0 drops the term).
   std::map<std::string, double> weight_multipliers;
-  /// Graduated start (> 0): each robust keypoint term's loss scale is widened, for this stage, to
-  /// this many times the median distance of its keypoints at the stage's start (never narrowed).
-  /// A part that moved as a whole since the last frame, by tens of its sigmas, then stays inside
-  /// the loss's convex range, where Gauss-Newton steps are long and accurate; a lone outlier does
-  /// not move the median.
+  /// Graduated start (> 0): each robust keypoint term of the stage whose median keypoint distance
+  /// at the stage's start lies beyond its loss's scale (outside the loss's convex range) gets, for
+  /// this stage, a scale of this many times that median. A part that moved as a whole since the
+  /// last frame, by tens of its sigmas, then stays inside the convex range, where Gauss-Newton
+  /// steps are long and accurate; a lone outlier does not move the median.
   double widen_loss_to_median = 0.0;
   /// When this stage widens a loss: at most this many iterations (0: max_iterations). The
   /// widened steps take the gross motion; the stage after it (only_after_widened_loss) refines.

@@ -59,14 +59,17 @@ struct FrankFitOptions {
   // Tracking (METHOD.md 5): a warm start keeps the person's identities (body, face, hands) from
   // the previous frame and fits only pose, expression and translation.
   bool warm_start_hold_identity = true;
-  double warm_trust_region_radius = 1e4;   // LM's first trust region in a warm start (with the widened losses below;
-                                           // without them 0.3: 1e4 wasted 5 rejected steps)
+  // LM's first trust region in a warm start. 1e4 suits the widened losses below; with the widening
+  // off (warm_loss_widen_to_median = 0) use 0.3: parts that moved sit past the loss's convex
+  // range, and long first steps there were rejected (12 warm pairs: 13.9 ms at 0.3, 18.9 at 1e4).
+  double warm_trust_region_radius = 1e4;
   double warm_function_tolerance = 3e-3;   // warm start: relative cost change to stop at (1e-4 crept on for 15 more
                                            // iterations along the spine/hip valley for 0.02 mm)
-  // Warm start: the first stage widens each keypoint loss's scale to this times the median
-  // keypoint distance at the start (0: off), then a stage on the stated losses finishes. Since the
-  // last frame a part moves as a whole, by tens of its sigmas (the face, at 2 mm, by centimetres):
-  // outside the robust loss's convex range, where LM takes short steps (long ones are rejected).
+  // Warm start: the first stage widens the scale of each keypoint loss whose median keypoint
+  // distance at the start lies beyond it, to this times that median (0: off); then a stage on the
+  // stated losses finishes. Since the last frame a part moves as a whole, by tens of its sigmas
+  // (the face, at 2 mm, by centimetres): outside the robust loss's convex range, where LM takes
+  // short steps (long ones are rejected).
   double warm_loss_widen_to_median = 1.5;
   int warm_widened_iterations = 3;  // the widened stage's steps (0: all_iterations); the finish refines
   // Warm start: each joint angle (the root's too) and expression is also pulled to the previous

@@ -250,6 +250,21 @@ TC_TEST(a_widened_stage_takes_a_whole_shift_and_the_finish_keeps_the_stated_loss
   TC_REQUIRE(r.stages[0].loss_scale_multipliers.count("body") == 1);
   TC_CHECK_NEAR(r.stages[0].loss_scale_multipliers.at("body"), 1.5 * 0.3 / 0.02, 1e-9);
   TC_CHECK(!r.stages[1].skipped && r.stages[1].loss_scale_multipliers.empty());
+  // What Ceres minimised: the first stage starts on the Cauchy cost at scale 1.5 x 0.3 m, the
+  // finish on the stated one (scale 0.02 m) at the first stage's end.
+  auto cauchy = [](const Eigen::VectorXd& distances, double a) {
+    double c = 0.0;
+    for (Eigen::Index k = 0; k < distances.size(); ++k) c += 0.5 * a * a * std::log1p(distances[k] * distances[k] / (a * a));
+    return c;
+  };
+  Eigen::VectorXd start = Eigen::VectorXd::Constant(s.clean.rows(), 0.3);
+  start[5] = std::hypot(0.3, 5.0);
+  TC_CHECK_NEAR(r.stages[0].initial_cost, cauchy(start, 0.45), 1e-9 * r.stages[0].initial_cost);
+  tc::SolverOptions first_only = o;
+  first_only.stages = {wide};
+  const tc::FrameResult after_first = solver.solve(terms, s.truth, first_only);
+  TC_CHECK_NEAR(r.stages[1].initial_cost, cauchy(after_first.keypoint_distances.at("body"), 0.02),
+                1e-9 * r.stages[1].initial_cost);
   const Eigen::VectorXd d = r.keypoint_distances.at("body");
   double inlier_worst = 0.0, stated = 0.0;
   for (Eigen::Index k = 0; k < d.size(); ++k) {
@@ -268,6 +283,11 @@ TC_TEST(a_widened_stage_takes_a_whole_shift_and_the_finish_keeps_the_stated_loss
   const tc::FrameResult still = solver.solve(at_rest, s.truth, o);
   TC_CHECK(still.stages[0].loss_scale_multipliers.empty());
   TC_CHECK(still.stages[1].skipped);
+  // Nor a shift inside the loss's scale (15 mm against 20 mm): it is in the convex range already.
+  tc::FrameTerms near = at_rest;
+  near.keypoints[0].targets.rowwise() += Eigen::RowVector3d(0.0, 0.015, 0.0);
+  const tc::FrameResult inside = solver.solve(near, s.truth, o);
+  TC_CHECK(inside.stages[0].loss_scale_multipliers.empty() && inside.stages[1].skipped);
   // A widened stage's own step budget; the finish refines to the same fit.
   tc::SolverOptions capped = o;
   capped.stages[0].widened_max_iterations = 1;

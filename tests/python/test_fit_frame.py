@@ -181,6 +181,35 @@ def test_deterministic_and_exported(frank, ctx):
     np.testing.assert_array_equal(a.params, b.params)
 
 
+def test_result_poses_its_mesh_on_first_use_and_copies_carry_it(frank, ctx):
+    """FitResult.vertices is posed on first use (the fitted keypoints come from the solver, equal
+    to regressing that mesh); pickled and deep-copied results carry the mesh, a replace() with
+    new params poses those, and a result that cannot pose says so."""
+    import copy
+    import dataclasses
+    import pickle
+    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 3, ALL, missing=0.1, ctx=ctx)
+    r = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
+    assert r._vertices is None
+    v = r.vertices
+    np.testing.assert_array_equal(v, frank._core_model.forward(r.params))
+    regs = keypoint_regressors(frank)
+    for c in ALL:
+        np.testing.assert_allclose(r.keypoints[c], regress(regs[c], v), atol=1e-12)
+        d = np.linalg.norm(r.keypoints[c] - f.keypoints[c][:, :3], axis=1)
+        np.testing.assert_allclose(r.residuals_m[c], np.where(np.isnan(f.keypoints[c][:, 0]), np.nan, d), atol=1e-12)
+    for c2 in (pickle.loads(pickle.dumps(r)), copy.deepcopy(r)):
+        np.testing.assert_array_equal(c2.vertices, v)
+        np.testing.assert_array_equal(c2.params, r.params)
+    assert "_vertices" in dataclasses.asdict(r)
+    moved = dataclasses.replace(r, params=frank.zero_params())
+    assert np.abs(moved.vertices - v).max() > 0.05
+    with pytest.raises(ValueError, match="no model to pose"):
+        dataclasses.replace(pickle.loads(pickle.dumps(r)), params=frank.zero_params()).vertices
+
+
 def test_keypoint_terms_split_by_their_parameters_give_the_same_fit(frank, ctx):
     """The solver hands Ceres each convention as several residual blocks, keypoints grouped by
     the parameters they depend on (docs/solver.md). Only the normal equations' arithmetic
@@ -276,7 +305,8 @@ def test_warm_start_widens_the_losses_of_parts_that_moved_then_finishes_on_the_s
     Cauchy loss's convex range: the warm start's first stage widens each keypoint loss to 1.5x
     its median distance, then warm_finish runs on the stated losses. Fewer iterations than
     without the widening, the same errors, costs reported on the stated losses; a frame that
-    did not move widens nothing and skips the finish."""
+    did not move widens nothing and skips the finish. (The comparison is with the stated losses
+    throughout and their own first trust region, 0.3.)"""
     from totalcapture.synthetic.frames import make_frame
     f = make_frame(frank, 6, ALL, missing=0.1, ctx=ctx)
     cold = fit_frame(frank, {c: f.keypoints[c] for c in ALL})

@@ -55,9 +55,9 @@ class FitOptions:
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
     warm_start_hold_identity: bool = True   # tracking: keep the previous frame's identities (METHOD.md 5)
-    warm_trust_region_radius: float = 1e4   # LM's first trust region in a warm start (0.3 without the widened losses)
+    warm_trust_region_radius: float = 1e4   # LM's first trust region in a warm start (use 0.3 with warm_loss_widen_to_median=0)
     warm_function_tolerance: float = 3e-3   # warm start: stop at this relative cost change
-    warm_loss_widen_to_median: float = 1.5  # warm start: first stage's keypoint loss scales widened to this x the median keypoint distance, then the stated ones (0: off)
+    warm_loss_widen_to_median: float = 1.5  # warm start: a keypoint loss whose median distance is beyond its scale starts at this x the median, then the stated ones (0: off)
     warm_widened_iterations: int = 3        # warm start: steps of a widened first stage (0: all_iterations); the finish refines
     temporal_pose_sigma_rad: float = 0.2    # warm start: every joint angle pulled to the previous frame's (0: off)
     temporal_expression_sigma: float = 0.2  # warm start: every expression pulled to the previous frame's (0: off)
@@ -69,6 +69,23 @@ class FitOptions:
     linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
     final_dense_schur: bool = True     # with "sparse": the cold final stage and ICP solve with dense Schur
     icp: IcpOptions = field(default_factory=IcpOptions)   # used when fit_frame gets a cloud
+
+
+class _MeshPoser:
+    """Poses a result's mesh with the C++ model that fitted it. Shared, never copied: that model
+    cannot be pickled or copied (copied and pickled results carry their mesh instead)."""
+
+    def __init__(self, core) -> None:
+        self._core = core
+
+    def __call__(self, params: np.ndarray) -> np.ndarray:
+        return self._core.forward(params)
+
+    def __copy__(self) -> "_MeshPoser":
+        return self
+
+    def __deepcopy__(self, memo) -> "_MeshPoser":
+        return self
 
 
 @dataclass
@@ -84,15 +101,26 @@ class FitResult:
     icp: Optional[dict] = None              # what ICP did (searches, pairs, timings), with a cloud
     warnings: list = field(default_factory=list)   # e.g. a cloud that could not be used
     _pose: Optional[Callable[[np.ndarray], np.ndarray]] = field(default=None, repr=False, compare=False)
-    _vertices: Optional[np.ndarray] = field(default=None, repr=False, compare=False)
+    _vertices: Optional[np.ndarray] = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def vertices(self) -> np.ndarray:
         """(N_U, 3) fitted unified mesh, metres. Posed on first use (about 1 ms, which tracking
-        that keeps only parameters and keypoints does not pay), then kept."""
+        that keeps only parameters and keypoints does not pay), then kept; a
+        `dataclasses.replace` with new params poses them afresh."""
         if self._vertices is None:
-            self._vertices = self._pose(self.params)
+            if self._pose is None:
+                raise ValueError("FitResult: no vertices, and no model to pose them with")
+            self._vertices = np.asarray(self._pose(self.params))
         return self._vertices
+
+    def __getstate__(self) -> dict:
+        # Pickled and copied results carry their mesh, not the C++ model that poses it.
+        state = dict(self.__dict__)
+        if state.get("_pose") is not None:
+            state["_vertices"] = self.vertices
+        state["_pose"] = None
+        return state
 
     def block(self, model: FrankModel, name: str) -> np.ndarray:
         return self.params[model.block(name)]
@@ -177,7 +205,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
             icp = None
     fitted = {name: np.asarray(r["keypoint_positions"][name]) for name in kp}
     resid = {name: np.asarray(r["keypoint_distances"][name]) for name in kp}   # NaN where missing
-    return FitResult(params=params, keypoints=fitted, residuals_m=resid, _pose=core.forward,
+    return FitResult(params=params, keypoints=fitted, residuals_m=resid, _pose=_MeshPoser(core),
                      missing={n: int(np.isnan(a[:, 0]).sum()) for n, a in kp.items()},
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
