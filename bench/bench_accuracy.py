@@ -4,7 +4,9 @@
 
 Settings: (a) no noise, all keypoints; (b) BODY_25 only, 10 mm noise, 10% missing; (c) all
 keypoints (BODY_25 + hands + face 70), 10/5/2 mm noise, 10% missing. MPJPE is against the
-noiseless keypoints, vertex error against the ground-truth mesh; fixed seeds.
+noiseless keypoints (all of them, the missing ones too), vertex error against the ground-truth
+mesh; fixed seeds. With missing keypoints, MPJPE over the observed and over the missing ones is
+reported too (a missing chain end, such as a wrist in BODY_25, only the priors can place).
 """
 from __future__ import annotations
 
@@ -42,6 +44,7 @@ def main() -> None:
             ap.error(f"--settings: unknown setting {name!r}; known: {', '.join(settings)}")
         conv, sigma, missing = settings[name]
         mpjpe, vert, tips, face, ms, refused = [], [], [], [], [], []
+        seen, unseen = [], []   # per keypoint, over all frames
         for seed in range(args.frames):
             f = make_frame(model, seed, conv, sigma_m=sigma, missing=missing, ctx=ctx)
             try:
@@ -50,6 +53,11 @@ def main() -> None:
                 refused.append(f"seed {seed}: {e}")
                 continue
             mpjpe.append(np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in conv])))
+            for c in conv:
+                d = np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1)
+                gone = ~(np.isfinite(f.keypoints[c]).all(axis=1) & (f.keypoints[c][:, 3] > 0))
+                seen.extend(d[~gone])
+                unseen.extend(d[gone])
             vert.append(np.linalg.norm(r.vertices - f.vertices, axis=1).mean())
             ms.append(r.seconds * 1e3)
             if "face70" in conv:
@@ -59,6 +67,8 @@ def main() -> None:
         report[name] = {"frames": args.frames, "mpjpe_mm": float(np.mean(mpjpe) * 1e3),
                         "vertex_mm": float(np.mean(vert) * 1e3), "median_ms": float(np.median(ms)),
                         "refused": refused}
+        if unseen:
+            report[name].update(mpjpe_observed_mm=float(np.mean(seen) * 1e3), mpjpe_missing_mm=float(np.mean(unseen) * 1e3))
         if face:
             report[name].update(fingertips_mm=float(np.mean(tips) * 1e3), face_mm=float(np.mean(face) * 1e3))
         print(name, json.dumps(report[name]), flush=True)
