@@ -115,6 +115,7 @@ void for_each_scalar_fit_option(O& o, F&& f) {
   f("warm_function_tolerance", o.warm_function_tolerance);
   f("warm_loss_widen_to_median", o.warm_loss_widen_to_median);
   f("warm_widened_iterations", o.warm_widened_iterations);
+  f("warm_finish_tolerance", o.warm_finish_tolerance);
   f("temporal_pose_sigma_rad", o.temporal_pose_sigma_rad);
   f("temporal_expression_sigma", o.temporal_expression_sigma);
   f("closed_form_start", o.closed_form_start);

@@ -617,6 +617,9 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     if (!(stage.widen_loss_to_median >= 0.0) || !std::isfinite(stage.widen_loss_to_median)) {
       throw std::invalid_argument("stage '" + stage.name + "': widen_loss_to_median must be finite and >= 0");
     }
+    if (!(stage.untaken_step_tolerance >= 0.0) || !std::isfinite(stage.untaken_step_tolerance)) {
+      throw std::invalid_argument("stage '" + stage.name + "': untaken_step_tolerance must be finite and >= 0");
+    }
     if (stage.widened_max_iterations < 0) {
       throw std::invalid_argument("stage '" + stage.name + "': widened_max_iterations must be >= 0");
     }
@@ -782,7 +785,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
       so.max_num_iterations = std::min(stage.max_iterations, stage.widened_max_iterations);
     }
     // The relative-decrease stop is ours (accepted steps only); Ceres' is kept for exact stalls.
-    so.function_tolerance = 1e-12;
+    so.function_tolerance = stage.untaken_step_tolerance > 0.0 ? stage.untaken_step_tolerance : 1e-12;
     RelativeDecreaseStop stop(stage.function_tolerance, stage.min_cost_change);
     so.callbacks.push_back(&stop);
     so.gradient_tolerance = stage.gradient_tolerance;

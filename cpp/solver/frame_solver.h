@@ -100,6 +100,11 @@ struct SolverStage {
   /// Skipped unless the stage just before it in the list ran with a widened loss: the finish on
   /// the stated losses.
   bool only_after_widened_loss = false;
+  /// > 0: the stage also ends, without taking it, at a trial step that changes the cost by no more
+  /// than this fraction of it (Ceres' own function tolerance). For a stage that starts at its
+  /// minimum within that (a finish), it saves the Jacobian an accepted step would cost. Not for a
+  /// stage that starts far off: there a rejected trial step can come close to the current cost.
+  double untaken_step_tolerance = 0.0;
   /// LM's first trust region (Ceres' default is 1e4: far too trusting for a
   /// strongly non-linear pose problem, whose first steps then get rejected).
   double initial_trust_region_radius = 1e4;

@@ -46,6 +46,7 @@ void check_solver_options(const FrankFitOptions& o) {
   }
   positive(o.warm_trust_region_radius, "warm_trust_region_radius");
   non_negative(o.warm_loss_widen_to_median, "warm_loss_widen_to_median");
+  non_negative(o.warm_finish_tolerance, "warm_finish_tolerance");
   non_negative(o.function_tolerance, "function_tolerance");
   non_negative(o.body_function_tolerance, "body_function_tolerance");
   non_negative(o.warm_function_tolerance, "warm_function_tolerance");
@@ -401,6 +402,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
     finish.widen_loss_to_median = 0.0;
     finish.only_after_widened_loss = true;
     finish.initial_trust_region_radius = o.trust_region_radius;  // it starts close
+    finish.untaken_step_tolerance = o.warm_finish_tolerance;
     so.stages.push_back(all);
     so.stages.push_back(finish);
   } else {

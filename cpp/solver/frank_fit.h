@@ -72,6 +72,10 @@ struct FrankFitOptions {
   // short steps (long ones are rejected).
   double warm_loss_widen_to_median = 1.5;
   int warm_widened_iterations = 3;  // the widened stage's steps (0: all_iterations); the finish refines
+  // The finish does not take a first step that would change the cost by less than this fraction
+  // of it: the widened fit already sits at the stated losses' minimum within that (0: it always
+  // steps). Saves the accepted step's Jacobian, 0.4 ms; keypoints within 0.02 mm.
+  double warm_finish_tolerance = 1e-3;
   // Warm start: each joint angle (the root's too) and expression is also pulled to the previous
   // frame's value with this spread (0: off; add_temporal_priors). Keypoints cannot see how a bend splits along the
   // spine; without the pull LM crawled along that valley and the expressions flickered.

@@ -288,6 +288,13 @@ TC_TEST(a_widened_stage_takes_a_whole_shift_and_the_finish_keeps_the_stated_loss
   near.keypoints[0].targets.rowwise() += Eigen::RowVector3d(0.0, 0.015, 0.0);
   const tc::FrameResult inside = solver.solve(near, s.truth, o);
   TC_CHECK(inside.stages[0].loss_scale_multipliers.empty() && inside.stages[1].skipped);
+  // A finish that may leave a step untaken: one that would change the cost by less than half of
+  // it is not taken (Ceres' function tolerance), and the first stage's fit stands, to the bit.
+  tc::SolverOptions lazy = o;
+  lazy.stages[1].untaken_step_tolerance = 0.5;
+  const tc::FrameResult untaken = solver.solve(terms, s.truth, lazy);
+  TC_CHECK(untaken.stages[1].iterations == 1 && r.stages[1].iterations > 1);
+  TC_CHECK((untaken.params.array() == after_first.params.array()).all());
   // A widened stage's own step budget; the finish refines to the same fit.
   tc::SolverOptions capped = o;
   capped.stages[0].widened_max_iterations = 1;

@@ -74,7 +74,9 @@ def test_warm_start_tracks_the_next_frame_with_the_identity_held(frank, ctx):
     assert not np.array_equal(free.block(frank, "body_identity"), cold.block(frank, "body_identity"))
     # Values Ceres would refuse (and so return the start as the "fit") are refused, named.
     for bad in ({"warm_trust_region_radius": 0.0}, {"warm_function_tolerance": -1.0},
-                {"trust_region_radius": float("nan")}, {"seam_pair_step": 0}):
+                {"trust_region_radius": float("nan")}, {"seam_pair_step": 0},
+                {"warm_loss_widen_to_median": -1.0}, {"warm_widened_iterations": -1},
+                {"warm_finish_tolerance": float("inf")}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             fit_frame(frank, kp, FitOptions(warm_start=True, **bad), initial=cold.params)
 

@@ -59,6 +59,7 @@ class FitOptions:
     warm_function_tolerance: float = 3e-3   # warm start: stop at this relative cost change
     warm_loss_widen_to_median: float = 1.5  # warm start: a keypoint loss whose median distance is beyond its scale starts at this x the median, then the stated ones (0: off)
     warm_widened_iterations: int = 3        # warm start: steps of a widened first stage (0: all_iterations); the finish refines
+    warm_finish_tolerance: float = 1e-3     # warm start: the finish skips a first step that would change the cost by less than this fraction (0: always steps)
     temporal_pose_sigma_rad: float = 0.2    # warm start: every joint angle pulled to the previous frame's (0: off)
     temporal_expression_sigma: float = 0.2  # warm start: every expression pulled to the previous frame's (0: off)
     closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
