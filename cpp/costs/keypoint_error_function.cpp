@@ -190,7 +190,10 @@ std::vector<int> KeypointErrorFunction::local_points(int a) const {
 }
 
 Eigen::VectorXd KeypointErrorFunction::distances(const double* params) const {
-  const Targets x = model_keypoints(params);
+  return distances(model_keypoints(params));
+}
+
+Eigen::VectorXd KeypointErrorFunction::distances(const Targets& x) const {
   Eigen::VectorXd out = Eigen::VectorXd::Constant(num_keypoints(), std::nan(""));
   for (int k : used_) out[k] = (x.row(k) - targets_.row(k)).norm();
   return out;

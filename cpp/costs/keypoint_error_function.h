@@ -64,10 +64,9 @@ class KeypointErrorFunction final : public SkinnedErrorFunction {
   const Eigen::VectorXd& confidences() const { return confidences_; }
   const KeypointErrorOptions& options() const { return options_; }
   /// The robust loss's scale is options().loss_scale times this (1 at construction). A solver
-  /// stage may widen it for a few steps (FrameSolver's loss_scale_multipliers); cost functions
-  /// are made per fit, so this is never shared between fits.
+  /// stage may widen it for a few steps (SolverStage::widen_loss_to_median); cost functions are
+  /// made per fit, so this is never shared between fits.
   void set_loss_scale_multiplier(double multiplier);
-  double loss_scale() const { return loss_scale_; }
   /// Indices into points() that the a-th used keypoint (used_keypoints()[a]) is regressed from.
   std::vector<int> local_points(int a) const;
 
@@ -76,6 +75,8 @@ class KeypointErrorFunction final : public SkinnedErrorFunction {
   Targets model_keypoints(const double* params) const;
   /// |x_k - y_k| in metres per keypoint; NaN for missing keypoints.
   Eigen::VectorXd distances(const double* params) const;
+  /// The same from model keypoints already evaluated (model_keypoints()).
+  Eigen::VectorXd distances(const Targets& model_keypoints) const;
 
  protected:
   void error(const double* positions, double* residuals, double* jacobian_values) const override;

@@ -96,7 +96,6 @@ double multiplier(const SolverStage& stage, const std::string& name) {
   return it == stage.weight_multipliers.end() ? 1.0 : it->second;
 }
 
-
 /// 1/2 |r|^2 of `term` at the full parameter vector.
 double term_cost(const SkinnedPoints& model, const Term& term, const Eigen::VectorXd& params) {
   std::vector<const double*> blocks;
@@ -822,9 +821,7 @@ FrameResult FrameSolver::solve(const FrameTerms& frame, const Eigen::VectorXd& i
     const auto& cost = keypoint_costs[i];
     if (cost->num_residuals() == 0) result.term_costs[frame.keypoints[i].name] = 0.0;
     const KeypointErrorFunction::Targets x = cost->model_keypoints(params.data());
-    Eigen::VectorXd d = Eigen::VectorXd::Constant(cost->num_keypoints(), std::nan(""));
-    for (int k : cost->used_keypoints()) d[k] = (x.row(k) - cost->targets().row(k)).norm();
-    result.keypoint_distances[frame.keypoints[i].name] = d;
+    result.keypoint_distances[frame.keypoints[i].name] = cost->distances(x);
     result.keypoint_positions[frame.keypoints[i].name] = x;
   }
   for (const SeamTerm& st : frame.seams) {
