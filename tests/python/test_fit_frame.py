@@ -253,7 +253,7 @@ def test_body_pose_prior_spreads_with_each_joints_range(frank, ctx):
     """The body pose prior lets each axis of a joint (joint-limit frame) spread by a fraction of
     its range of motion, the root exempt; fraction 0 is the uniform pull. Checked against the
     prior's cost recomputed here at the fitted parameters, with the model's limits and with
-    limits in rotated frames (the model's are axis-aligned), which the limit terms use too."""
+    limits in rotated frames, which the limit terms use too."""
     from scipy.spatial.transform import Rotation
     from dataclasses import asdict
     from totalcapture.fitting.model_keypoints import keypoint_regressors

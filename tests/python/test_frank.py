@@ -205,3 +205,40 @@ def test_model_info_describes_the_stitched_model(frank_pair):
     out = subprocess.run([sys.executable, "-m", "totalcapture.cli", "model", "info", str(path)],
                          capture_output=True, text=True, check=True).stdout
     assert "unified vertices 13886" in out and "parameters 410" in out and "face70 70" in out
+
+
+def test_arm_limits_twist_about_the_bones_and_let_the_elbow_straighten(frank_pair):
+    """The arms' limit frames follow their rest bones (MakeHuman's A-pose holds them oblique):
+    axis 0 twists the forearm and the upper arm without moving the wrist or the elbow, -z
+    flexes the elbow, whose range reaches a straight arm; the right side mirrors the left."""
+    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    py, _, _ = frank_pair
+    frames, lo, hi = py.limits["body_pose"]
+    names = py.parts["body"].joint_names
+    reg = keypoint_regressors(py)["body25"]
+    sides = {"l": (5, 6, 7), "r": (2, 3, 4)}     # BODY_25 shoulder, elbow, wrist
+
+    def keypoints(joint: str, axis: int, angle: float) -> np.ndarray:
+        j = names.index(joint)
+        u = np.zeros(3)
+        u[axis] = angle
+        x = py.zero_params()
+        x[py.block("body_pose")][3 * j: 3 * j + 3] = frames[j] @ u
+        return regress(reg, py.forward(x))
+
+    rest = regress(reg, py.forward(py.zero_params()))
+    wrists = {}
+    for s, (sh, el, wr) in sides.items():
+        twisted = keypoints(f"lowerarm_{s}", 0, 0.8)
+        assert np.linalg.norm(twisted[wr] - rest[wr]) < 0.003
+        assert np.linalg.norm(keypoints(f"lowerarm_{s}", 2, 0.8)[wr] - rest[wr]) > 0.1
+        assert np.linalg.norm(keypoints(f"upperarm_{s}", 0, 0.8)[el] - rest[el]) < 0.003
+        j = names.index(f"lowerarm_{s}")
+        assert lo[j, 2] < 0 < hi[j, 2]
+        straight = keypoints(f"lowerarm_{s}", 2, hi[j, 2] - np.radians(5))
+        a, b = straight[el] - straight[sh], straight[wr] - straight[el]
+        assert np.degrees(np.arccos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))) < 5
+        flexed = keypoints(f"lowerarm_{s}", 2, -0.8)
+        assert np.linalg.norm(flexed[wr] - rest[sh]) < np.linalg.norm(rest[wr] - rest[sh]) - 0.05
+        wrists[s] = flexed[wr]
+    np.testing.assert_allclose(wrists["r"] * [-1, 1, 1], wrists["l"], atol=0.005)

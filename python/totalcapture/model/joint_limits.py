@@ -2,18 +2,23 @@
 synthetic pose sampler. Written into the stitched model, so both read the same numbers.
 
 A limit is a box on the components of L^T θ, where θ is the joint's angle-axis (radians, local,
-rest frames world-aligned) and L a 3x3 frame: the world axes for the body, and for fingers
-(flexion axis, abduction axis, finger axis) computed from the hand at rest, so "curl towards the
-palm" is the positive first component. Degrees below; the right side mirrors the left.
-Axes: +X is the person's left, -Y forward, +Z up.
+rest frames world-aligned) and L a 3x3 frame: the world axes for the trunk, legs and hands; for
+the upper arm and forearm (bone, ..., ...) frames from the rest skeleton (`arm_frames`), because
+MakeHuman's A-pose holds the arms oblique; and for fingers (flexion axis, abduction axis, finger
+axis) computed from the hand at rest, so "curl towards the palm" is the positive first component.
+Degrees below; the right side mirrors the left. Axes: +X is the person's left, -Y forward, +Z up.
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
-# Body, left side and midline, world frame: (lo_x, hi_x, lo_y, hi_y, lo_z, hi_z) in degrees.
-# +x bends the trunk/neck/head forward, +x bends the knee, -x flexes the hip (thigh forward);
-# for the left arm +y lowers and -y raises it, -z swings it forward; -z flexes the left elbow.
+# Body, left side and midline: (lo_x, hi_x, lo_y, hi_y, lo_z, hi_z) in degrees. World frame:
+# +x bends the trunk/neck/head forward, +x bends the knee, -x flexes the hip (thigh forward).
+# Arm frames (`arm_frames`): x twists the upper arm and the forearm about their bones; for the
+# left upper arm +y lowers and -y raises it, -z swings it forward; -z flexes the left elbow, its
+# z range counted from a straight arm (the rest pose's own bend is added when the model is built).
 BODY_LIMITS_DEG = {
     "pelvis": (-180, 180, -180, 180, -180, 180),     # the global orientation: free
     "spine_01": (-20, 40, -20, 20, -25, 25),
@@ -59,8 +64,39 @@ def mirror_frame(frame: np.ndarray) -> np.ndarray:
     return -MIRROR @ frame
 
 
-def body_limits(joint_names: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(frames (J,3,3), lower (J,3), upper (J,3)) for the body joints."""
+ARM_CHAIN = ("upperarm", "lowerarm", "hand")
+
+
+def arm_frames(joint_names: list[str], joints: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """Left-side frames of the upper arm and the forearm, and the rest pose's elbow bend (rad).
+
+    With world axes an A-pose forearm (MakeHuman's points down, out and forward, 42 degrees
+    bent) has no twist axis: the forearm's "twist" range swung the wrist sideways by up to 90
+    degrees, which an elbow cannot do, and a straight elbow lay beyond the limits. Here x is the
+    bone; the upper arm's y is the world's front-back axis made normal to the bone (raise/lower),
+    its z = x × y (swing); the forearm's z is minus the elbow's hinge axis (upper arm × forearm,
+    so -z flexes), y = z × x. Joints of the right side are mirrored first, so the left's limits
+    apply to both.
+    """
+    idx = {k: joint_names.index(f"{k}_{side}") for k in ARM_CHAIN}
+    p = joints if side == "l" else joints @ MIRROR
+    upper = p[idx["lowerarm"]] - p[idx["upperarm"]]
+    fore = p[idx["hand"]] - p[idx["lowerarm"]]
+    upper, fore = upper / np.linalg.norm(upper), fore / np.linalg.norm(fore)
+    y = np.array([0.0, 1.0, 0.0]) - upper[1] * upper
+    y /= np.linalg.norm(y)
+    hinge = np.cross(upper, fore)
+    bend = float(np.arctan2(np.linalg.norm(hinge), upper @ fore))
+    if bend < np.radians(5):
+        raise ValueError(f"joint limits: the rest pose's {side} elbow is straight ({np.degrees(bend):.1f} deg); "
+                         "its hinge axis is undefined")
+    z = -hinge / np.linalg.norm(hinge)
+    return np.stack([upper, y, np.cross(upper, y)], axis=1), np.stack([fore, np.cross(z, fore), z], axis=1), bend
+
+
+def body_limits(joint_names: list[str], joints: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(frames (J,3,3), lower (J,3), upper (J,3)) for the body joints; `joints` (J, 3), the rest
+    skeleton, gives the arms their bone frames (without it every frame is world-aligned)."""
     j = len(joint_names)
     frames = np.tile(np.eye(3), (j, 1, 1))
     lo, hi = np.zeros((j, 3)), np.zeros((j, 3))
@@ -72,6 +108,13 @@ def body_limits(joint_names: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndar
             frames[i] = mirror_frame(frames[i])
         else:
             raise ValueError(f"joint limits: no limits for body joint {name!r}")
+    if joints is not None:
+        for side in "lr":
+            upper, fore, bend = arm_frames(joint_names, joints, side)
+            iu, il = joint_names.index(f"upperarm_{side}"), joint_names.index(f"lowerarm_{side}")
+            frames[iu], frames[il] = (upper, fore) if side == "l" else (mirror_frame(upper), mirror_frame(fore))
+            lo[il, 2] += bend      # flexion counted from a straight arm, the rest pose is bent
+            hi[il, 2] += bend
     return frames, lo, hi
 
 

@@ -100,7 +100,7 @@ def keypoint_joints(convention: str) -> list[str]:
 def pose_block_limits(parts: dict[str, PartModel]) -> dict[str, tuple]:
     """Joint limits of every pose block, one (frame, lower, upper) per joint of the block."""
     body, face = parts["body"], parts["face"]
-    out = {"body_pose": body_limits(body.joint_names)}
+    out = {"body_pose": body_limits(body.joint_names, body.joints)}
     f = face_limits(face.joint_names)
     free = [face.joint_names.index(n) for n in ATTACHMENTS[0].free]
     out["face_pose"] = tuple(a[free] for a in f)
