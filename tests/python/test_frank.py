@@ -207,10 +207,11 @@ def test_model_info_describes_the_stitched_model(frank_pair):
     assert "unified vertices 13886" in out and "parameters 410" in out and "face70 70" in out
 
 
-def test_arm_limits_twist_about_the_bones_and_let_the_elbow_straighten(frank_pair):
+def test_arm_and_wrist_limits_twist_about_the_bones_and_let_the_elbow_straighten(frank_pair):
     """The arms' limit frames follow their rest bones (MakeHuman's A-pose holds them oblique):
-    axis 0 twists the forearm and the upper arm without moving the wrist or the elbow, -z
-    flexes the elbow, whose range reaches a straight arm; the right side mirrors the left."""
+    axis 0 twists the forearm, the upper arm and the hand without moving the wrist, the elbow
+    or the middle knuckle, -z flexes the elbow, whose range reaches a straight arm; the right
+    side mirrors the left."""
     from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
     py, _, _ = frank_pair
     frames, lo, hi = py.limits["body_pose"]
@@ -242,3 +243,16 @@ def test_arm_limits_twist_about_the_bones_and_let_the_elbow_straighten(frank_pai
         assert np.linalg.norm(flexed[wr] - rest[sh]) < np.linalg.norm(rest[wr] - rest[sh]) - 0.05
         wrists[s] = flexed[wr]
     np.testing.assert_allclose(wrists["r"] * [-1, 1, 1], wrists["l"], atol=0.005)
+    # The wrist twists about the hand (wrist to the middle finger's knuckle, hand21 point 9).
+    for s, conv in (("l", "hand21_left"), ("r", "hand21_right")):
+        hreg = keypoint_regressors(py)[conv]
+        j = names.index(f"hand_{s}")
+
+        def knuckle(axis: int) -> np.ndarray:
+            x = py.zero_params()
+            x[py.block("body_pose")][3 * j: 3 * j + 3] = frames[j] @ (0.8 * np.eye(3)[axis])
+            return regress(hreg, py.forward(x))[9]
+
+        at_rest = regress(hreg, py.forward(py.zero_params()))[9]
+        assert np.linalg.norm(knuckle(0) - at_rest) < 0.003
+        assert min(np.linalg.norm(knuckle(a) - at_rest) for a in (1, 2)) > 0.03

@@ -2,9 +2,9 @@
 synthetic pose sampler. Written into the stitched model, so both read the same numbers.
 
 A limit is a box on the components of L^T θ, where θ is the joint's angle-axis (radians, local,
-rest frames world-aligned) and L a 3x3 frame: the world axes for the trunk, legs and hands; for
-the upper arm and forearm (bone, ..., ...) frames from the rest skeleton (`arm_frames`), because
-MakeHuman's A-pose holds the arms oblique; and for fingers (flexion axis, abduction axis, finger
+rest frames world-aligned) and L a 3x3 frame: the world axes for the trunk and legs; for the
+upper arm, forearm and wrist (bone, ..., ...) frames from the rest skeleton (`arm_frames`,
+`wrist_frame`), because MakeHuman's A-pose holds the arms oblique; and for fingers (flexion axis, abduction axis, finger
 axis) computed from the hand at rest, so "curl towards the palm" is the positive first component.
 Degrees below; the right side mirrors the left. Axes: +X is the person's left, -Y forward, +Z up.
 """
@@ -19,6 +19,8 @@ import numpy as np
 # Arm frames (`arm_frames`): x twists the upper arm and the forearm about their bones; for the
 # left upper arm +y lowers and -y raises it, -z swings it forward; -z flexes the left elbow, its
 # z range counted from a straight arm (the rest pose's own bend is added when the model is built).
+# Wrist frame (`wrist_frame`): x twists about the hand, y flexes it towards the palm or back, z
+# deviates it sideways.
 BODY_LIMITS_DEG = {
     "pelvis": (-180, 180, -180, 180, -180, 180),     # the global orientation: free
     "spine_01": (-20, 40, -20, 20, -25, 25),
@@ -94,9 +96,26 @@ def arm_frames(joint_names: list[str], joints: np.ndarray, side: str) -> tuple[n
     return np.stack([upper, y, np.cross(upper, y)], axis=1), np.stack([fore, np.cross(z, fore), z], axis=1), bend
 
 
-def body_limits(joint_names: list[str], joints: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def wrist_frame(hand_names: list[str], hand_joints: np.ndarray) -> np.ndarray:
+    """Left wrist frame from the left hand's rest joints (the hand part, in the body's
+    coordinates): x along the hand (wrist to the middle finger's knuckle), y across the palm
+    (the flexion axis, as the fingers' `finger_frames` take it), z = x × y, out of the palm's
+    plane (deviation)."""
+    at = {n: hand_joints[i] for i, n in enumerate(hand_names)}
+    wrist = at["hand_l"]
+    d = at["middle_01_l"] - wrist
+    d /= np.linalg.norm(d)
+    palm = -np.cross(at["index_01_l"] - wrist, at["pinky_01_l"] - wrist)
+    flex = np.cross(d, palm)
+    flex /= np.linalg.norm(flex)
+    return np.stack([d, flex, np.cross(d, flex)], axis=1)
+
+
+def body_limits(joint_names: list[str], joints: Optional[np.ndarray] = None,
+                left_hand: Optional[tuple[list[str], np.ndarray]] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(frames (J,3,3), lower (J,3), upper (J,3)) for the body joints; `joints` (J, 3), the rest
-    skeleton, gives the arms their bone frames (without it every frame is world-aligned)."""
+    skeleton, gives the arms their bone frames, and `left_hand` (the left hand part's joint names
+    and rest joints) the wrists theirs; without them those frames are world-aligned."""
     j = len(joint_names)
     frames = np.tile(np.eye(3), (j, 1, 1))
     lo, hi = np.zeros((j, 3)), np.zeros((j, 3))
@@ -115,6 +134,9 @@ def body_limits(joint_names: list[str], joints: Optional[np.ndarray] = None) -> 
             frames[iu], frames[il] = (upper, fore) if side == "l" else (mirror_frame(upper), mirror_frame(fore))
             lo[il, 2] += bend      # flexion counted from a straight arm, the rest pose is bent
             hi[il, 2] += bend
+    if left_hand is not None:
+        w = wrist_frame(*left_hand)
+        frames[joint_names.index("hand_l")], frames[joint_names.index("hand_r")] = w, mirror_frame(w)
     return frames, lo, hi
 
 

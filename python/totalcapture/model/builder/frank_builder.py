@@ -100,7 +100,12 @@ def keypoint_joints(convention: str) -> list[str]:
 def pose_block_limits(parts: dict[str, PartModel]) -> dict[str, tuple]:
     """Joint limits of every pose block, one (frame, lower, upper) per joint of the block."""
     body, face = parts["body"], parts["face"]
-    out = {"body_pose": body_limits(body.joint_names, body.joints)}
+    hand = parts["left_hand"]   # cut from the same base mesh: its rest joints sit on the body's
+    gap = np.linalg.norm(hand.joints[0] - body.joints[body.joint_names.index("hand_l")])
+    if gap > 1e-3:
+        raise ValueError(f"joint limits: the left hand part's wrist is {gap * 1e3:.1f} mm from the body's "
+                         "hand_l joint at rest; the wrist frame needs the hand in the body's coordinates")
+    out = {"body_pose": body_limits(body.joint_names, body.joints, (hand.joint_names, hand.joints))}
     f = face_limits(face.joint_names)
     free = [face.joint_names.index(n) for n in ATTACHMENTS[0].free]
     out["face_pose"] = tuple(a[free] for a in f)

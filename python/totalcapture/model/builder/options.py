@@ -43,7 +43,7 @@ class BuildOptions:
 BUILDER_REVISION = 3   # part models; 2: adds the stitched model frank.tcm; 3: no local modifier
                        # that moves a seam ring
 # Bump when the stitching changes: frank.tcm is re-stitched from the cached parts (fast).
-FRANK_REVISION = 9     # 2: joint limits; 3: keypoint regressors; 4: keypoint groups; 5: extents; 6: joints;
+FRANK_REVISION = 10    # 2: joint limits; 3: keypoint regressors; 4: keypoint groups; 5: extents; 6: joints;
                        # 7: joint regressors refitted on the seam-safe people; 8: parts ride on the
                        # body's seam skinning (attach.<part>.skin_*); 9: the arms' joint limits in
-                       # bone frames
+                       # bone frames; 10: the wrists' too
