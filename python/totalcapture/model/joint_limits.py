@@ -4,9 +4,10 @@ synthetic pose sampler. Written into the stitched model, so both read the same n
 A limit is a box on the components of L^T θ, where θ is the joint's angle-axis (radians, local,
 rest frames world-aligned) and L a 3x3 frame: the world axes for the trunk and legs; for the
 upper arm, forearm and wrist (bone, ..., ...) frames from the rest skeleton (`arm_frames`,
-`wrist_frame`), because MakeHuman's A-pose holds the arms oblique; and for fingers (flexion axis, abduction axis, finger
-axis) computed from the hand at rest, so "curl towards the palm" is the positive first component.
-Degrees below; the right side mirrors the left. Axes: +X is the person's left, -Y forward, +Z up.
+`wrist_frame`), because MakeHuman's A-pose holds the arms oblique; and for fingers (flexion
+axis, abduction axis, finger axis) computed from the hand at rest, so "curl towards the palm" is
+the positive first component. Degrees below; the right side mirrors the left. Axes: +X is the
+person's left, -Y forward, +Z up.
 """
 from __future__ import annotations
 
