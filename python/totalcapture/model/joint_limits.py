@@ -97,17 +97,21 @@ def arm_frames(joint_names: list[str], joints: np.ndarray, side: str) -> tuple[n
     return np.stack([upper, y, np.cross(upper, y)], axis=1), np.stack([fore, np.cross(z, fore), z], axis=1), bend
 
 
+def palm_normal(joint_names: list[str], joints: np.ndarray) -> np.ndarray:
+    """Unit normal out of a LEFT hand's palm, from its rest wrist, index and pinky knuckles."""
+    wrist = joints[joint_names.index("hand_l")]
+    back = np.cross(joints[joint_names.index("index_01_l")] - wrist, joints[joint_names.index("pinky_01_l")] - wrist)
+    return -back / np.linalg.norm(back)
+
+
 def wrist_frame(hand_names: list[str], hand_joints: np.ndarray) -> np.ndarray:
     """Left wrist frame from the left hand's rest joints (the hand part, in the body's
     coordinates): x along the hand (wrist to the middle finger's knuckle), y across the palm
     (the flexion axis, as the fingers' `finger_frames` take it), z = x × y, out of the palm's
     plane (deviation)."""
-    at = {n: hand_joints[i] for i, n in enumerate(hand_names)}
-    wrist = at["hand_l"]
-    d = at["middle_01_l"] - wrist
+    d = hand_joints[hand_names.index("middle_01_l")] - hand_joints[hand_names.index("hand_l")]
     d /= np.linalg.norm(d)
-    palm = -np.cross(at["index_01_l"] - wrist, at["pinky_01_l"] - wrist)
-    flex = np.cross(d, palm)
+    flex = np.cross(d, palm_normal(hand_names, hand_joints))
     flex /= np.linalg.norm(flex)
     return np.stack([d, flex, np.cross(d, flex)], axis=1)
 
@@ -143,9 +147,7 @@ def body_limits(joint_names: list[str], joints: Optional[np.ndarray] = None,
 
 def finger_frames(joint_names: list[str], parents: np.ndarray, joints: np.ndarray) -> np.ndarray:
     """(flexion, abduction, twist) frames of a LEFT hand's joints from its rest joints."""
-    hand = joints[0]
-    back = np.cross(joints[joint_names.index("index_01_l")] - hand, joints[joint_names.index("pinky_01_l")] - hand)
-    palm = -back / np.linalg.norm(back)                 # points out of the palm
+    palm = palm_normal(joint_names, joints)
     frames = np.tile(np.eye(3), (len(joint_names), 1, 1))
     for i, name in enumerate(joint_names):
         children = np.nonzero(parents == i)[0]

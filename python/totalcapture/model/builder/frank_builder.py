@@ -97,15 +97,14 @@ def keypoint_joints(convention: str) -> list[str]:
     return out
 
 
-def pose_block_limits(parts: dict[str, PartModel]) -> dict[str, tuple]:
-    """Joint limits of every pose block, one (frame, lower, upper) per joint of the block."""
+def pose_block_limits(parts: dict[str, PartModel], gamma: dict[str, np.ndarray]) -> dict[str, tuple]:
+    """Joint limits of every pose block, one (frame, lower, upper) per joint of the block; `gamma`
+    (part rest -> body rest) puts the left hand's rest joints, which give the wrists their frames,
+    in the body's coordinates."""
     body, face = parts["body"], parts["face"]
-    hand = parts["left_hand"]   # cut from the same base mesh: its rest joints sit on the body's
-    gap = np.linalg.norm(hand.joints[0] - body.joints[body.joint_names.index("hand_l")])
-    if gap > 1e-3:
-        raise ValueError(f"joint limits: the left hand part's wrist is {gap * 1e3:.1f} mm from the body's "
-                         "hand_l joint at rest; the wrist frame needs the hand in the body's coordinates")
-    out = {"body_pose": body_limits(body.joint_names, body.joints, (hand.joint_names, hand.joints))}
+    hand, g = parts["left_hand"], gamma["left_hand"]
+    hand_joints = hand.joints @ g[:3, :3].T + g[:3, 3]
+    out = {"body_pose": body_limits(body.joint_names, body.joints, (hand.joint_names, hand_joints))}
     f = face_limits(face.joint_names)
     free = [face.joint_names.index(n) for n in ATTACHMENTS[0].free]
     out["face_pose"] = tuple(a[free] for a in f)
@@ -176,7 +175,7 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
                        offset=delta, attach_skin=riding, blend_indptr=indptr, blend_sources=sources, blend_weights=weights,
                        faces=faces, seams=seams,
                        metadata={"blend": {"seam_rings": seam_rings, "source_offsets": offsets}})
-    model.limits = pose_block_limits(parts)
+    model.limits = pose_block_limits(parts, gamma)
     model.keypoint_regressors = keypoint_regressors_for(model)
     from ...fitting.model_keypoints import EXTENT_M, group_of, torso_indices
     model.keypoint_info = {c: {"group": group_of(c), "torso": torso_indices(c) if group_of(c) == "body" else [],
