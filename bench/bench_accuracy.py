@@ -17,6 +17,11 @@ import numpy as np
 
 ALL = ["body25", "hand21_left", "hand21_right", "face70"]
 TIPS = [4, 8, 12, 16, 20]
+SETTINGS = {   # name -> (conventions, noise sd per group (None: the defaults), missing fraction)
+    "no_noise_all": (ALL, {"body": 0.0, "hands": 0.0, "face": 0.0}, 0.0),
+    "body25_noisy": (["body25"], None, 0.1),
+    "all_noisy": (ALL, None, 0.1),
+}
 
 
 def main() -> None:
@@ -33,16 +38,11 @@ def main() -> None:
     from totalcapture.synthetic.frames import make_frame
     model = FrankModel.load(build_models(progress=False)["frank"])
     ctx = AssetContext(open_assets())
-    settings = {
-        "no_noise_all": (ALL, {"body": 0.0, "hands": 0.0, "face": 0.0}, 0.0),
-        "body25_noisy": (["body25"], None, 0.1),
-        "all_noisy": (ALL, None, 0.1),
-    }
     report = {}
     for name in args.settings.split(","):
-        if name not in settings:
-            ap.error(f"--settings: unknown setting {name!r}; known: {', '.join(settings)}")
-        conv, sigma, missing = settings[name]
+        if name not in SETTINGS:
+            ap.error(f"--settings: unknown setting {name!r}; known: {', '.join(SETTINGS)}")
+        conv, sigma, missing = SETTINGS[name]
         mpjpe, vert, tips, face, ms, refused = [], [], [], [], [], []
         seen, unseen = [], []   # per keypoint, over all frames
         for seed in range(args.frames):

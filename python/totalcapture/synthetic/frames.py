@@ -16,6 +16,7 @@ from ..model.frank_model import FrankModel
 from .pose_sampler import SamplerOptions, sample_params
 
 DEFAULT_SIGMA_M = {"body": 0.01, "hands": 0.005, "face": 0.002}
+FRAME_SAMPLER = SamplerOptions(pose_spread=0.2)   # the poses of tests and benchmarks
 
 
 @dataclass
@@ -34,7 +35,7 @@ def person_identity(model: FrankModel, ctx, seed: int) -> dict[str, np.ndarray]:
 
 def make_frame(model: FrankModel, seed: int, conventions: Sequence[str],
                sigma_m: Optional[Mapping[str, float]] = None, missing: float = 0.0,
-               outliers: float = 0.0, ctx=None, sampler: SamplerOptions = SamplerOptions(pose_spread=0.2)) -> SyntheticFrame:
+               outliers: float = 0.0, ctx=None, sampler: SamplerOptions = FRAME_SAMPLER) -> SyntheticFrame:
     """One frame. `ctx` (an AssetContext) gives people from MakeHuman phenotypes; without it
     identities are drawn as standard normal per part. sigma per group (body, hands, face)."""
     rng = np.random.default_rng(seed)

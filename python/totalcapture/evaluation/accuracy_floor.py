@@ -1,0 +1,59 @@
+"""The lowest error a per-frame fit can expect on synthetic frames: the linearised Bayes floor.
+
+A synthetic frame draws parameters x from the sampler's distribution (covariance S) and observes
+keypoints y = k(x) + noise (independent, sd sigma per coordinate) with some points missing. Near
+the truth k(x) ≈ k(x0) + J (x - x0). Given the observed rows J_o of J and their noise
+R = diag(sigma^2), the parameters' posterior covariance is
+
+    P = S - S J_o^T (J_o S J_o^T + R)^-1 J_o S
+
+and any point's error covariance (a keypoint, observed or missing, or a mesh vertex) J_v P J_v^T.
+With a Gaussian prior of covariance S that is the error of the posterior mean, the least any
+estimator has on average. The sampler's own distribution is not Gaussian (joint angles clipped
+to their limits), so for it the floor is the least error of any estimator linear in the
+keypoints; a non-linear one can gain a little from, say, a hard joint limit. Set beside a
+fitter's error on the same frames, it says how much better fitting could still gain, and how
+much only more informative data or a different benchmark could.
+
+This is the Kalman (covariance) form, so S may be singular, and a parameter the data pins down
+(the root's rotation and translation) takes a flat prior as a large variance.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def posterior_covariance(J_observed: np.ndarray, prior_cov: np.ndarray, noise_sd: np.ndarray) -> np.ndarray:
+    """(P, P) covariance of the parameters' posterior given the observed coordinates:
+    S - S J_o^T (J_o S J_o^T + R)^-1 J_o S. J_observed: (n, P) Jacobian of the observed
+    coordinates; noise_sd: (n,) their noise sd."""
+    J = np.asarray(J_observed, dtype=np.float64)
+    S = np.asarray(prior_cov, dtype=np.float64)
+    if J.ndim != 2 or S.shape != (J.shape[1], J.shape[1]):
+        raise ValueError(f"J_observed {J.shape} and prior_cov {S.shape} do not match")
+    if np.shape(noise_sd) != (J.shape[0],):
+        raise ValueError(f"noise_sd {np.shape(noise_sd)} needs one entry per row of J_observed {J.shape}")
+    if J.shape[0] == 0:
+        return S.copy()
+    SJt = S @ J.T                                                  # (P, n)
+    innov = J @ SJt + np.diag(np.asarray(noise_sd, dtype=np.float64) ** 2)
+    P = S - SJt @ np.linalg.solve(innov, SJt.T)
+    return 0.5 * (P + P.T)
+
+
+def point_error_covariances(J_points: np.ndarray, posterior: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) error covariance of K 3D points, any points of the model (keypoints, observed or
+    missing, or mesh vertices), from their (3K, P) Jacobian and the posterior covariance."""
+    J = np.asarray(J_points, dtype=np.float64).reshape(-1, 3, posterior.shape[0])
+    return np.einsum("kap,pq,kbq->kab", J, posterior, J, optimize=True)
+
+
+def expected_point_errors(blocks: np.ndarray, samples: int = 4000, seed: int = 0) -> np.ndarray:
+    """(K,) expected distance |e_k| of each 3D point's error e_k ~ N(0, C_k) (the MPJPE
+    measure, not its square), by sampling with a fixed seed."""
+    z = np.random.default_rng(seed).normal(size=(samples, 3))
+    w = np.sqrt(np.clip(np.linalg.eigvalsh(blocks), 0.0, None))   # |V z'| = |z'|: only the spectrum
+    out = np.empty(len(w))
+    for s in range(0, len(w), 256):                                # bounded memory for a whole mesh
+        out[s:s + 256] = np.linalg.norm(z[None] * w[s:s + 256, None, :], axis=2).mean(axis=1)
+    return out
