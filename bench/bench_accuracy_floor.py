@@ -113,6 +113,11 @@ def main() -> None:
             row.update({f"{what}_mpjpe_mm": float(a.mean() * 1e3), f"{what}_observed_mm": float(a[~M].mean() * 1e3),
                         f"{what}_missing_mm": float(a[M].mean() * 1e3) if M.any() else None})
         row["fit_over_floor"] = row["fit_mpjpe_mm"] / row["floor_mpjpe_mm"]
+        if len(conv) > 1:   # where the gap is: per convention, floor and fit MPJPE
+            n = np.cumsum([0] + [len(f.clean[c]) for c in conv])
+            Fk, Ek = np.stack(floor), np.stack(fit)
+            row["per_convention_mm"] = {c: [float(Fk[:, n[i]:n[i + 1]].mean() * 1e3), float(Ek[:, n[i]:n[i + 1]].mean() * 1e3)]
+                                        for i, c in enumerate(conv)}
         if vfloor:
             row.update(floor_vertex_mm=float(np.mean(vfloor) * 1e3), fit_vertex_mm=float(np.mean(vfit) * 1e3))
         report[name] = row
