@@ -121,6 +121,7 @@ void for_each_scalar_fit_option(O& o, F&& f) {
   f("closed_form_start", o.closed_form_start);
   f("num_threads", o.num_threads);
   f("trust_region_radius", o.trust_region_radius);
+  f("fix_hand_sides", o.fix_hand_sides);
   f("face_identity_components", o.face_identity_components);
   f("finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);
   f("finger_coupling_ratio", o.finger_coupling_ratio);
@@ -327,6 +328,7 @@ py::dict result_dict(const FrameResult& r) {
   }
   out["keypoint_positions"] = positions;
   out["missing_keypoints"] = missing;
+  out["warnings"] = r.warnings;
   py::list stages;
   for (const StageReport& s : r.stages) {
     py::dict d;

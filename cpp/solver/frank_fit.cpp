@@ -10,8 +10,9 @@
 #include "costs/identity_prior_error_function.h"
 #include "costs/linear_prior_error_function.h"
 #include "costs/parameter_prior.h"
-#include "solver/closed_form_start.h"
 #include "costs/pose_prior_error_function.h"
+#include "solver/closed_form_start.h"
+#include "solver/hand_sides.h"
 
 namespace tc {
 namespace {
@@ -430,8 +431,11 @@ void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previou
   }
 }
 
-FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
+FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
                       const Eigen::VectorXd& initial, const FrankFitOptions& o) {
+  std::vector<FrankKeypointSet> sets = given;
+  std::vector<std::string> warnings;
+  if (o.fix_hand_sides) warnings = fix_hand_sides(*model, &sets);
   const FrankProblem problem = build_frank_problem(model, sets, o);
   if (initial.size() != model->num_params()) {
     throw std::invalid_argument("initial: expected " + std::to_string(model->num_params()) + " parameters, got " +
@@ -452,7 +456,9 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   FrameTerms terms = problem.terms;
   if (o.warm_start) add_temporal_priors(*model, initial, o, &terms);
   FrameSolver solver(model);
-  return solver.solve(terms, start, problem.solver);
+  FrameResult result = solver.solve(terms, start, problem.solver);
+  result.warnings = std::move(warnings);
+  return result;
 }
 
 }  // namespace tc

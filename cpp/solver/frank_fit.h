@@ -54,6 +54,7 @@ struct FrankFitOptions {
   double hand_rest_curl = 0.3;             // the hand pose prior pulls to this fraction of each joint's flexion range
   double hand_hinge_range_fraction = 0.5;  // finger hinges: off-axis spread, as a fraction of the off-axis half-range
   double trust_region_radius = 1e4;        // LM's first trust region in the parts and final stages
+  bool fix_hand_sides = true;  // hands given on the wrong side are swapped, relabelled or left out (hand_sides.h)
   int face_identity_components = 40;  // free face identity components (-1: all)
   bool warm_start = false;
   // Tracking (METHOD.md 5): a warm start keeps the person's identities (body, face, hands) from

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "pointcloud/kd_tree.h"
+#include "solver/hand_sides.h"
 
 namespace tc {
 namespace {
@@ -104,15 +105,22 @@ std::vector<int> voxel_representatives(const RowMatrixX3d& points, double voxel)
 
 }  // namespace
 
-FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
-                          const Eigen::VectorXd& initial, const FrankFitOptions& options,
+FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
+                          const Eigen::VectorXd& initial, const FrankFitOptions& given_options,
                           const PointCloud& input_cloud, const IcpOptions& icp, IcpReport* report) {
   check(icp);
   input_cloud.check();
   IcpReport local_report;
   IcpReport& rep = report != nullptr ? *report : local_report;
   rep = IcpReport{};
+  // The hands' sides are settled once, for the keypoint fit and the ICP stages alike.
+  std::vector<FrankKeypointSet> sets = given;
+  std::vector<std::string> side_warnings;
+  if (given_options.fix_hand_sides) side_warnings = fix_hand_sides(*model, &sets);
+  FrankFitOptions options = given_options;
+  options.fix_hand_sides = false;
   FrameResult result = fit_frank(model, sets, initial, options);
+  result.warnings = side_warnings;
   std::vector<double> kp;
   for (const FrankKeypointSet& s : sets) {
     for (int k = 0; k < s.targets.rows(); ++k) {
@@ -351,6 +359,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     rep.skipped_reason = "no model vertex found a cloud point within the distance thresholds";
   }
   result.stages = stages;
+  result.warnings = side_warnings;
   return result;
 }
 

@@ -133,7 +133,7 @@ std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::
   return sets;
 }
 
-Json result_json(const tc::FrankModel& model, const tc::FrameResult& r, const std::vector<tc::FrankKeypointSet>& sets,
+Json result_json(const tc::FrankModel& model, const tc::FrameResult& r,
                  const std::string& model_path, const std::string& frame_path, std::vector<double>* vertices) {
   Json out = {{"format", "totalcapture-fit-result"}, {"format_version", {1, 0}}, {"units", "metre"},
               {"model", model_path}, {"frame", frame_path}};
@@ -147,26 +147,26 @@ Json result_json(const tc::FrankModel& model, const tc::FrameResult& r, const st
   for (int i = 0; i < model.num_unified(); ++i) all[i] = i;
   vertices->assign(3 * all.size(), 0.0);
   model.evaluate(r.params.data(), all, vertices->data(), nullptr);
+  // The solver's own keypoints and distances, by the names it fitted them under (a hand given
+  // on the wrong side is fitted as the other: FrameResult::warnings).
   Json kps = Json::object();
-  for (const tc::FrankKeypointSet& s : sets) {
+  for (const auto& kv : r.keypoint_positions) {
     Json fitted = Json::array(), resid = Json::array();
+    const Eigen::VectorXd& d = r.keypoint_distances.at(kv.first);
     int missing = 0;
-    for (int k = 0; k + 1 < static_cast<int>(s.regressor.row_begin.size()); ++k) {
-      Eigen::Vector3d p = Eigen::Vector3d::Zero();
-      for (int e = s.regressor.row_begin[k]; e < s.regressor.row_begin[k + 1]; ++e) {
-        p += s.regressor.weights[e] * Eigen::Vector3d(vertices->data() + 3 * s.regressor.point_ids[e]);
-      }
-      fitted.push_back({p.x(), p.y(), p.z()});
-      if (s.confidences[k] > 0) {
-        resid.push_back((p - s.targets.row(k).transpose()).norm());
+    for (int k = 0; k < kv.second.rows(); ++k) {
+      fitted.push_back({kv.second(k, 0), kv.second(k, 1), kv.second(k, 2)});
+      if (std::isfinite(d[k])) {
+        resid.push_back(d[k]);
       } else {
         resid.push_back(nullptr);
         ++missing;
       }
     }
-    kps[s.name] = {{"fitted", fitted}, {"residual_m", resid}, {"missing", missing}};
+    kps[kv.first] = {{"fitted", fitted}, {"residual_m", resid}, {"missing", missing}};
   }
   out["keypoints"] = kps;
+  out["warnings"] = r.warnings;
   Json it = Json::object();
   for (const tc::StageReport& st : r.stages) it[st.name] = st.iterations;
   out["iterations"] = it;
@@ -230,7 +230,7 @@ int main(int argc, char** argv) {
       r = tc::fit_frank(model, sets, Eigen::VectorXd::Zero(model->num_params()), options);
     }
     std::vector<double> vertices;
-    Json out = result_json(*model, r, sets, args["--model"], frame_path, &vertices);
+    Json out = result_json(*model, r, args["--model"], frame_path, &vertices);
     if (with_cloud) {
       Json searches = Json::array();
       for (const tc::IcpSearchReport& s : icp.searches) {
@@ -244,6 +244,7 @@ int main(int argc, char** argv) {
       for (const std::string& w : icp.warnings) std::cerr << "fit_frame: warning: " << w << "\n";
       if (!icp.applied) std::cerr << "fit_frame: warning: ICP not applied: " << icp.skipped_reason << "\n";
     }
+    for (const std::string& w : r.warnings) std::cerr << "fit_frame: warning: " << w << "\n";
     write_atomic(out_path, out.dump(1));
     std::cout << frame_path << ": fitted in " << static_cast<int>(r.total_seconds * 1000) << " ms; result "
               << out_path << "\n";

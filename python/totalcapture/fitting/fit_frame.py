@@ -52,6 +52,7 @@ class FitOptions:
     body_function_tolerance: float = 1e-4  # body stage
     min_cost_change: float = 1.0           # every stage also stops at a step that gains less (cost = 1/2 sum (r/sigma)^2)
     trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
+    fix_hand_sides: bool = True           # hands given on the wrong side: swapped, relabelled or left out (result.warnings says)
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
     warm_start_hold_identity: bool = True   # tracking: keep the previous frame's identities (METHOD.md 5)
@@ -100,7 +101,7 @@ class FitResult:
     seconds: float
     stages: list = field(default_factory=list)
     icp: Optional[dict] = None              # what ICP did (searches, pairs, timings), with a cloud
-    warnings: list = field(default_factory=list)   # e.g. a cloud that could not be used
+    warnings: list = field(default_factory=list)   # e.g. hands given on the wrong side, a cloud that could not be used
     _pose: Optional[Callable[[np.ndarray], np.ndarray]] = field(default=None, repr=False, compare=False)
     _vertices: Optional[np.ndarray] = field(default=None, init=False, repr=False, compare=False)
 
@@ -204,10 +205,14 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
             if icp["skipped_reason"] and icp["skipped_reason"] not in warnings:
                 warnings.append(f"cloud: ICP not applied: {icp['skipped_reason']}")
             icp = None
-    fitted = {name: np.asarray(r["keypoint_positions"][name]) for name in kp}
-    resid = {name: np.asarray(r["keypoint_distances"][name]) for name in kp}   # NaN where missing
+    warnings = list(r["warnings"]) + warnings      # the hands' sides first: they name the keys below
+    # By the names the core fitted them under (a hand given on the wrong side may come back as the
+    # other), in the order given.
+    names = [n for n in kp if n in r["keypoint_positions"]] + [n for n in r["keypoint_positions"] if n not in kp]
+    fitted = {n: np.asarray(r["keypoint_positions"][n]) for n in names}
+    resid = {n: np.asarray(r["keypoint_distances"][n]) for n in names}   # NaN where missing
     return FitResult(params=params, keypoints=fitted, residuals_m=resid, _pose=_MeshPoser(core),
-                     missing={n: int(np.isnan(a[:, 0]).sum()) for n, a in kp.items()},
+                     missing={n: int(np.isnan(a).sum()) for n, a in resid.items()},
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
                      seconds=time.perf_counter() - t0, stages=list(r["stages"]),

@@ -1,0 +1,116 @@
+"""Hands given on the wrong side (cpp/solver/hand_sides.h): swapped back, relabelled or left out,
+with a warning; a body whose own wrist keypoints are swapped leaves the hands alone; the C++
+binary does the same as the Python API."""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from totalcapture.fitting import FitOptions, fit_frame
+
+ALL = ["body25", "hand21_left", "hand21_right", "face70"]
+R_WRIST, L_WRIST = 4, 7     # BODY_25
+
+
+@pytest.fixture(scope="module")
+def frame(frank, ctx):
+    from totalcapture.synthetic.frames import make_frame
+    f = make_frame(frank, 2, ALL, missing=0.1, ctx=ctx)
+    for c in ("body25", "hand21_left", "hand21_right"):   # this test needs both wrists of each
+        assert np.isfinite(f.keypoints[c][[0] if c != "body25" else [R_WRIST, L_WRIST]]).all()
+    return f
+
+
+def _swapped(kp):
+    out = dict(kp)
+    out["hand21_left"], out["hand21_right"] = kp["hand21_right"], kp["hand21_left"]
+    return out
+
+
+def _wrist_errors(result, frame):
+    e = np.linalg.norm(result.keypoints["body25"] - frame.clean["body25"], axis=1)
+    return e[[R_WRIST, L_WRIST]]
+
+
+def test_swapped_hands_are_swapped_back_and_fit_as_if_given_right(frank, frame):
+    kp = {c: frame.keypoints[c] for c in ALL}
+    right = fit_frame(frank, kp)
+    fixed = fit_frame(frank, _swapped(kp))
+    assert right.warnings == []
+    assert len(fixed.warnings) == 1 and "hand21_left and hand21_right swapped" in fixed.warnings[0]
+    assert "m from the body's left wrist" in fixed.warnings[0]
+    np.testing.assert_array_equal(fixed.params, right.params)
+    assert _wrist_errors(fixed, frame).max() < 0.02
+    # Without the check the hands drag the wrists across the body.
+    as_given = fit_frame(frank, _swapped(kp), FitOptions(fix_hand_sides=False))
+    assert as_given.warnings == [] and _wrist_errors(as_given, frame).min() > 0.2
+
+
+def test_a_lone_hand_on_the_other_side_is_fitted_as_that_hand(frank, frame):
+    kp = {"body25": frame.keypoints["body25"], "face70": frame.keypoints["face70"],
+          "hand21_left": frame.keypoints["hand21_right"]}
+    r = fit_frame(frank, kp)
+    assert len(r.warnings) == 1 and r.warnings[0].startswith("hand21_left fitted as hand21_right")
+    assert "hand21_right" in r.keypoints and "hand21_left" not in r.keypoints
+    assert r.missing["hand21_right"] == int(np.isnan(frame.keypoints["hand21_right"][:, 0]).sum())
+    e = np.linalg.norm(r.keypoints["hand21_right"] - frame.clean["hand21_right"], axis=1)
+    assert np.nanmean(e) < 0.015 and _wrist_errors(r, frame).max() < 0.03
+
+
+def test_a_second_copy_of_one_hand_is_left_out(frank, frame):
+    kp = {c: frame.keypoints[c] for c in ALL}
+    kp["hand21_right"] = frame.keypoints["hand21_left"]     # the left hand twice
+    r = fit_frame(frank, kp)
+    assert len(r.warnings) == 1 and r.warnings[0].startswith("hand21_right left out")
+    assert "where hand21_left already is" in r.warnings[0]
+    assert r.missing["hand21_right"] == 21 and np.isnan(r.residuals_m["hand21_right"]).all()
+    assert _wrist_errors(r, frame)[1] < 0.02
+
+
+def test_a_body_with_its_wrist_keypoints_swapped_leaves_the_hands_alone(frank, frame):
+    kp = {c: frame.keypoints[c].copy() for c in ALL}
+    kp["body25"][[R_WRIST, L_WRIST]] = kp["body25"][[L_WRIST, R_WRIST]]
+    r = fit_frame(frank, kp)
+    assert r.warnings == []
+    assert _wrist_errors(r, frame).max() < 0.03          # the hands outvote the two wrist points
+
+
+def test_hands_held_together_are_left_as_given(frank, frame):
+    kp = {c: frame.keypoints[c].copy() for c in ALL}
+    mid = 0.5 * (kp["body25"][R_WRIST, :3] + kp["body25"][L_WRIST, :3])
+    for c, w in (("hand21_left", L_WRIST), ("hand21_right", R_WRIST)):   # both hands moved to 6 cm apart
+        shift = mid + 0.03 * np.sign(w - 5.5) * np.array([1.0, 0, 0]) - kp["body25"][w, :3]
+        kp[c][:, :3] += shift
+        kp["body25"][w, :3] += shift
+    r = fit_frame(frank, _swapped(kp))
+    assert r.warnings == []
+
+
+def test_cpp_binary_fixes_the_same_way(frank, frame, tmp_path):
+    from totalcapture.io.frame_file import write_frame
+    binary = shutil.which("fit_frame") or next(iter(Path(__file__).resolve().parents[2].glob("build/*/fit_frame")), None)
+    if binary is None:
+        pytest.skip("the C++ fit_frame binary is not built (cmake --build build)")
+    kp = {"body25": frame.keypoints["body25"], "face70": frame.keypoints["face70"],
+          "hand21_left": frame.keypoints["hand21_right"]}
+    path = tmp_path / "frame.json"
+    write_frame(path, kp, frame=2)
+    py_out, cpp_out = tmp_path / "py.json", tmp_path / "cpp.json"
+    subprocess.run([sys.executable, "-m", "totalcapture.cli", "fit", "--frame", str(path), "--out", str(py_out),
+                    "--model", frank.metadata["path"]], check=True, capture_output=True)
+    done = subprocess.run([str(binary), "--model", frank.metadata["path"], "--frame", str(path), "--out", str(cpp_out)],
+                          check=True, capture_output=True, text=True)
+    assert "warning: hand21_left fitted as hand21_right" in done.stderr
+    a, b = json.loads(py_out.read_text()), json.loads(cpp_out.read_text())
+    assert a["warnings"] == b["warnings"] and len(a["warnings"]) == 1
+    assert sorted(a["keypoints"]) == sorted(b["keypoints"]) == ["body25", "face70", "hand21_right"]
+    for block in a["parameters"]:
+        np.testing.assert_allclose(a["parameters"][block], b["parameters"][block], atol=1e-9)
+    for c in a["keypoints"]:
+        assert a["keypoints"][c]["missing"] == b["keypoints"][c]["missing"]
