@@ -10,6 +10,9 @@ jitters although the true one did not change), and where the time of the last st
 (per LM iteration: Ceres' residual, Jacobian and linear-solver seconds) next to what a fit spends
 outside its stages (setup). fit_frame poses the whole mesh only when result.vertices is first
 read; "*_with_mesh" adds that (tracking that keeps parameters and keypoints skips it).
+"machine_reference_ms" is one whole-mesh C++ forward at the frames' true parameters, timed
+between the fits: the machine's speed in the same spell, so runs on a slow spell can be told
+apart ("*_over_reference": the fits in units of it).
 """
 from __future__ import annotations
 
@@ -38,6 +41,7 @@ def main() -> None:
     regs = keypoint_regressors(model)
     cold, warm, cold_mesh, mesh, mpjpe_cold, mpjpe_warm, iters, jitter = [], [], [], [], [], [], [], []
     split = {"cold": [], "warm": []}   # per fit: (residual, jacobian, linear) per final-stage iteration, outside
+    reference = []   # the machine's speed in the same spell: one whole-mesh C++ forward (the core of issue 2)
 
     def account(kind, result, seconds):
         # Cold: the final stage. Warm: every stage it ran (widened losses, then the finish).
@@ -87,12 +91,20 @@ def main() -> None:
         moved[e] = r2.params[e]
         jitter.append((np.abs(r2.params[e] - r.params[e]).max(),
                        np.linalg.norm(model.forward(moved) - model.forward(r.params), axis=1).max()))
+        core = model._core_model            # the C++ model fit_frame loaded
+        for _ in range(30):
+            t = time.perf_counter()
+            core.forward(f.params)
+            reference.append(time.perf_counter() - t)
     print(json.dumps({
         "frames": args.frames, "cold_median_ms": float(np.median(cold) * 1e3),
         "cold_with_mesh_median_ms": float(np.median(np.add(cold, cold_mesh)) * 1e3),
         "warm_median_ms": float(np.median(warm) * 1e3),
         "warm_with_mesh_median_ms": float(np.median(np.add(warm, mesh)) * 1e3),
         "cold_iterations_median": float(np.median(iters)),
+        "machine_reference_ms": float(np.median(reference) * 1e3),
+        "cold_over_reference": float(np.median(cold) / np.median(reference)),
+        "warm_over_reference": float(np.median(warm) / np.median(reference)),
         "cold_mpjpe_mm": float(np.mean(mpjpe_cold) * 1e3), "warm_mpjpe_mm": float(np.mean(mpjpe_warm) * 1e3),
         "warm_expression_jitter": {"max_coefficient_change": float(np.mean([a for a, _ in jitter])),
                                    "max_face_vertex_change_mm": float(np.mean([b for _, b in jitter]) * 1e3)},
