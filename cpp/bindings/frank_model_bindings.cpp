@@ -12,6 +12,7 @@
 #include "bindings/bindings.h"
 #include "bindings/numpy_input.h"
 #include "model/frank_model.h"
+#include "solver/closed_form_start.h"
 #include "solver/frank_fit.h"
 #include "solver/icp_fit.h"
 
@@ -429,6 +430,15 @@ void bind_frank_model(py::module_& m) {
          py::arg("cloud") = py::none(), py::arg("icp") = py::dict(),
          "Fit one frame (see totalcapture.fit_frame); with `cloud` ({points, normals?, sensor_centres?, "
          "sensor_index?}) the keypoint fit is followed by ICP. Raises FitError when the body cannot be placed.")
+      .def("closed_form_start", [](std::shared_ptr<FrankModel> self, py::list sets) -> py::object {
+        std::vector<FrankKeypointSet> ks;
+        for (auto item : sets) ks.push_back(keypoint_set(item.cast<py::dict>(), self->num_points()));
+        Eigen::VectorXd x = Eigen::VectorXd::Zero(self->num_params());
+        if (!closed_form_start(*self, ks, &x)) return py::none();
+        return py::array_t<double>(x.size(), x.data());
+      }, py::arg("keypoint_sets"),
+         "The cold fit's starting parameters from the keypoints (solver/closed_form_start.h), or None "
+         "when the torso is not seen.")
       .def_static("fit_option_defaults", &fit_option_defaults,
                   "The C++ defaults of the scalar fit options (FrankFitOptions), by option name.")
       .def_static("icp_option_defaults", &icp_option_defaults, "The C++ defaults of the ICP options, by option name.");

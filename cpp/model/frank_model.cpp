@@ -179,6 +179,13 @@ const FrankModel::KeypointConvention* FrankModel::convention(const std::string& 
   return nullptr;
 }
 
+const FrankModel::BlockLimits* FrankModel::limits_of(const std::string& block) const {
+  for (const BlockLimits& bl : limits) {
+    if (bl.block == block) return &bl;
+  }
+  return nullptr;
+}
+
 const ParameterBlock& FrankModel::block(const std::string& name) const {
   for (const ParameterBlock& b : parameter_blocks) {
     if (b.name == name) return b;

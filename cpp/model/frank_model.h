@@ -86,8 +86,13 @@ class FrankModel : public SkinnedPoints {
   struct BlockLimits {
     std::string block;
     std::vector<double> frames, lower, upper;
+    /// Axis `a` of joint `j`'s limit frame (its column a).
+    Eigen::Vector3d axis(std::size_t j, int a) const {
+      return Eigen::Vector3d(frames[9 * j + a], frames[9 * j + 3 + a], frames[9 * j + 6 + a]);
+    }
   };
   std::vector<BlockLimits> limits;
+  const BlockLimits* limits_of(const std::string& block) const;  // nullptr: none in the model file
   const KeypointConvention* convention(const std::string& name) const;
   /// The seams as point ids (N_U + stacked source id) for the seam term.
   std::vector<std::pair<std::int32_t, std::int32_t>> seam_point_pairs() const;

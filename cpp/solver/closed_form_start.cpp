@@ -25,6 +25,62 @@ Mat3 aim(const Vec3& a, const Vec3& b) {
   return Eigen::AngleAxisd(std::atan2(s, an.dot(bn)), axis / s).toRotationMatrix();
 }
 
+// Angle of the turn about the unit `axis` that takes a's projection normal to it to b's.
+double angle_about(const Vec3& a, const Vec3& b, const Vec3& axis) {
+  const Vec3 ap = a - a.dot(axis) * axis, bp = b - b.dot(axis) * axis;
+  return std::atan2(axis.dot(ap.cross(bp)), ap.dot(bp));
+}
+
+// The part of rotation r that turns about the unit `axis` (swing-twist split), in (-pi, pi].
+double twist_about(const Mat3& r, const Vec3& axis) {
+  const Eigen::Quaterniond q(r);
+  double t = 2.0 * std::atan2(q.vec().dot(axis), q.w());
+  if (t > M_PI) t -= 2.0 * M_PI;
+  if (t <= -M_PI) t += 2.0 * M_PI;
+  return t;
+}
+
+Mat3 turn(const Vec3& axis, double angle) { return Eigen::AngleAxisd(angle, axis).toRotationMatrix(); }
+
+// Two-bone inverse kinematics for an arm. Aimed by the shortest arc, the upper arm keeps its rest
+// twist and the forearm then has to bend sideways to reach the wrist, which no elbow does (the
+// limits allow +-10 degrees), so the fit started in the wrong basin: twisted 90 degrees at the
+// forearm, or with the hand turned past its wrist limits (B-frames 1 and 11: 40 and 51 ms).
+// Here the upper arm also turns about its own bone until the wrist lies on the elbow's hinge
+// circle, and the forearm bends about the hinge alone. `hinge` is the elbow's flexion axis,
+// `bend_lo`..`bend_hi` its range (radians, about `hinge`); d the upper arm's and f0 the
+// forearm's rest direction; t the wrist's direction from the elbow in the aimed upper arm's
+// frame. Returns the upper arm's extra twist and the elbow's bend.
+std::pair<double, double> arm_ik(const Vec3& d, const Vec3& f0, const Vec3& hinge, const Vec3& t, double bend_lo,
+                                 double bend_hi) {
+  // Twisting the upper arm by phi turns t by -phi about d; the wrist is on the hinge circle when
+  // (R(d, -phi) t) . h = f0 . h, i.e. A cos(phi) + B sin(phi) = D.
+  const double dt = d.dot(t), dh = d.dot(hinge);
+  const double A = t.dot(hinge) - dt * dh, B = -d.cross(t).dot(hinge), D = f0.dot(hinge) - dt * dh;
+  const double R = std::hypot(A, B), base = std::atan2(B, A);
+  std::vector<double> candidates;
+  if (R < 1e-9) {
+    candidates = {0.0};
+  } else if (std::abs(D) >= R) {
+    candidates = {D > 0 ? base : base + M_PI};  // out of reach: as close to the circle as it goes
+  } else {
+    candidates = {base + std::acos(D / R), base - std::acos(D / R)};
+  }
+  double best_phi = 0.0, best_bend = 0.0, best_score = 1e300;
+  for (double phi : candidates) {
+    phi = std::remainder(phi, 2.0 * M_PI);
+    const double bend = angle_about(f0, turn(d, -phi) * t, hinge);
+    const double outside = std::max(0.0, bend_lo - bend) + std::max(0.0, bend - bend_hi);
+    const double score = 10.0 * outside + std::abs(phi);  // a bend the elbow can make, then the least twist
+    if (score < best_score) {
+      best_score = score;
+      best_phi = phi;
+      best_bend = bend;
+    }
+  }
+  return {best_phi, best_bend};
+}
+
 Vec3 log_rotation(const Mat3& r) {
   const Eigen::AngleAxisd aa(r);
   return aa.angle() * aa.axis();
@@ -104,15 +160,36 @@ bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointS
   static const char* limbs[][2] = {{"upperarm_l", "lowerarm_l"}, {"lowerarm_l", "hand_l"}, {"upperarm_r", "lowerarm_r"},
                                    {"lowerarm_r", "hand_r"},     {"thigh_l", "calf_l"},     {"calf_l", "foot_l"},
                                    {"thigh_r", "calf_r"},         {"calf_r", "foot_r"}};
+  // Elbow hinges from the body's joint limits: the forearm's third axis is minus its flexion axis,
+  // and its range there, negated, the bend (docs/DESIGN.md, model/joint_limits.py).
+  const FrankModel::BlockLimits* limits = model.limits_of("body_pose");
+  if (limits != nullptr && static_cast<int>(limits->lower.size()) != 3 * nj) limits = nullptr;
   for (const auto& limb : limbs) {
     if (!obs.count(limb[0]) || !obs.count(limb[1])) continue;
     const int j = index(limb[0]);
-    if (j >= nj) continue;
+    if (j >= nj || known[j]) continue;
     const Mat3 wp = world_of(body.parents[j]);
     const Mat3 local = aim(rest[limb[1]] - rest[limb[0]], wp.transpose() * (obs[limb[1]] - obs[limb[0]]));
     pose[j] = log_rotation(local);
     world[j] = wp * local;
     known[j] = true;
+    const std::string upper = limb[0], elbow = limb[1];
+    if (limits == nullptr || upper.rfind("upperarm_", 0) != 0) continue;
+    const std::string wrist = "hand_" + upper.substr(upper.size() - 1);
+    const int l = index(elbow);
+    if (l >= nj || !obs.count(wrist)) continue;
+    const Vec3 d = (rest[elbow] - rest[upper]).normalized(), f0 = (rest[wrist] - rest[elbow]).normalized();
+    const Vec3 hinge = -limits->axis(static_cast<std::size_t>(l), 2).normalized();
+    const Vec3 t = world[j].transpose() * (obs[wrist] - obs[elbow]);
+    if (t.norm() < 1e-9) continue;
+    const auto [phi, bend] = arm_ik(d, f0, hinge, t.normalized(), -limits->upper[3 * l + 2], -limits->lower[3 * l + 2]);
+    const Mat3 twisted = local * turn(d, phi);
+    pose[j] = log_rotation(twisted);
+    world[j] = wp * twisted;
+    const Mat3 bent = turn(hinge, bend);
+    pose[l] = log_rotation(bent);
+    world[l] = world[j] * bent;
+    known[l] = true;
   }
   Eigen::VectorXd x = *params;
   static const char* fingers[] = {"thumb", "index", "middle", "ring", "pinky"};
@@ -135,8 +212,22 @@ bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointS
     kabsch(hs, hd, &rh, &unused);
     const int hj = index(wrist);
     if (hj >= nj) continue;
-    const Mat3 wp = world_of(body.parents[hj]);
-    pose[hj] = log_rotation(wp.transpose() * rh);
+    Mat3 wp = world_of(body.parents[hj]);
+    Mat3 wrist_local = wp.transpose() * rh;
+    // Pronation is the forearm's: the hand's turn about the forearm goes to the forearm (within its
+    // twist range), which keeps the bone where it is, and the wrist keeps flexion and deviation
+    // (its own twist range is +-20 degrees).
+    const int fj = body.parents[hj];
+    if (limits != nullptr && fj > 0 && fj < nj && known[fj] && obs.count("lowerarm_" + side)) {
+      const Vec3 f0 = (rest[wrist] - rest["lowerarm_" + side]).normalized();
+      const double tau = std::clamp(twist_about(wrist_local, f0), limits->lower[3 * fj], limits->upper[3 * fj]);
+      const Mat3 forearm = rotation_from_angle_axis(pose[fj]) * turn(f0, tau);
+      pose[fj] = log_rotation(forearm);
+      world[fj] = world_of(body.parents[fj]) * forearm;
+      wp = world[fj];
+      wrist_local = wp.transpose() * rh;
+    }
+    pose[hj] = log_rotation(wrist_local);
     world[hj] = rh;
     known[hj] = true;
     const int part = side == "l" ? 2 : 3;

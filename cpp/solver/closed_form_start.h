@@ -1,8 +1,11 @@
 // A closed-form starting pose from the keypoints (inverse kinematics by bone
 // directions): the torso gives the global rotation and translation (Kabsch),
 // then each limb and finger bone, parent before child, is turned so that it
-// points from its joint's keypoint to its child's (twist left at zero).
-// Starting LM here saves iterations and avoids limbs bent the wrong way.
+// points from its joint's keypoint to its child's (twist left at zero). The
+// arms, given elbow hinges in the model's joint limits, are two-bone IK: the
+// upper arm twists about itself so that the elbow bends about its hinge only,
+// and the hand's turn about the forearm (pronation) is the forearm's. Starting
+// LM here saves iterations and avoids limbs bent the wrong way.
 #pragma once
 
 #include <vector>

@@ -73,11 +73,6 @@ LinearPriorErrorFunction::Row axis_row(int joint, const Eigen::Vector3d& axis, d
   return row;
 }
 
-/// Axis `a` (column a of the joint-limit frame) of joint `j` of a block's limits in the model file.
-Eigen::Vector3d limit_axis(const FrankModel::BlockLimits& bl, std::size_t j, int a) {
-  return Eigen::Vector3d(bl.frames[9 * j + 0 + a], bl.frames[9 * j + 3 + a], bl.frames[9 * j + 6 + a]);
-}
-
 /// A relaxed hand: every joint of `block` flexed by `curl` of its range along the flexion axis
 /// (the first axis of the joint-limit frame in the model file), as angle-axis. Joints without
 /// finite flexion bounds, and models without limits, stay at 0.
@@ -90,7 +85,7 @@ Eigen::VectorXd relaxed_hand(const FrankModel& model, const std::string& block, 
       const double lo = bl.lower[3 * j], hi = bl.upper[3 * j];
       if (!(std::abs(lo) < 1e3 && std::abs(hi) < 1e3)) continue;  // unbounded: no relaxed angle
       const double flex = lo + curl * (hi - lo);
-      for (int k = 0; k < 3; ++k) pose[3 * j + k] = bl.frames[9 * j + 3 * k + 0] * flex;
+      pose.segment<3>(3 * j) = bl.axis(j, 0) * flex;
     }
   }
   return pose;
@@ -225,9 +220,9 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
       for (int f = 1; f < fingers; ++f) {          // finger 0 is the thumb
         const int pip = 3 * f + 1, dip = 3 * f + 2;
         LinearPriorErrorFunction::Row row;
-        for (int k = 0; k < 3; ++k) {               // flexion axis = first frame column
-          row.emplace_back(3 * dip + k, bl.frames[9 * dip + 3 * k + 0]);
-          row.emplace_back(3 * pip + k, -o.finger_coupling_ratio * bl.frames[9 * pip + 3 * k + 0]);
+        for (int k = 0; k < 3; ++k) {               // along each joint's flexion axis
+          row.emplace_back(3 * dip + k, bl.axis(dip, 0)[k]);
+          row.emplace_back(3 * pip + k, -o.finger_coupling_ratio * bl.axis(pip, 0)[k]);
         }
         rows.push_back(std::move(row));
       }
@@ -251,7 +246,7 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
         for (int a = 1; a < 3; ++a) {
           const double sigma = o.hand_hinge_range_fraction * 0.5 * (bl.upper[3 * j + a] - bl.lower[3 * j + a]);
           if (!(sigma > 0) || !std::isfinite(sigma) || sigma > 1e3) continue;  // no finite off-axis range
-          rows.push_back(axis_row(static_cast<int>(j), limit_axis(bl, j, a), sigma));
+          rows.push_back(axis_row(static_cast<int>(j), bl.axis(j, a), sigma));
         }
       }
       if (!rows.empty()) {

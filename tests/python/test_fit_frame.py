@@ -406,3 +406,36 @@ def test_python_defaults_are_the_cpp_defaults():
     py_icp = FitOptions().icp.core_dict()
     assert set(py_icp) == set(cpp_icp) and set(icp) == set(cpp_icp)
     assert {k: v for k, v in py_icp.items() if v != cpp_icp[k] or type(v) is not type(cpp_icp[k])} == {}
+
+
+def test_start_pose_bends_the_elbows_about_their_hinges_and_gives_pronation_to_the_forearm(frank):
+    """Two-bone IK in the closed-form start: arms with the upper arm turned and twisted, the elbow
+    bent about its hinge and the forearm pronated, seen without noise, start at that pose (a
+    shortest-arc aim had bent the elbow sideways and left the hand's turn at the wrist, past its
+    +-20 degree twist range)."""
+    from scipy.spatial.transform import Rotation
+    from totalcapture.fitting import start_pose
+    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    frames = frank.limits["body_pose"][0]
+    names = frank.parts["body"].joint_names
+    bp = frank.block("body_pose")
+    x = frank.zero_params()
+    for side in ("l", "r"):
+        u, f = names.index(f"upperarm_{side}"), names.index(f"lowerarm_{side}")
+        x[bp][3 * u:3 * u + 3] = frames[u] @ np.array([0.7, 0.3, -0.4])
+        # Pronation about the forearm's bone (limit axis 0), then flexion about the hinge (minus axis 2).
+        forearm = Rotation.from_rotvec(-1.0 * frames[f][:, 2]) * Rotation.from_rotvec(0.9 * frames[f][:, 0])
+        x[bp][3 * f:3 * f + 3] = forearm.as_rotvec()
+    regs = keypoint_regressors(frank)
+    v = frank.forward(x)
+    kp = {c: np.concatenate([regress(regs[c], v), np.ones((len(regs[c][0]) - 1, 1))], axis=1)
+          for c in ("body25", "hand21_left", "hand21_right")}
+    start = start_pose(frank, kp)
+    for side in ("l", "r"):
+        for joint in ("upperarm", "lowerarm", "hand"):
+            j = names.index(f"{joint}_{side}")
+            got, want = (Rotation.from_rotvec(p[bp][3 * j:3 * j + 3]) for p in (start, x))
+            assert np.degrees((got.inv() * want).magnitude()) < 3.0, (joint, side)
+    posed = regress(regs["body25"], frank.forward(start))
+    assert np.linalg.norm(posed - kp["body25"][:, :3], axis=1)[[3, 4, 6, 7]].max() < 0.005  # elbows, wrists
+    assert start_pose(frank, {"body25": np.full((25, 4), np.nan)}) is None

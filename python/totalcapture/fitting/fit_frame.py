@@ -159,6 +159,41 @@ def _check_keypoints(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> 
     return out
 
 
+def _core_of(model: FrankModel):
+    """The C++ model behind `model`, loaded once from its file."""
+    from .. import _core
+    core = getattr(model, "_core_model", None)
+    if core is None:
+        if not model.metadata.get("path"):
+            raise ValueError("model: load the stitched model with FrankModel.load(path) to fit it")
+        core = _core.FrankModel.load(str(model.metadata["path"]))
+        model._core_model = core
+    return core
+
+
+def _core_sets(model: FrankModel, kp: Mapping[str, np.ndarray]) -> list[dict]:
+    """Checked keypoints as the core's keypoint sets (regressor, targets, confidences, group)."""
+    regs = keypoint_regressors(model)
+    sets = []
+    for name, a in kp.items():
+        indptr, ids, w = regs[name]
+        info = model.keypoint_info[name]
+        sets.append({"name": name, "group": info["group"], "indptr": indptr, "ids": ids,
+                     "weights": w, "targets": np.nan_to_num(a[:, :3], nan=0.0),
+                     "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]), "torso": info["torso"]})
+    return sets
+
+
+def start_pose(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> Optional[np.ndarray]:
+    """The parameters a cold fit starts from (`FitOptions.closed_form_start`): the torso placed by
+    Kabsch, each arm by two-bone inverse kinematics (the elbow bent about its hinge, the hand's
+    turn about the forearm given to the forearm), the legs and fingers by their bone directions;
+    the rest at rest. None when fewer than 3 of the shoulders and hips are seen."""
+    kp = _check_keypoints(model, keypoints)
+    x = _core_of(model).closed_form_start(_core_sets(model, kp))
+    return None if x is None else np.asarray(x)
+
+
 def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: Optional[FitOptions] = None,
               initial: Optional[np.ndarray] = None, cloud=None) -> FitResult:
     """Fit one frame. `initial` (a previous frame's params) makes a warm start when
@@ -168,20 +203,8 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     from .. import _core
     opts = options or FitOptions()
     kp = _check_keypoints(model, keypoints)
-    regs = keypoint_regressors(model)
-    core = getattr(model, "_core_model", None)
-    if core is None:
-        if not model.metadata.get("path"):
-            raise ValueError("model: load the stitched model with FrankModel.load(path) to fit it")
-        core = _core.FrankModel.load(str(model.metadata["path"]))
-        model._core_model = core
-    sets = []
-    for name, a in kp.items():
-        indptr, ids, w = regs[name]
-        info = model.keypoint_info[name]
-        sets.append({"name": name, "group": info["group"], "indptr": indptr, "ids": ids,
-                     "weights": w, "targets": np.nan_to_num(a[:, :3], nan=0.0),
-                     "confidences": np.where(np.isnan(a[:, 3]), 0.0, a[:, 3]), "torso": info["torso"]})
+    core = _core_of(model)
+    sets = _core_sets(model, kp)
     o = {f.name: getattr(opts, f.name) for f in fields(opts) if f.name != "icp"}  # asdict deep-copies: 0.3 ms
     x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
     t0 = time.perf_counter()
