@@ -329,7 +329,7 @@ py::dict result_dict(const FrameResult& r) {
   }
   out["keypoint_positions"] = positions;
   out["missing_keypoints"] = missing;
-  out["warnings"] = r.warnings;
+  out["input_changes"] = r.input_changes;
   py::list stages;
   for (const StageReport& s : r.stages) {
     py::dict d;

@@ -70,7 +70,8 @@ std::pair<double, double> arm_ik(const Vec3& d, const Vec3& f0, const Vec3& hing
   for (double phi : candidates) {
     phi = std::remainder(phi, 2.0 * M_PI);
     const double bend = angle_about(f0, turn(d, -phi) * t, hinge);
-    const double outside = std::max(0.0, bend_lo - bend) + std::max(0.0, bend - bend_hi);
+    const double outside = std::max(0.0, bend_lo - bend) + std::max(0.0, bend - bend_hi) +
+                           std::max(0.0, std::abs(phi) - M_PI / 2);  // and an upper arm twist within +-90 degrees
     const double score = 10.0 * outside + std::abs(phi);  // a bend the elbow can make, then the least twist
     if (score < best_score) {
       best_score = score;
@@ -219,9 +220,11 @@ bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointS
     // (its own twist range is +-20 degrees).
     const int fj = body.parents[hj];
     if (limits != nullptr && fj > 0 && fj < nj && known[fj] && obs.count("lowerarm_" + side)) {
-      const Vec3 f0 = (rest[wrist] - rest["lowerarm_" + side]).normalized();
-      const double tau = std::clamp(twist_about(wrist_local, f0), limits->lower[3 * fj], limits->upper[3 * fj]);
-      const Mat3 forearm = rotation_from_angle_axis(pose[fj]) * turn(f0, tau);
+      // About the forearm frame's own twist axis (along the bone; the right arm's points back up
+      // it), so that its range clamps the right sign.
+      const Vec3 a0 = limits->axis(static_cast<std::size_t>(fj), 0).normalized();
+      const double tau = std::clamp(twist_about(wrist_local, a0), limits->lower[3 * fj], limits->upper[3 * fj]);
+      const Mat3 forearm = rotation_from_angle_axis(pose[fj]) * turn(a0, tau);
       pose[fj] = log_rotation(forearm);
       world[fj] = world_of(body.parents[fj]) * forearm;
       wp = world[fj];

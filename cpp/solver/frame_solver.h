@@ -186,8 +186,8 @@ struct FrameResult {
   std::vector<StageReport> stages;
   double total_seconds = 0.0;
   bool rigid_init_applied = false;
-  /// What the fit changed about its input before solving (e.g. hands given on the wrong side).
-  std::vector<std::string> warnings;
+  /// What the fit changed about its input before solving (hands given on the wrong side).
+  std::vector<std::string> input_changes;
 };
 
 class FrameSolver {

@@ -429,8 +429,8 @@ void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previou
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
                       const Eigen::VectorXd& initial, const FrankFitOptions& o) {
   std::vector<FrankKeypointSet> sets = given;
-  std::vector<std::string> warnings;
-  if (o.fix_hand_sides) warnings = fix_hand_sides(*model, &sets);
+  HandSideChanges changes;
+  if (o.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
   const FrankProblem problem = build_frank_problem(model, sets, o);
   if (initial.size() != model->num_params()) {
     throw std::invalid_argument("initial: expected " + std::to_string(model->num_params()) + " parameters, got " +
@@ -452,7 +452,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   if (o.warm_start) add_temporal_priors(*model, initial, o, &terms);
   FrameSolver solver(model);
   FrameResult result = solver.solve(terms, start, problem.solver);
-  result.warnings = std::move(warnings);
+  report_as_given(changes, &result);
   return result;
 }
 

@@ -1,5 +1,6 @@
 #include "solver/hand_sides.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <optional>
@@ -43,6 +44,7 @@ struct HandSet {
   std::optional<double> d[2];        // distance to each side's anchor, by side
   bool wrong = false;                // at the other side's anchor, not at its own
   bool in_place = false;             // at its own side's anchor, nearer it than the other
+  bool usable = true;                // has a seen wrist, or at least 3 seen keypoints
 };
 
 std::string where(const HandSet& h, const std::string& name, const Anchor (&anchor)[2]) {
@@ -56,9 +58,10 @@ std::string where(const HandSet& h, const std::string& name, const Anchor (&anch
 
 }  // namespace
 
-std::vector<std::string> fix_hand_sides(const FrankModel& model, std::vector<FrankKeypointSet>* sets,
-                                        const HandSideOptions& options) {
-  std::vector<std::string> messages;
+HandSideChanges fix_hand_sides(const FrankModel& model, std::vector<FrankKeypointSet>* sets,
+                               const HandSideOptions& options) {
+  HandSideChanges changes;
+  std::vector<std::string>& messages = changes.messages;
   // The body's wrists and elbows, averaged over the body sets that see them.
   Eigen::Vector3d sum[2][2] = {{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()},
                                {Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()}};  // [wrist, elbow][side]
@@ -101,7 +104,7 @@ std::vector<std::string> fix_hand_sides(const FrankModel& model, std::vector<Fra
         h.wrist = mean / seen_count;
         h.from_centroid = true;
       } else {
-        continue;
+        h.usable = false;  // given, but too few keypoints to judge
       }
       hands.push_back(h);
     }
@@ -114,7 +117,7 @@ std::vector<std::string> fix_hand_sides(const FrankModel& model, std::vector<Fra
       anchor[side] = Anchor{sum[1][side] / count[1][side], options.elbow_near_m, options.elbow_far_m, "elbow"};
     }
   }
-  if (hands.empty() || (!anchor[0].at && !anchor[1].at)) return messages;
+  if (hands.empty() || (!anchor[0].at && !anchor[1].at)) return changes;
   // A hand is a forearm from its elbow. The elbows tell swapped hands from a body whose wrist
   // keypoints are swapped (elbows right, hands right): then each hand is still a forearm from its
   // own side's elbow, and is left alone.
@@ -123,6 +126,7 @@ std::vector<std::string> fix_hand_sides(const FrankModel& model, std::vector<Fra
     return (h.wrist - sum[1][side] / count[1][side]).norm() < options.elbow_near_m + slack;
   };
   for (HandSet& h : hands) {
+    if (!h.usable) continue;
     const double slack = h.from_centroid ? options.centroid_slack_m : 0.0;
     double ratio[2] = {0.0, 0.0};  // distance over the near gate: below 1 is at that side
     for (int side = 0; side < 2; ++side) {
@@ -132,39 +136,60 @@ std::vector<std::string> fix_hand_sides(const FrankModel& model, std::vector<Fra
     }
     const int own = h.side, other = 1 - h.side;
     const std::optional<bool> at_own_elbow = within_forearm(h, own, slack), at_other_elbow = within_forearm(h, other, slack);
-    h.wrong = h.d[other] && ratio[other] < 1.0 && (!h.d[own] || *h.d[own] > anchor[own].far + slack) &&
+    // Its own side must be seen: a side the body does not see cannot say the hand is not there.
+    h.wrong = h.d[other] && ratio[other] < 1.0 && h.d[own] && *h.d[own] > anchor[own].far + slack &&
               at_other_elbow.value_or(true) && !at_own_elbow.value_or(false);
     h.in_place = h.d[own] && ratio[own] < 1.0 && (!h.d[other] || ratio[own] < ratio[other]);
   }
   auto name = [&](const HandSet& h) { return (*sets)[h.set].name; };
-  // One hand at the other's wrist and that one not at its own: swapped (the second is often at the
-  // first's wrist too, but its own side's body wrist may be unseen or its wrist keypoint missing).
-  if (hands.size() == 2 && hands[0].side != hands[1].side && (hands[0].wrong || hands[1].wrong) &&
-      !hands[0].in_place && !hands[1].in_place) {
-    FrankKeypointSet& a = (*sets)[hands[0].set];
-    FrankKeypointSet& b = (*sets)[hands[1].set];
-    if (a.targets.rows() == b.targets.rows()) {
-      std::swap(a.targets, b.targets);
-      std::swap(a.confidences, b.confidences);
-      messages.push_back(a.name + " and " + b.name + " swapped: " + where(hands[0], a.name, anchor) + "; " +
-                         where(hands[1], b.name, anchor));
-      return messages;
-    }
-  }
+  auto near_side = [&](const HandSet& h, int side) {   // within the far gate of that side's anchor
+    const double slack = h.from_centroid ? options.centroid_slack_m : 0.0;
+    return h.usable && h.d[side] && *h.d[side] < anchor[side].far + slack;
+  };
+  auto swap_sets = [&](const HandSet& a, const HandSet& b, const std::string& why) {
+    FrankKeypointSet& sa = (*sets)[a.set];
+    FrankKeypointSet& sb = (*sets)[b.set];
+    std::swap(sa.targets, sb.targets);
+    std::swap(sa.confidences, sb.confidences);
+    changes.fitted_as[sa.name] = sb.name;
+    changes.fitted_as[sb.name] = sa.name;
+    messages.push_back(sa.name + " and " + sb.name + " swapped: " + why);
+  };
   for (const HandSet& h : hands) {
-    if (!h.wrong) continue;
+    if (!h.wrong || changes.fitted_as.count(name(h))) continue;
     FrankKeypointSet& s = (*sets)[h.set];
     const HandSet* other = nullptr;
     for (const HandSet& g : hands) {
       if (g.side != h.side) other = &g;
     }
-    if (other != nullptr) {  // that hand is already there: this set repeats it
-      s.confidences.setZero();
-      messages.push_back(s.name + " left out: " + where(h, s.name, anchor) + ", where " + name(*other) + " already is");
+    if (other != nullptr && (*sets)[other->set].targets.rows() == s.targets.rows()) {
+      if (other->wrong || !other->usable || (!other->in_place && near_side(*other, h.side))) {
+        swap_sets(h, *other, where(h, s.name, anchor) + "; " +
+                                 (other->usable ? where(*other, name(*other), anchor)
+                                                : name(*other) + " has too few keypoints to say"));
+        continue;
+      }
+      // Both on one side. A second copy of the other hand (a detector's duplicate) is left out;
+      // two different hands there are left as given.
+      const FrankKeypointSet& o = (*sets)[other->set];
+      std::vector<double> gaps;
+      for (int k = 0; k < s.targets.rows(); ++k) {
+        if (seen(s, k) && seen(o, k)) gaps.push_back((s.targets.row(k) - o.targets.row(k)).norm());
+      }
+      std::nth_element(gaps.begin(), gaps.begin() + static_cast<std::ptrdiff_t>(gaps.size() / 2), gaps.end());
+      if (gaps.size() >= 3 && gaps[gaps.size() / 2] < options.duplicate_m) {
+        s.confidences.setZero();
+        messages.push_back(s.name + " left out: " + where(h, s.name, anchor) + ", and it repeats " + name(*other) +
+                           " (median " + metres(gaps[gaps.size() / 2]) + " apart)");
+      } else {
+        messages.push_back(s.name + " left as given, although " + where(h, s.name, anchor) + ", and " + name(*other) +
+                           " is given too");
+      }
       continue;
     }
+    if (other != nullptr) continue;
     // Fitted as the other side's hand: the model's hand convention of the same layout whose
-    // wrist is that side's, unless a set of it was given (without a seen wrist: then unclear).
+    // wrist is that side's.
     const FrankModel::KeypointConvention* partner = nullptr;
     for (const FrankModel::KeypointConvention& c : model.keypoint_conventions) {
       if (c.group != "hands" || static_cast<int>(c.indptr.size()) - 1 != s.targets.rows()) continue;
@@ -179,9 +204,36 @@ std::vector<std::string> fix_hand_sides(const FrankModel& model, std::vector<Fra
     s.regressor.row_begin.assign(partner->indptr.begin(), partner->indptr.end());
     s.regressor.point_ids = partner->ids;
     s.regressor.weights = partner->weights;
+    changes.fitted_as[old] = s.name;
     messages.push_back(old + " fitted as " + s.name + ": " + where(h, old, anchor));
   }
-  return messages;
+  return changes;
+}
+
+void report_as_given(const HandSideChanges& changes, FrameResult* result) {
+  result->input_changes = changes.messages;
+  if (changes.fitted_as.empty()) return;
+  const auto positions = result->keypoint_positions;
+  const auto distances = result->keypoint_distances;
+  const auto missing = result->missing_keypoints;
+  for (const auto& [given, fitted] : changes.fitted_as) {
+    if (given == fitted) continue;
+    result->keypoint_positions.erase(given);
+    result->keypoint_distances.erase(given);
+    result->missing_keypoints.erase(given);
+  }
+  for (const auto& [given, fitted] : changes.fitted_as) {
+    if (positions.count(fitted)) result->keypoint_positions[given] = positions.at(fitted);
+    if (distances.count(fitted)) result->keypoint_distances[given] = distances.at(fitted);
+    if (missing.count(fitted)) result->missing_keypoints[given] = missing.at(fitted);
+  }
+  // A relabelled set's new name is no longer one the caller gave.
+  for (const auto& [given, fitted] : changes.fitted_as) {
+    if (changes.fitted_as.count(fitted)) continue;
+    result->keypoint_positions.erase(fitted);
+    result->keypoint_distances.erase(fitted);
+    result->missing_keypoints.erase(fitted);
+  }
 }
 
 }  // namespace tc

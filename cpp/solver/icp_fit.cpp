@@ -115,12 +115,11 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   rep = IcpReport{};
   // The hands' sides are settled once, for the keypoint fit and the ICP stages alike.
   std::vector<FrankKeypointSet> sets = given;
-  std::vector<std::string> side_warnings;
-  if (given_options.fix_hand_sides) side_warnings = fix_hand_sides(*model, &sets);
+  HandSideChanges changes;
+  if (given_options.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
   FrankFitOptions options = given_options;
   options.fix_hand_sides = false;
   FrameResult result = fit_frank(model, sets, initial, options);
-  result.warnings = side_warnings;
   std::vector<double> kp;
   for (const FrankKeypointSet& s : sets) {
     for (int k = 0; k < s.targets.rows(); ++k) {
@@ -137,6 +136,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   const PointCloud& cloud = prepared.cloud;
   if (cloud.size() == 0) {
     rep.skipped_reason = prepared.warnings.empty() ? "empty cloud" : prepared.warnings.back();
+    report_as_given(changes, &result);
     return result;
   }
   const Clock::time_point t_tree = Clock::now();
@@ -359,7 +359,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     rep.skipped_reason = "no model vertex found a cloud point within the distance thresholds";
   }
   result.stages = stages;
-  result.warnings = side_warnings;
+  report_as_given(changes, &result);
   return result;
 }
 

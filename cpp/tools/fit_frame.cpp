@@ -147,8 +147,8 @@ Json result_json(const tc::FrankModel& model, const tc::FrameResult& r,
   for (int i = 0; i < model.num_unified(); ++i) all[i] = i;
   vertices->assign(3 * all.size(), 0.0);
   model.evaluate(r.params.data(), all, vertices->data(), nullptr);
-  // The solver's own keypoints and distances, by the names it fitted them under (a hand given
-  // on the wrong side is fitted as the other: FrameResult::warnings).
+  // The solver's own keypoints and distances, under the names they were given under (a hand given
+  // on the wrong side is fitted as the other: FrameResult::input_changes).
   Json kps = Json::object();
   for (const auto& kv : r.keypoint_positions) {
     Json fitted = Json::array(), resid = Json::array();
@@ -166,7 +166,7 @@ Json result_json(const tc::FrankModel& model, const tc::FrameResult& r,
     kps[kv.first] = {{"fitted", fitted}, {"residual_m", resid}, {"missing", missing}};
   }
   out["keypoints"] = kps;
-  out["warnings"] = r.warnings;
+  out["input_changes"] = r.input_changes;
   Json it = Json::object();
   for (const tc::StageReport& st : r.stages) it[st.name] = st.iterations;
   out["iterations"] = it;
@@ -244,7 +244,7 @@ int main(int argc, char** argv) {
       for (const std::string& w : icp.warnings) std::cerr << "fit_frame: warning: " << w << "\n";
       if (!icp.applied) std::cerr << "fit_frame: warning: ICP not applied: " << icp.skipped_reason << "\n";
     }
-    for (const std::string& w : r.warnings) std::cerr << "fit_frame: warning: " << w << "\n";
+    for (const std::string& w : r.input_changes) std::cerr << "fit_frame: warning: " << w << "\n";
     write_atomic(out_path, out.dump(1));
     std::cout << frame_path << ": fitted in " << static_cast<int>(r.total_seconds * 1000) << " ms; result "
               << out_path << "\n";

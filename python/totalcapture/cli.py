@@ -90,7 +90,7 @@ def _fit(args: argparse.Namespace) -> int:
         print(f"warning: {w}", file=sys.stderr)
     if cloud is not None:
         icp = result.icp
-        data["icp"] = {"applied": icp is not None, "warnings": [w for w in result.warnings if w.startswith("cloud")],
+        data["icp"] = {"applied": icp is not None, "warnings": [w for w in result.warnings if w not in result.input_changes],
                        "searches": [dict(s) for s in icp["searches"]] if icp else []}
         if icp:
             data["icp"].update({k: icp[k] for k in ("points_in", "points_used", "kd_tree_seconds", "query_seconds",

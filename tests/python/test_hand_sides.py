@@ -42,24 +42,29 @@ def test_swapped_hands_are_swapped_back_and_fit_as_if_given_right(frank, frame):
     kp = {c: frame.keypoints[c] for c in ALL}
     right = fit_frame(frank, kp)
     fixed = fit_frame(frank, _swapped(kp))
-    assert right.warnings == []
-    assert len(fixed.warnings) == 1 and "hand21_left and hand21_right swapped" in fixed.warnings[0]
-    assert "m from the body's left wrist" in fixed.warnings[0]
+    assert right.warnings == right.input_changes == []
+    assert len(fixed.input_changes) == 1 and "hand21_left and hand21_right swapped" in fixed.input_changes[0]
+    assert "m from the body's left wrist" in fixed.input_changes[0] and fixed.warnings == fixed.input_changes
     np.testing.assert_array_equal(fixed.params, right.params)
     assert _wrist_errors(fixed, frame).max() < 0.02
+    # The keypoints stay under the names given, fitted to the hand they are: "hand21_left" holds
+    # the right hand's data and the model's right hand.
+    assert list(fixed.keypoints) == ALL
+    np.testing.assert_array_equal(fixed.keypoints["hand21_left"], right.keypoints["hand21_right"])
+    np.testing.assert_array_equal(fixed.residuals_m["hand21_left"], right.residuals_m["hand21_right"])
     # Without the check the hands drag the wrists across the body.
     as_given = fit_frame(frank, _swapped(kp), FitOptions(fix_hand_sides=False))
-    assert as_given.warnings == [] and _wrist_errors(as_given, frame).min() > 0.2
+    assert as_given.input_changes == [] and _wrist_errors(as_given, frame).min() > 0.2
 
 
 def test_a_lone_hand_on_the_other_side_is_fitted_as_that_hand(frank, frame):
     kp = {"body25": frame.keypoints["body25"], "face70": frame.keypoints["face70"],
           "hand21_left": frame.keypoints["hand21_right"]}
     r = fit_frame(frank, kp)
-    assert len(r.warnings) == 1 and r.warnings[0].startswith("hand21_left fitted as hand21_right")
-    assert "hand21_right" in r.keypoints and "hand21_left" not in r.keypoints
-    assert r.missing["hand21_right"] == int(np.isnan(frame.keypoints["hand21_right"][:, 0]).sum())
-    e = np.linalg.norm(r.keypoints["hand21_right"] - frame.clean["hand21_right"], axis=1)
+    assert len(r.input_changes) == 1 and r.input_changes[0].startswith("hand21_left fitted as hand21_right")
+    assert list(r.keypoints) == ["body25", "face70", "hand21_left"]
+    assert r.missing["hand21_left"] == int(np.isnan(frame.keypoints["hand21_right"][:, 0]).sum())
+    e = np.linalg.norm(r.keypoints["hand21_left"] - frame.clean["hand21_right"], axis=1)
     assert np.nanmean(e) < 0.015 and _wrist_errors(r, frame).max() < 0.03
 
 
@@ -67,8 +72,8 @@ def test_a_second_copy_of_one_hand_is_left_out(frank, frame):
     kp = {c: frame.keypoints[c] for c in ALL}
     kp["hand21_right"] = frame.keypoints["hand21_left"]     # the left hand twice
     r = fit_frame(frank, kp)
-    assert len(r.warnings) == 1 and r.warnings[0].startswith("hand21_right left out")
-    assert "where hand21_left already is" in r.warnings[0]
+    assert len(r.input_changes) == 1 and r.input_changes[0].startswith("hand21_right left out")
+    assert "it repeats hand21_left" in r.input_changes[0]
     assert r.missing["hand21_right"] == 21 and np.isnan(r.residuals_m["hand21_right"]).all()
     assert _wrist_errors(r, frame)[1] < 0.02
 
@@ -77,8 +82,31 @@ def test_a_body_with_its_wrist_keypoints_swapped_leaves_the_hands_alone(frank, f
     kp = {c: frame.keypoints[c].copy() for c in ALL}
     kp["body25"][[R_WRIST, L_WRIST]] = kp["body25"][[L_WRIST, R_WRIST]]
     r = fit_frame(frank, kp)
-    assert r.warnings == []
+    assert r.input_changes == []
     assert _wrist_errors(r, frame).max() < 0.03          # the hands outvote the two wrist points
+
+
+def test_a_hand_whose_side_the_body_does_not_see_is_left_as_given(frank, frame):
+    kp = {c: frame.keypoints[c].copy() for c in ALL}
+    kp["body25"][[L_WRIST, L_WRIST - 1]] = np.nan          # the body's left wrist and elbow unseen
+    kp["hand21_left"][:, :3] += kp["body25"][R_WRIST, :3] + [0.05, 0, 0] - kp["hand21_left"][0, :3]
+    assert fit_frame(frank, kp).input_changes == []           # hands 5 cm apart, by the right wrist
+    del kp["hand21_right"]
+    assert fit_frame(frank, kp).input_changes == []
+
+
+def test_a_hand_on_the_wrong_side_with_a_stray_one_is_not_swapped_with_it(frank, frame):
+    kp = {c: frame.keypoints[c].copy() for c in ALL}
+    kp["hand21_left"] = frame.keypoints["hand21_right"].copy()      # at the right wrist
+    kp["hand21_right"][:, :3] += [0.0, 1.0, 0.0]                     # someone else's, 1 m away
+    r = fit_frame(frank, kp)
+    assert len(r.input_changes) == 1 and r.input_changes[0].startswith("hand21_left left as given")
+    # With too few keypoints to judge, the other set is swapped away with it.
+    kp["hand21_right"] = np.full((21, 4), np.nan)
+    kp["hand21_right"][[5, 9]] = frame.keypoints["hand21_left"][[5, 9]]
+    r = fit_frame(frank, kp)
+    assert len(r.input_changes) == 1 and "swapped" in r.input_changes[0] and "too few keypoints" in r.input_changes[0]
+    assert _wrist_errors(r, frame).max() < 0.03
 
 
 def test_hands_held_together_are_left_as_given(frank, frame):
@@ -89,7 +117,7 @@ def test_hands_held_together_are_left_as_given(frank, frame):
         kp[c][:, :3] += shift
         kp["body25"][w, :3] += shift
     r = fit_frame(frank, _swapped(kp))
-    assert r.warnings == []
+    assert r.input_changes == []
 
 
 def test_cpp_binary_fixes_the_same_way(frank, frame, tmp_path):
@@ -108,8 +136,8 @@ def test_cpp_binary_fixes_the_same_way(frank, frame, tmp_path):
                           check=True, capture_output=True, text=True)
     assert "warning: hand21_left fitted as hand21_right" in done.stderr
     a, b = json.loads(py_out.read_text()), json.loads(cpp_out.read_text())
-    assert a["warnings"] == b["warnings"] and len(a["warnings"]) == 1
-    assert sorted(a["keypoints"]) == sorted(b["keypoints"]) == ["body25", "face70", "hand21_right"]
+    assert a["input_changes"] == b["input_changes"] and len(a["input_changes"]) == 1
+    assert sorted(a["keypoints"]) == sorted(b["keypoints"]) == ["body25", "face70", "hand21_left"]
     for block in a["parameters"]:
         np.testing.assert_allclose(a["parameters"][block], b["parameters"][block], atol=1e-9)
     for c in a["keypoints"]:

@@ -33,6 +33,8 @@ def posterior_covariance(J_observed: np.ndarray, prior_cov: np.ndarray, noise_sd
         raise ValueError(f"J_observed {J.shape} and prior_cov {S.shape} do not match")
     if np.shape(noise_sd) != (J.shape[0],):
         raise ValueError(f"noise_sd {np.shape(noise_sd)} needs one entry per row of J_observed {J.shape}")
+    if not np.all(np.asarray(noise_sd) > 0):
+        raise ValueError("noise_sd: every observed coordinate needs a noise sd > 0 (a noiseless one has no floor)")
     if J.shape[0] == 0:
         return S.copy()
     SJt = S @ J.T                                                  # (P, n)

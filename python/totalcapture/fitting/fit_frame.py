@@ -93,7 +93,7 @@ class _MeshPoser:
 @dataclass
 class FitResult:
     params: np.ndarray                      # (P,) Frank parameter vector
-    keypoints: dict[str, np.ndarray]        # convention -> (N, 3) fitted model keypoints
+    keypoints: dict[str, np.ndarray]        # convention given -> (N, 3) the model keypoints it was fitted to
     residuals_m: dict[str, np.ndarray]      # convention -> (N,) distance to the target, NaN if missing
     missing: dict[str, int]                 # convention -> missing points (NaN, inf, conf 0)
     term_costs: dict[str, float]
@@ -101,7 +101,8 @@ class FitResult:
     seconds: float
     stages: list = field(default_factory=list)
     icp: Optional[dict] = None              # what ICP did (searches, pairs, timings), with a cloud
-    warnings: list = field(default_factory=list)   # e.g. hands given on the wrong side, a cloud that could not be used
+    warnings: list = field(default_factory=list)   # input_changes, then e.g. a cloud that could not be used
+    input_changes: list = field(default_factory=list)   # what the fit changed about the keypoints: hands given on the wrong side
     _pose: Optional[Callable[[np.ndarray], np.ndarray]] = field(default=None, repr=False, compare=False)
     _vertices: Optional[np.ndarray] = field(default=None, init=False, repr=False, compare=False)
 
@@ -188,7 +189,8 @@ def start_pose(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> Option
     """The parameters a cold fit starts from (`FitOptions.closed_form_start`): the torso placed by
     Kabsch, each arm by two-bone inverse kinematics (the elbow bent about its hinge, the hand's
     turn about the forearm given to the forearm), the legs and fingers by their bone directions;
-    the rest at rest. None when fewer than 3 of the shoulders and hips are seen."""
+    the rest at rest. None when fewer than 3 of the shoulders and hips are seen. A cold fit also
+    settles the hands' sides first and holds unseen hands relaxed; this is the start alone."""
     kp = _check_keypoints(model, keypoints)
     x = _core_of(model).closed_form_start(_core_sets(model, kp))
     return None if x is None else np.asarray(x)
@@ -228,18 +230,17 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
             if icp["skipped_reason"] and icp["skipped_reason"] not in warnings:
                 warnings.append(f"cloud: ICP not applied: {icp['skipped_reason']}")
             icp = None
-    warnings = list(r["warnings"]) + warnings      # the hands' sides first: they name the keys below
-    # By the names the core fitted them under (a hand given on the wrong side may come back as the
-    # other), in the order given.
-    names = [n for n in kp if n in r["keypoint_positions"]] + [n for n in r["keypoint_positions"] if n not in kp]
-    fitted = {n: np.asarray(r["keypoint_positions"][n]) for n in names}
-    resid = {n: np.asarray(r["keypoint_distances"][n]) for n in names}   # NaN where missing
+    changes = list(r["input_changes"])
+    # Under the names given, in the order given; a hand given on the wrong side is fitted to the
+    # hand `input_changes` names.
+    fitted = {n: np.asarray(r["keypoint_positions"][n]) for n in kp}
+    resid = {n: np.asarray(r["keypoint_distances"][n]) for n in kp}   # NaN where missing
     return FitResult(params=params, keypoints=fitted, residuals_m=resid, _pose=_MeshPoser(core),
                      missing={n: int(np.isnan(a).sum()) for n, a in resid.items()},
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
                      seconds=time.perf_counter() - t0, stages=list(r["stages"]),
-                     icp=icp, warnings=warnings)
+                     icp=icp, warnings=changes + warnings, input_changes=changes)
 
 
 def model_keypoints(model: FrankModel, params: np.ndarray, conventions=None) -> dict[str, np.ndarray]:

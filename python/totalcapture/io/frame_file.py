@@ -65,7 +65,7 @@ def fit_result_dict(result, model, model_path: str, frame: Optional[str] = None)
                           "missing": int(result.missing[c])} for c in result.keypoints},
         "iterations": {k: int(v) for k, v in result.iterations.items()},
         "seconds": float(result.seconds),
-        "warnings": [str(w) for w in result.warnings],
+        "input_changes": [str(w) for w in result.input_changes],
     }
     if frame is not None:
         data["frame"] = frame
