@@ -20,47 +20,6 @@ import numpy as np
 
 from bench_accuracy import SETTINGS
 
-FLAT_VARIANCE = 1e2    # rad^2 and m^2: no prior on the root
-
-
-def prior_covariance(model, draws: int, seed: int) -> np.ndarray:
-    from totalcapture.synthetic.frames import FRAME_SAMPLER
-    from totalcapture.synthetic.pose_sampler import sample_params
-    rng = np.random.default_rng(seed)
-    X = np.stack([sample_params(model, rng, FRAME_SAMPLER) for _ in range(draws)])
-    S = np.cov(X, rowvar=False)
-    bp, tr = model.block("body_pose"), model.block("translation")
-    for idx in (np.arange(bp.start, bp.start + 3), np.arange(tr.start, tr.stop)):
-        S[idx, :] = 0.0
-        S[:, idx] = 0.0
-        S[idx, idx] = FLAT_VARIANCE
-    return S
-
-
-def vertex_floor(core, params: np.ndarray, posterior: np.ndarray, chunk: int = 2000) -> float:
-    """Mean expected vertex error over the unified mesh, in chunks of vertices (their Jacobian is
-    (n, 3, P))."""
-    from totalcapture.evaluation.accuracy_floor import expected_point_errors, point_error_covariances
-    n = core.num_unified
-    err = [expected_point_errors(point_error_covariances(core.forward_with_jacobian(params, np.arange(s, min(s + chunk, n)))[1], posterior))
-           for s in range(0, n, chunk)]
-    return float(np.concatenate(err).mean())
-
-
-def keypoint_jacobian(core, regs: dict, conv: list[str], params: np.ndarray) -> np.ndarray:
-    """(3K, P) d keypoints / d params over the conventions in order, from the model's analytic
-    vertex Jacobian and the keypoint regressors."""
-    ids = np.unique(np.concatenate([regs[c][1] for c in conv]))
-    _, dv = core.forward_with_jacobian(params, ids)          # (n, 3, P)
-    rows = []
-    for c in conv:
-        indptr, vid, w = regs[c]
-        local = np.searchsorted(ids, vid)
-        for k in range(len(indptr) - 1):
-            s = slice(indptr[k], indptr[k + 1])
-            rows.append(np.einsum("v,vap->ap", w[s], dv[local[s]]))
-    return np.concatenate(rows, axis=0)
-
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -71,7 +30,8 @@ def main() -> None:
     args = ap.parse_args()
     from totalcapture import _core
     from totalcapture.assets.source import open_assets
-    from totalcapture.evaluation.accuracy_floor import expected_point_errors, point_error_covariances, posterior_covariance
+    from totalcapture.evaluation.accuracy_floor import (expected_point_errors, keypoint_jacobian, point_error_covariances,
+                                                        posterior_covariance, sampler_covariance, vertex_floor)
     from totalcapture.fitting import fit_frame
     from totalcapture.fitting.model_keypoints import group_of, keypoint_regressors
     from totalcapture.model.builder.asset_context import AssetContext
@@ -83,7 +43,7 @@ def main() -> None:
     core = _core.FrankModel.load(str(path))
     ctx = AssetContext(open_assets())
     regs = keypoint_regressors(model)
-    S = prior_covariance(model, args.prior_draws, seed=12345)
+    S = sampler_covariance(model, args.prior_draws, seed=12345)
     report = {}
     for name in args.settings.split(","):
         if name not in SETTINGS:

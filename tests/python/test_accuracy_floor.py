@@ -1,11 +1,13 @@
 """The linearised Bayes floor: on a linear-Gaussian problem its covariance is the posterior
-mean's error, which no other estimator beats."""
+mean's error, which no other estimator beats; fit_frame stays near the floor of its synthetic
+frames."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from totalcapture.evaluation.accuracy_floor import expected_point_errors, point_error_covariances, posterior_covariance
+from totalcapture.fitting import fit_frame
 
 
 def linear_problem(seed: int = 0, points: int = 6, params: int = 9):
@@ -67,3 +69,29 @@ def test_mismatched_shapes_are_refused() -> None:
         posterior_covariance(J, S[:-1, :-1], sd)
     with pytest.raises(ValueError, match="noise_sd"):
         posterior_covariance(J, S, sd[:-1])
+
+
+@pytest.mark.parametrize("conventions, most", [(["body25"], 1.10),
+                                               (["body25", "hand21_left", "hand21_right", "face70"], 1.25)])
+def test_fits_stay_near_the_floor_of_the_synthetic_frames(frank, ctx, conventions, most):
+    """fit_frame's keypoint error on the benchmark's kind of frame (10/5/2 mm noise, 10 % missing)
+    against the floor of the same frames: on 100 frames 1.03x (BODY_25) and 1.13x (all keypoints)."""
+    from totalcapture.evaluation.accuracy_floor import keypoint_jacobian, sampler_covariance
+    from totalcapture.fitting.model_keypoints import group_of, keypoint_regressors
+    from totalcapture.synthetic.frames import DEFAULT_SIGMA_M, make_frame
+    regs = keypoint_regressors(frank)
+    S = sampler_covariance(frank, draws=5000)
+    floor, fit = [], []
+    for seed in range(8):
+        f = make_frame(frank, seed, conventions, missing=0.1, ctx=ctx)
+        r = fit_frame(frank, {c: f.keypoints[c] for c in conventions})
+        core = frank._core_model
+        J = keypoint_jacobian(core, regs, conventions, f.params)
+        seen = np.repeat(np.concatenate([np.isfinite(f.keypoints[c][:, 0]) for c in conventions]), 3)
+        sd = np.concatenate([np.full(3 * len(f.clean[c]), DEFAULT_SIGMA_M[group_of(c)]) for c in conventions])
+        P = posterior_covariance(J[seen], S, sd[seen])
+        floor.append(expected_point_errors(point_error_covariances(J, P)).mean())
+        fit.append(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in conventions]).mean())
+    ratio = np.mean(fit) / np.mean(floor)
+    print(f"{'+'.join(conventions)}: fit {np.mean(fit) * 1e3:.2f} mm, floor {np.mean(floor) * 1e3:.2f} mm, {ratio:.3f}x")
+    assert 0.9 < ratio < most

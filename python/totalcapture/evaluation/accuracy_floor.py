@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+FLAT_VARIANCE = 1e2    # rad^2 and m^2: no prior on the root's rotation and the translation
+
 
 def posterior_covariance(J_observed: np.ndarray, prior_cov: np.ndarray, noise_sd: np.ndarray) -> np.ndarray:
     """(P, P) covariance of the parameters' posterior given the observed coordinates:
@@ -59,3 +61,45 @@ def expected_point_errors(blocks: np.ndarray, samples: int = 4000, seed: int = 0
     for s in range(0, len(w), 256):                                # bounded memory for a whole mesh
         out[s:s + 256] = np.linalg.norm(z[None] * w[s:s + 256, None, :], axis=2).mean(axis=1)
     return out
+
+
+def sampler_covariance(model, draws: int = 20000, seed: int = 12345) -> np.ndarray:
+    """(P, P) covariance of the synthetic frames' parameters: the frame sampler's draws (identities
+    standard normal, as the sampler draws them; the frames' MakeHuman phenotypes project to a
+    whitened PCA, sd 0.7-1.4 per component), flat for the root's rotation and the translation."""
+    from ..synthetic.frames import FRAME_SAMPLER
+    from ..synthetic.pose_sampler import sample_params
+    rng = np.random.default_rng(seed)
+    X = np.stack([sample_params(model, rng, FRAME_SAMPLER) for _ in range(draws)])
+    S = np.cov(X, rowvar=False)
+    bp, tr = model.block("body_pose"), model.block("translation")
+    for idx in (np.arange(bp.start, bp.start + 3), np.arange(tr.start, tr.stop)):
+        S[idx, :] = 0.0
+        S[:, idx] = 0.0
+        S[idx, idx] = FLAT_VARIANCE
+    return S
+
+
+def keypoint_jacobian(core, regs: dict, conventions, params: np.ndarray) -> np.ndarray:
+    """(3K, P) d keypoints / d params over the conventions in order, from the C++ model's analytic
+    vertex Jacobian (`core.forward_with_jacobian`) and the keypoint regressors (CSR)."""
+    ids = np.unique(np.concatenate([regs[c][1] for c in conventions]))
+    _, dv = core.forward_with_jacobian(params, ids)          # (n, 3, P)
+    rows = []
+    for c in conventions:
+        indptr, vid, w = regs[c]
+        local = np.searchsorted(ids, vid)
+        for k in range(len(indptr) - 1):
+            s = slice(indptr[k], indptr[k + 1])
+            rows.append(np.einsum("v,vap->ap", w[s], dv[local[s]]))
+    return np.concatenate(rows, axis=0)
+
+
+def vertex_floor(core, params: np.ndarray, posterior: np.ndarray, chunk: int = 2000) -> float:
+    """Mean expected vertex error over the unified mesh, in chunks of vertices (their Jacobian is
+    (n, 3, P))."""
+    n = core.num_unified
+    err = [expected_point_errors(point_error_covariances(
+        core.forward_with_jacobian(params, np.arange(s, min(s + chunk, n)))[1], posterior)) for s in range(0, n, chunk)]
+    return float(np.concatenate(err).mean())
+
