@@ -145,6 +145,10 @@ def _fit_capture(args: argparse.Namespace) -> int:
           + (f"; median reprojection of the fitted keypoints {rep:.1f} px" if rep is not None else ""))
     for cam, v in s.get("reprojection_per_camera_median_px", {}).items():
         print(f"  {cam}: {v:.1f} px")
+    if s.get("fits_with_input_changes"):
+        first = s["input_changes"][0]
+        print(f"hands given on the wrong side: {s['fits_with_input_changes']} fits changed (summary.json "
+              f"input_changes); first, frame {first['frame']}: {first['change']}")
     print(f"results in {args.out} (summary.json)")
     return 0
 

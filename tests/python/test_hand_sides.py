@@ -142,3 +142,25 @@ def test_cpp_binary_fixes_the_same_way(frank, frame, tmp_path):
         np.testing.assert_allclose(a["parameters"][block], b["parameters"][block], atol=1e-9)
     for c in a["keypoints"]:
         assert a["keypoints"][c]["missing"] == b["keypoints"][c]["missing"]
+
+
+def test_a_capture_run_counts_the_frames_whose_hands_were_swapped(frank, ctx, tmp_path, capsys):
+    from totalcapture.cli import main as cli_main
+    from totalcapture.io.frame_file import write_frame
+    from totalcapture.synthetic.frames import make_frame
+    folder = tmp_path / "keypoints3d"
+    folder.mkdir()
+    for i, seed in enumerate((2, 5, 8)):
+        f = make_frame(frank, seed, ALL, missing=0.0, ctx=ctx)
+        kp = {c: f.keypoints[c] for c in ALL}
+        write_frame(folder / f"{i:06d}_p0.json", _swapped(kp) if i == 1 else kp, frame=i)
+    out = tmp_path / "out"
+    assert cli_main(["fit", "--keypoints3d", str(folder), "--out", str(out), "--model", str(frank.metadata["path"]),
+                     "--quiet", "--no-meshes"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["fits"] == 3 and s["fits_with_input_changes"] == 1
+    assert s["input_changes"][0]["frame"] == 1 and "swapped" in s["input_changes"][0]["change"]
+    frame = json.loads((out / "frames" / "000001.json").read_text())
+    assert "swapped" in frame["people"][0]["input_changes"][0]
+    assert "input_changes" not in json.loads((out / "frames" / "000000.json").read_text())["people"][0]
+    assert "hands given on the wrong side: 1 fits changed" in capsys.readouterr().out

@@ -175,6 +175,8 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                          keypoint_residual_mm={c: _nanmean_mm(r) for c, r in result.residuals_m.items()},
                          reprojection=per_cam,
                          reprojection_median_px=float(np.median(all_errs)) if all_errs.size else None)
+            if result.input_changes:
+                entry["input_changes"] = list(result.input_changes)
             record["people"].append(entry)
             previous[pf.person] = (frame, result.params)
             fitted[pf.person] = fitted.get(pf.person, 0) + 1
@@ -279,7 +281,7 @@ def params_from_fit(model: FrankModel, data: dict) -> Optional[np.ndarray]:
 def summarize_run(out: Path, frame_ids: list[int]) -> dict:
     """Aggregate the per-frame summaries on disk (so a resumed run reports every frame)."""
     per_cam: dict[str, list[float]] = {}
-    medians, seconds, fitted, failed, failures = [], [], 0, 0, []
+    medians, seconds, fitted, failed, failures, changes, changed = [], [], 0, 0, [], [], 0
     for frame in frame_ids:
         path = out / "frames" / f"{frame_name(frame)}.json"
         try:
@@ -293,6 +295,9 @@ def summarize_run(out: Path, frame_ids: list[int]) -> dict:
                 continue
             fitted += 1
             seconds.append(p["seconds"])
+            if p.get("input_changes"):
+                changed += 1
+                changes += [{"frame": frame, "person": p["person"], "change": c} for c in p["input_changes"]]
             if p.get("reprojection_median_px") is not None:
                 medians.append(p["reprojection_median_px"])
             for cam, s in p.get("reprojection", {}).items():
@@ -300,6 +305,7 @@ def summarize_run(out: Path, frame_ids: list[int]) -> dict:
     return {
         "format": "totalcapture-capture-summary", "format_version": RUN_VERSION,
         "frames": len(frame_ids), "fits": fitted, "failed": failed, "failures": failures[:50],
+        "fits_with_input_changes": changed, "input_changes": changes[:50],
         "fit_seconds_median": float(np.median(seconds)) if seconds else None,
         "fit_seconds_total": float(np.sum(seconds)) if seconds else 0.0,
         "reprojection_median_px": float(np.median(medians)) if medians else None,
