@@ -52,7 +52,7 @@ class FitOptions:
     body_function_tolerance: float = 1e-4  # body stage
     min_cost_change: float = 1.0           # every stage also stops at a step that gains less (cost = 1/2 sum (r/sigma)^2)
     trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
-    fix_hand_sides: bool = True           # hands given on the wrong side: swapped, relabelled or left out (result.warnings says)
+    fix_hand_sides: bool = True           # hands given on the wrong side: swapped, relabelled or left out (result.input_changes says)
     face_identity_components: int = 40  # free face identity components (-1: all 150)
     warm_start: bool = False
     warm_start_hold_identity: bool = True   # tracking: keep the previous frame's identities (METHOD.md 5)
