@@ -162,3 +162,19 @@ def test_cli_and_cpp_binary_agree_with_a_cloud(frank, capture, tmp_path):
     assert b["icp"]["applied"]
     for block in a["parameters"]:
         np.testing.assert_allclose(a["parameters"][block], b["parameters"][block], atol=1e-7)
+
+
+def test_hands_given_on_the_wrong_side_are_settled_before_icp(frank, capture):
+    """The hand-side check runs once, before the keypoint fit and ICP alike: swapped hands give
+    the fit of the hands given right, with the change in input_changes (not in the cloud's
+    warnings)."""
+    person, cap, kp = capture
+    swapped = dict(kp)
+    swapped["hand21_left"], swapped["hand21_right"] = kp["hand21_right"], kp["hand21_left"]
+    right = fit_frame(frank, kp, cloud=cap.merged)
+    fixed = fit_frame(frank, swapped, cloud=cap.merged)
+    assert right.input_changes == [] and len(fixed.input_changes) == 1 and "swapped" in fixed.input_changes[0]
+    assert fixed.icp is not None and fixed.icp["applied"]
+    assert not any("swapped" in w for w in fixed.icp["warnings"])
+    np.testing.assert_allclose(fixed.params, right.params, atol=1e-9)
+    np.testing.assert_array_equal(fixed.keypoints["hand21_left"], right.keypoints["hand21_right"])
