@@ -30,8 +30,7 @@ def main() -> None:
     args = ap.parse_args()
     from totalcapture import _core
     from totalcapture.assets.source import open_assets
-    from totalcapture.evaluation.accuracy_floor import (expected_point_errors, keypoint_jacobian, point_error_covariances,
-                                                        posterior_covariance, sampler_covariance, vertex_floor)
+    from totalcapture.evaluation.accuracy_floor import frame_floor, sampler_covariance, vertex_floor
     from totalcapture.fitting import fit_frame
     from totalcapture.fitting.model_keypoints import group_of, keypoint_regressors
     from totalcapture.model.builder.asset_context import AssetContext
@@ -55,12 +54,9 @@ def main() -> None:
         floor, fit, gone, vfloor, vfit = [], [], [], [], []
         for seed in range(args.frames):
             f = make_frame(model, seed, conv, sigma_m=sigma, missing=missing, ctx=ctx)
-            J = keypoint_jacobian(core, regs, conv, f.params)
-            miss = np.concatenate([~(np.isfinite(f.keypoints[c]).all(axis=1) & (f.keypoints[c][:, 3] > 0)) for c in conv])
-            sd = np.concatenate([np.full(3 * len(f.clean[c]), sig[group_of(c)]) for c in conv])
-            seen = np.repeat(~miss, 3)
-            P = posterior_covariance(J[seen], S, sd[seen])
-            floor.append(expected_point_errors(point_error_covariances(J, P), seed=seed))
+            e, miss, P = frame_floor(core, regs, S, f.params, {c: f.keypoints[c] for c in conv},
+                                     {c: sig[group_of(c)] for c in conv}, seed=seed)
+            floor.append(e)
             r = fit_frame(model, {c: f.keypoints[c] for c in conv})
             if args.vertices:
                 vfloor.append(vertex_floor(core, f.params, P))

@@ -76,7 +76,7 @@ def test_mismatched_shapes_are_refused() -> None:
 def test_fits_stay_near_the_floor_of_the_synthetic_frames(frank, ctx, conventions, most):
     """fit_frame's keypoint error on the benchmark's kind of frame (10/5/2 mm noise, 10 % missing)
     against the floor of the same frames: on 100 frames 1.03x (BODY_25) and 1.13x (all keypoints)."""
-    from totalcapture.evaluation.accuracy_floor import keypoint_jacobian, sampler_covariance
+    from totalcapture.evaluation.accuracy_floor import frame_floor, sampler_covariance
     from totalcapture.fitting.model_keypoints import group_of, keypoint_regressors
     from totalcapture.synthetic.frames import DEFAULT_SIGMA_M, make_frame
     regs = keypoint_regressors(frank)
@@ -85,12 +85,9 @@ def test_fits_stay_near_the_floor_of_the_synthetic_frames(frank, ctx, convention
     for seed in range(8):
         f = make_frame(frank, seed, conventions, missing=0.1, ctx=ctx)
         r = fit_frame(frank, {c: f.keypoints[c] for c in conventions})
-        core = frank._core_model
-        J = keypoint_jacobian(core, regs, conventions, f.params)
-        seen = np.repeat(np.concatenate([np.isfinite(f.keypoints[c][:, 0]) for c in conventions]), 3)
-        sd = np.concatenate([np.full(3 * len(f.clean[c]), DEFAULT_SIGMA_M[group_of(c)]) for c in conventions])
-        P = posterior_covariance(J[seen], S, sd[seen])
-        floor.append(expected_point_errors(point_error_covariances(J, P)).mean())
+        e, _, _ = frame_floor(frank._core_model, regs, S, f.params, {c: f.keypoints[c] for c in conventions},
+                              {c: DEFAULT_SIGMA_M[group_of(c)] for c in conventions})
+        floor.append(e.mean())
         fit.append(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in conventions]).mean())
     ratio = np.mean(fit) / np.mean(floor)
     print(f"{'+'.join(conventions)}: fit {np.mean(fit) * 1e3:.2f} mm, floor {np.mean(floor) * 1e3:.2f} mm, {ratio:.3f}x")

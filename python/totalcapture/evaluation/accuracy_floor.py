@@ -95,6 +95,21 @@ def keypoint_jacobian(core, regs: dict, conventions, params: np.ndarray) -> np.n
     return np.concatenate(rows, axis=0)
 
 
+def frame_floor(core, regs: dict, prior_cov: np.ndarray, params: np.ndarray, keypoints: dict,
+                noise_sd: dict, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One synthetic frame's floor, linearised at its true `params`: the (K,) expected error of
+    every keypoint of `keypoints` (convention -> (N, 4), NaN or confidence 0 missing), in their
+    order, the (K,) missing mask, and the (P, P) posterior covariance (for `vertex_floor`).
+    `noise_sd`: convention -> the noise sd of its coordinates."""
+    conventions = list(keypoints)
+    J = keypoint_jacobian(core, regs, conventions, params)
+    missing = np.concatenate([~(np.isfinite(a).all(axis=1) & (np.nan_to_num(a[:, 3]) > 0)) for a in keypoints.values()])
+    sd = np.concatenate([np.full(3 * len(keypoints[c]), noise_sd[c]) for c in conventions])
+    seen = np.repeat(~missing, 3)
+    P = posterior_covariance(J[seen], prior_cov, sd[seen])
+    return expected_point_errors(point_error_covariances(J, P), seed=seed), missing, P
+
+
 def vertex_floor(core, params: np.ndarray, posterior: np.ndarray, chunk: int = 2000) -> float:
     """Mean expected vertex error over the unified mesh, in chunks of vertices (their Jacobian is
     (n, 3, P))."""
