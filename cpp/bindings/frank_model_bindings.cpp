@@ -41,24 +41,10 @@ Float64Array param_vector(const FrankModel& model, py::handle params) {
   return p;
 }
 
-template <typename T>
-T get_or(const py::dict& d, const char* key, T fallback) {
-  return d.contains(key) ? d[key].cast<T>() : fallback;
-}
-
-/// robust_loss_from_name, with the error naming the option (`what`.loss).
-RobustLoss loss_of(const std::string& name, const char* what) {
-  try {
-    return robust_loss_from_name(name);
-  } catch (const std::invalid_argument&) {
-    throw py::value_error(std::string(what) + ".loss: expected none, huber or cauchy, got \"" + name + "\"");
-  }
-}
-
 FrankKeypointSet keypoint_set(const py::dict& d, int num_points) {
   FrankKeypointSet s;
   s.name = d["name"].cast<std::string>();
-  s.group = get_or<std::string>(d, "group", "body");
+  s.group = d.contains("group") ? d["group"].cast<std::string>() : "body";
   const std::string where = "keypoints[" + s.name + "]";
   const Int32Array indptr = to_int32(d["indptr"], where + ".indptr");
   const Int32Array ids = to_int32(d["ids"], where + ".ids");
@@ -81,178 +67,6 @@ FrankKeypointSet keypoint_set(const py::dict& d, int num_points) {
   s.confidences = Eigen::Map<const Eigen::VectorXd>(conf.data(), k);
   if (d.contains("torso")) s.torso = d["torso"].cast<std::vector<int>>();
   return s;
-}
-
-/// Every scalar fit option, by the name Python gives it, once: fit_options() reads them,
-/// fit_option_defaults() reports them (`O` is FrankFitOptions or const FrankFitOptions).
-template <typename O, typename F>
-void for_each_scalar_fit_option(O& o, F&& f) {
-  f("body_sigma_m", o.body_sigma_m);
-  f("hand_sigma_m", o.hand_sigma_m);
-  f("face_sigma_m", o.face_sigma_m);
-  f("loss_scale_sigmas", o.loss_scale_sigmas);
-  f("seam_sigma_m", o.seam_sigma_m);
-  f("seam_pair_step", o.seam_pair_step);
-  f("final_dense_schur", o.final_dense_schur);
-  f("body_pose_sigma_rad", o.body_pose_sigma_rad);
-  f("body_pose_range_fraction", o.body_pose_range_fraction);
-  f("hand_pose_sigma_rad", o.hand_pose_sigma_rad);
-  f("face_pose_sigma_rad", o.face_pose_sigma_rad);
-  f("limit_sigma_rad", o.limit_sigma_rad);
-  f("identity_sigma", o.identity_sigma);
-  f("expression_sigma", o.expression_sigma);
-  f("expression_bound_weight", o.expression_bound_weight);
-  f("rigid_iterations", o.rigid_iterations);
-  f("body_iterations", o.body_iterations);
-  f("parts_iterations", o.parts_iterations);
-  f("pose_iterations", o.pose_iterations);
-  f("all_iterations", o.all_iterations);
-  f("function_tolerance", o.function_tolerance);
-  f("body_function_tolerance", o.body_function_tolerance);
-  f("min_cost_change", o.min_cost_change);
-  f("warm_start", o.warm_start);
-  f("warm_start_hold_identity", o.warm_start_hold_identity);
-  f("warm_trust_region_radius", o.warm_trust_region_radius);
-  f("warm_function_tolerance", o.warm_function_tolerance);
-  f("warm_loss_widen_to_median", o.warm_loss_widen_to_median);
-  f("warm_widened_iterations", o.warm_widened_iterations);
-  f("warm_finish_tolerance", o.warm_finish_tolerance);
-  f("temporal_pose_sigma_rad", o.temporal_pose_sigma_rad);
-  f("temporal_expression_sigma", o.temporal_expression_sigma);
-  f("closed_form_start", o.closed_form_start);
-  f("num_threads", o.num_threads);
-  f("trust_region_radius", o.trust_region_radius);
-  f("fix_hand_sides", o.fix_hand_sides);
-  f("face_identity_components", o.face_identity_components);
-  f("finger_coupling_sigma_rad", o.finger_coupling_sigma_rad);
-  f("finger_coupling_ratio", o.finger_coupling_ratio);
-  f("hand_rest_curl", o.hand_rest_curl);
-  f("hand_hinge_range_fraction", o.hand_hinge_range_fraction);
-  f("log_progress", o.log_progress);
-  f("nonmonotonic_steps", o.nonmonotonic_steps);
-  f("split_keypoint_terms", o.split_keypoint_terms);
-}
-
-/// The same for the ICP options (some live in nested structs).
-template <typename O, typename F>
-void for_each_scalar_icp_option(O& o, F&& f) {
-  f("searches", o.searches);
-  f("lm_iterations", o.lm_iterations);
-  f("start_distance_m", o.start_distance_m);
-  f("end_distance_m", o.end_distance_m);
-  f("max_normal_angle_deg", o.max_normal_angle_deg);
-  f("reject_boundary", o.reject_boundary);
-  f("max_model_points", o.max_model_points);
-  f("reverse_points", o.reverse_points);
-  f("reverse_voxel_m", o.reverse_voxel_m);
-  f("sigma_m", o.sigma_m);
-  f("loss_scale_sigmas", o.loss_scale_sigmas);
-  f("body_only", o.body_only);
-  f("hold_hands", o.hold_hands);
-  f("stop_parameter_change", o.stop_parameter_change);
-  f("normal_neighbours", o.normals.neighbours);
-  f("boundary_ratio", o.normals.boundary_ratio);
-  f("crop_margin_m", o.preparation.crop_margin_m);
-  f("plane_distance_m", o.preparation.plane_distance_m);
-  f("max_cloud_points", o.preparation.max_points);
-}
-
-/// Reads the scalar options of `o` (`for_each(o, f)` names them) and its loss from `d`, refusing
-/// keys that are neither those nor one of `others` (which the caller reads).
-template <typename O, typename ForEach>
-void read_scalar_options(const py::dict& d, O& o, ForEach for_each, std::initializer_list<const char*> others,
-                         const char* what) {
-  std::vector<std::string> known(others.begin(), others.end());
-  known.emplace_back("loss");
-  for_each(o, [&](const char* name, const auto&) { known.emplace_back(name); });
-  for (auto item : d) {
-    const std::string k = item.first.cast<std::string>();
-    if (std::find(known.begin(), known.end(), k) == known.end()) {
-      throw py::value_error(std::string(what) + ": unknown option \"" + k + "\"");
-    }
-  }
-  for_each(o, [&](const char* name, auto& value) { value = get_or(d, name, value); });
-  if (d.contains("loss")) o.loss = loss_of(d["loss"].cast<std::string>(), what);
-}
-
-/// The C++ defaults of `O`'s scalar options and loss, by the names read_scalar_options() reads.
-template <typename O, typename ForEach>
-py::dict scalar_option_defaults(ForEach for_each) {
-  const O o;
-  py::dict d;
-  for_each(o, [&](const char* name, const auto& value) { d[name] = value; });
-  d["loss"] = robust_loss_name(o.loss);
-  return d;
-}
-
-FrankFitOptions fit_options(const py::dict& d) {
-  FrankFitOptions o;
-  read_scalar_options(d, o, [](auto& opts, auto&& f) { for_each_scalar_fit_option(opts, f); },
-                      {"linear_solver", "limits"}, "options");
-  if (d.contains("linear_solver")) {
-    const std::string ls = d["linear_solver"].cast<std::string>();
-    if (ls == "dense") o.linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
-    else if (ls == "sparse") o.linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
-    else if (ls == "dense_schur") o.linear_solver = ceres::DENSE_SCHUR;
-    else throw py::value_error("options.linear_solver: expected dense, sparse or dense_schur, got \"" + ls + "\"");
-  }
-  if (d.contains("limits")) {
-    for (auto item : d["limits"].cast<py::list>()) {
-      const py::tuple t = item.cast<py::tuple>();
-      const std::string block = t[0].cast<std::string>();
-      const Float64Array frames = to_float64(t[1], "limits[" + block + "].frames");
-      const Float64Array lo = to_float64(t[2], "limits[" + block + "].lower");
-      const Float64Array hi = to_float64(t[3], "limits[" + block + "].upper");
-      const py::ssize_t n = lo.shape(0);
-      require_shape(frames, {n, 3, 3}, "limits[" + block + "].frames");
-      require_shape(lo, {n, 3}, "limits[" + block + "].lower");
-      require_shape(hi, {n, 3}, "limits[" + block + "].upper");
-      std::vector<JointLimit> limits(n);
-      for (py::ssize_t j = 0; j < n; ++j) {
-        for (int r = 0; r < 3; ++r) {
-          for (int c = 0; c < 3; ++c) limits[j].frame(r, c) = frames.data()[9 * j + 3 * r + c];
-          limits[j].lower[r] = lo.data()[3 * j + r];
-          limits[j].upper[r] = hi.data()[3 * j + r];
-        }
-      }
-      o.limits.emplace_back(block, std::move(limits));
-    }
-  }
-  return o;
-}
-
-/// The C++ defaults of every scalar fit option, by the names fit_options() reads: the Python
-/// FitOptions must agree with them (tested), so that the C++ binary and the Python API fit alike.
-py::dict fit_option_defaults() {
-  py::dict d = scalar_option_defaults<FrankFitOptions>([](auto& o, auto&& f) { for_each_scalar_fit_option(o, f); });
-  switch (FrankFitOptions{}.linear_solver) {
-    case ceres::DENSE_NORMAL_CHOLESKY: d["linear_solver"] = "dense"; break;
-    case ceres::SPARSE_NORMAL_CHOLESKY: d["linear_solver"] = "sparse"; break;
-    case ceres::DENSE_SCHUR: d["linear_solver"] = "dense_schur"; break;
-    default: throw std::logic_error("fit_option_defaults: a default linear solver that options.linear_solver cannot name");
-  }
-  return d;
-}
-
-/// The C++ defaults of the ICP options, by the names icp_options() reads (tested against the
-/// Python IcpOptions, as fit_option_defaults()).
-py::dict icp_option_defaults() {
-  py::dict d = scalar_option_defaults<IcpOptions>([](auto& o, auto&& f) { for_each_scalar_icp_option(o, f); });
-  const IcpOptions o;
-  d["part_weights"] = std::vector<double>(o.part_weights.begin(), o.part_weights.end());
-  return d;
-}
-
-IcpOptions icp_options(const py::dict& d) {
-  IcpOptions o;
-  read_scalar_options(d, o, [](auto& opts, auto&& f) { for_each_scalar_icp_option(opts, f); }, {"part_weights"},
-                      "icp options");
-  if (d.contains("part_weights")) {
-    const auto w = d["part_weights"].cast<std::vector<double>>();
-    if (w.size() != o.part_weights.size()) throw py::value_error("icp options: part_weights: expected 4 (body, face, left hand, right hand)");
-    for (std::size_t i = 0; i < w.size(); ++i) o.part_weights[i] = w[i];
-  }
-  return o;
 }
 
 PointCloud point_cloud(const py::dict& d) {
@@ -403,33 +217,29 @@ void bind_frank_model(py::module_& m) {
         return py::make_tuple(out, jac);
       }, py::arg("params"), py::arg("point_ids") = py::none(),
          "As forward(), and d positions / d params, (n, 3, P).")
-      .def("fit", [](std::shared_ptr<FrankModel> self, py::list sets, py::handle initial, py::dict options,
-                     py::object cloud, py::dict icp) {
+      .def("fit", [](std::shared_ptr<FrankModel> self, py::list sets, py::handle initial, const FrankFitOptions& options,
+                     py::object cloud) {
         std::vector<FrankKeypointSet> ks;
         for (auto item : sets) ks.push_back(keypoint_set(item.cast<py::dict>(), self->num_points()));
         const Float64Array init = param_vector(*self, initial);
         const Eigen::VectorXd x0 = Eigen::Map<const Eigen::VectorXd>(init.data(), init.size());
-        const FrankFitOptions o = fit_options(options);
         const bool with_cloud = !cloud.is_none();
         PointCloud pc;
-        IcpOptions io;
-        if (with_cloud) {
-          pc = point_cloud(cloud.cast<py::dict>());
-          io = icp_options(icp);
-        }
+        if (with_cloud) pc = point_cloud(cloud.cast<py::dict>());
         FrameResult r;
         IcpReport report;
         {
           py::gil_scoped_release release;
-          r = with_cloud ? fit_frank_icp(self, ks, x0, o, pc, io, &report) : fit_frank(self, ks, x0, o);
+          r = with_cloud ? fit_frank_icp(self, ks, x0, options, pc, &report) : fit_frank(self, ks, x0, options);
         }
         py::dict out = result_dict(r);
         if (with_cloud) out["icp"] = icp_report_dict(report);
         return out;
-      }, py::arg("keypoint_sets"), py::arg("initial"), py::arg("options") = py::dict(),
-         py::arg("cloud") = py::none(), py::arg("icp") = py::dict(),
+      }, py::arg("keypoint_sets"), py::arg("initial"), py::arg("options") = FrankFitOptions(),
+         py::arg("cloud") = py::none(),
          "Fit one frame (see totalcapture.fit_frame); with `cloud` ({points, normals?, sensor_centres?, "
-         "sensor_index?}) the keypoint fit is followed by ICP. Raises FitError when the body cannot be placed.")
+         "sensor_index?}) the keypoint fit is followed by ICP (options.icp). Raises FitError when the body "
+         "cannot be placed.")
       .def("closed_form_start", [](std::shared_ptr<FrankModel> self, py::list sets) -> py::object {
         std::vector<FrankKeypointSet> ks;
         for (auto item : sets) ks.push_back(keypoint_set(item.cast<py::dict>(), self->num_points()));
@@ -438,10 +248,7 @@ void bind_frank_model(py::module_& m) {
         return py::array_t<double>(x.size(), x.data());
       }, py::arg("keypoint_sets"),
          "The cold fit's starting parameters from the keypoints (solver/closed_form_start.h), or None "
-         "when the torso is not seen.")
-      .def_static("fit_option_defaults", &fit_option_defaults,
-                  "The C++ defaults of the scalar fit options (FrankFitOptions), by option name.")
-      .def_static("icp_option_defaults", &icp_option_defaults, "The C++ defaults of the ICP options, by option name.");
+         "when the torso is not seen.");
 }
 
 }  // namespace tc::bindings

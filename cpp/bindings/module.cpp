@@ -7,5 +7,6 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "totalcapture C++ core: linear blend skinning with analytic Jacobians, .tcm reader";
   tc::bindings::bind_model_file(m);
   tc::bindings::bind_lbs_model(m);
+  tc::bindings::bind_options(m);
   tc::bindings::bind_frank_model(m);
 }

@@ -28,38 +28,6 @@ std::shared_ptr<ceres::CostFunction> pull(int size, double sigma) {
   return std::make_shared<PosePriorErrorFunction>(size, PosePriorErrorFunction::uniform(size, 1.0 / sigma, -1e9, 1e9, 0.0));
 }
 
-/// Solver options Ceres would refuse (its solve then "fails" and leaves the start as the
-/// result): refused here, named.
-void check_solver_options(const FrankFitOptions& o) {
-  auto positive = [](double v, const char* name) {
-    if (!(v > 0) || !std::isfinite(v)) throw std::invalid_argument(std::string("options.") + name + ": must be finite and > 0");
-  };
-  auto non_negative = [](double v, const char* name) {
-    if (!(v >= 0) || !std::isfinite(v)) throw std::invalid_argument(std::string("options.") + name + ": must be finite and >= 0");
-  };
-  positive(o.trust_region_radius, "trust_region_radius");
-  positive(o.body_pose_sigma_rad, "body_pose_sigma_rad");
-  for (const auto& it : {std::make_pair(o.rigid_iterations, "rigid_iterations"), std::make_pair(o.body_iterations, "body_iterations"),
-                         std::make_pair(o.parts_iterations, "parts_iterations"), std::make_pair(o.pose_iterations, "pose_iterations"),
-                         std::make_pair(o.all_iterations, "all_iterations"),
-                         std::make_pair(o.warm_widened_iterations, "warm_widened_iterations")}) {
-    if (it.first < 0) throw std::invalid_argument(std::string("options.") + it.second + ": must be >= 0");
-  }
-  positive(o.warm_trust_region_radius, "warm_trust_region_radius");
-  non_negative(o.warm_loss_widen_to_median, "warm_loss_widen_to_median");
-  non_negative(o.warm_finish_tolerance, "warm_finish_tolerance");
-  non_negative(o.function_tolerance, "function_tolerance");
-  non_negative(o.body_function_tolerance, "body_function_tolerance");
-  non_negative(o.warm_function_tolerance, "warm_function_tolerance");
-  non_negative(o.min_cost_change, "min_cost_change");
-  if (o.seam_pair_step < 1) throw std::invalid_argument("options.seam_pair_step: must be >= 1");
-  non_negative(o.temporal_pose_sigma_rad, "temporal_pose_sigma_rad");
-  non_negative(o.temporal_expression_sigma, "temporal_expression_sigma");
-  non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
-  non_negative(o.body_pose_range_fraction, "body_pose_range_fraction");
-  if (!(o.hand_rest_curl >= 0.0 && o.hand_rest_curl <= 1.0)) throw std::invalid_argument("options.hand_rest_curl: must be in [0, 1]");
-}
-
 /// Frank's identity blocks (held by warm starts and by the poses stage).
 constexpr const char* kIdentityBlocks[] = {"body_identity", "face_identity", "hand_identity"};
 bool is_identity_block(const std::string& name) {
@@ -95,7 +63,7 @@ Eigen::VectorXd relaxed_hand(const FrankModel& model, const std::string& block, 
 
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
                                  const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& o) {
-  check_solver_options(o);
+  check_fit_options(o);
   FrankProblem problem;
   FrameTerms& terms = problem.terms;
   std::string rigid_term;

@@ -18,29 +18,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-void check(const IcpOptions& o) {
-  if (o.searches < 1) throw std::invalid_argument("icp.searches: must be >= 1");
-  if (o.lm_iterations < 1) throw std::invalid_argument("icp.lm_iterations: must be >= 1");
-  if (!(o.start_distance_m > 0) || !(o.end_distance_m > 0) || o.end_distance_m > o.start_distance_m) {
-    throw std::invalid_argument("icp distances: need 0 < end_distance_m <= start_distance_m");
-  }
-  if (!(o.max_normal_angle_deg > 0 && o.max_normal_angle_deg <= 180)) {
-    throw std::invalid_argument("icp.max_normal_angle_deg: must be in (0, 180]");
-  }
-  if (o.max_model_points < 1) throw std::invalid_argument("icp.max_model_points: must be >= 1");
-  if (o.reverse_points < 0) throw std::invalid_argument("icp.reverse_points: must be >= 0");
-  if (!(o.reverse_voxel_m >= 0.001) || !std::isfinite(o.reverse_voxel_m)) {
-    throw std::invalid_argument("icp.reverse_voxel_m: must be >= 0.001 (metres)");
-  }
-  if (!(o.preparation.plane_distance_m > 0) || !std::isfinite(o.preparation.plane_distance_m)) {
-    throw std::invalid_argument("icp.plane_distance_m: must be finite and > 0");
-  }
-  if (!(o.sigma_m > 0)) throw std::invalid_argument("icp.sigma_m: must be > 0");
-  for (double w : o.part_weights) {
-    if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("icp.part_weights: must be finite and >= 0");
-  }
-}
-
 /// Area-weighted vertex normals of the first `n` unified vertices.
 RowMatrixX3d vertex_normals(const RowMatrixX3d& v, const RowMatrixX3i& faces, int n) {
   RowMatrixX3d normals = RowMatrixX3d::Zero(v.rows(), 3);
@@ -107,8 +84,9 @@ std::vector<int> voxel_representatives(const RowMatrixX3d& points, double voxel)
 
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
                           const Eigen::VectorXd& initial, const FrankFitOptions& given_options,
-                          const PointCloud& input_cloud, const IcpOptions& icp, IcpReport* report) {
-  check(icp);
+                          const PointCloud& input_cloud, IcpReport* report) {
+  const IcpOptions& icp = given_options.icp;
+  check_icp_options(icp);
   input_cloud.check();
   IcpReport local_report;
   IcpReport& rep = report != nullptr ? *report : local_report;
@@ -129,7 +107,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     }
   }
   const RowMatrixX3d keypoints = Eigen::Map<const RowMatrixX3d>(kp.data(), static_cast<Eigen::Index>(kp.size() / 3), 3);
-  const PreparedCloud prepared = prepare_cloud(input_cloud, keypoints, icp.preparation);
+  const PreparedCloud prepared = prepare_cloud(input_cloud, keypoints, icp.preparation());
   rep.warnings = prepared.warnings;
   rep.points_in = prepared.points_in;
   rep.points_used = prepared.cloud.size();
@@ -142,7 +120,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   const Clock::time_point t_tree = Clock::now();
   const KdTree tree(cloud.points);
   rep.kd_tree_seconds = since(t_tree);
-  CloudNormals cloud_normals(cloud, tree, icp.normals);
+  CloudNormals cloud_normals(cloud, tree, icp.normals());
   const bool oriented = cloud.has_normals() || !cloud.sensor_centres.empty();
 
   // Skin vertices only: the eyeballs, teeth and tongue after them never face a sensor unseen.

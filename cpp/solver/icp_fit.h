@@ -14,42 +14,9 @@
 #include "pointcloud/normal_estimation.h"
 #include "pointcloud/point_cloud.h"
 #include "solver/frank_fit.h"
+#include "solver/icp_options.h"
 
 namespace tc {
-
-struct IcpOptions {
-  int searches = 3;                  // correspondence searches (outer iterations)
-  int lm_iterations = 3;             // LM iterations after each search (6 x 6 fitted no better)
-  double start_distance_m = 0.10;    // rejection threshold of the first search...
-  double end_distance_m = 0.02;      // ...shrinking geometrically to this one
-  double max_normal_angle_deg = 50;  // model vs cloud normal
-  bool reject_boundary = true;       // drop pairs whose cloud point is on a boundary
-  int max_model_points = 2500;       // visible model vertices used per search (even stride)
-  /// Reverse pairs: up to this many per search (0 = off), cloud points each to its nearest
-  /// model vertex, so that data the model does not reach yet (a loose shirt, a skirt) pulls
-  /// the surface too; the same rejections apply. The cloud points are one per voxel of
-  /// `reverse_voxel_m` (the one nearest its centre); the pairs that pass are thinned by an even
-  /// stride if there are more.
-  int reverse_points = 4000;
-  double reverse_voxel_m = 0.03;
-  double sigma_m = 0.01;             // a point-to-plane residual of one sigma costs 1/2
-  RobustLoss loss = RobustLoss::kCauchy;
-  double loss_scale_sigmas = 2.0;
-  // Per part (body, face, left hand, right hand): vertices mostly of that part.
-  // Hands: their 21 keypoints pin them better than a depth sensor at 2 m does.
-  std::array<double, FrankModel::kNumParts> part_weights{{1.0, 1.0, 0.0, 0.0}};
-  double stop_parameter_change = 1e-4;  // stop when no parameter moves more than this (after the schedule)
-  /// Free during ICP: every block the keypoint fit freed (default: 40%
-  /// closer to the clothed surface on 4 studio frames, against 36% for the
-  /// body's blocks alone), or only the body's (translation, pose, identity).
-  bool body_only = false;
-  /// Keep the hands' keypoint fit during ICP (their 21 keypoints each pin them
-  /// far better than depth at 2 m, and freeing them lets fingers flip between
-  /// minima from one cloud to the next).
-  bool hold_hands = true;
-  NormalOptions normals;             // for clouds without normals
-  CloudPreparation preparation;      // crop to the keypoints, subsample huge clouds
-};
 
 struct IcpSearchReport {
   double threshold_m = 0.0;
@@ -70,12 +37,12 @@ struct IcpReport {
   std::vector<IcpSearchReport> searches;
 };
 
-/// The keypoint fit, then ICP against `cloud` (prepared by prepare_cloud: a
+/// The keypoint fit, then ICP against `cloud` with options.icp (prepared by prepare_cloud: a
 /// cloud that cannot be used leaves the keypoint fit, with a warning).
 /// Throws std::invalid_argument (bad options, non-finite points) and
 /// FitError (the keypoint fit's).
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                           const Eigen::VectorXd& initial, const FrankFitOptions& options,
-                          const PointCloud& cloud, const IcpOptions& icp, IcpReport* report);
+                          const PointCloud& cloud, IcpReport* report);
 
 }  // namespace tc

@@ -224,8 +224,7 @@ int main(int argc, char** argv) {
     const bool with_cloud = args.count("--cloud") > 0;
     if (with_cloud) {
       tc::PointCloud cloud = tc::read_ply_cloud(args["--cloud"]);
-      r = tc::fit_frank_icp(model, sets, Eigen::VectorXd::Zero(model->num_params()), options, cloud,
-                            tc::IcpOptions{}, &icp);
+      r = tc::fit_frank_icp(model, sets, Eigen::VectorXd::Zero(model->num_params()), options, cloud, &icp);
     } else {
       r = tc::fit_frank(model, sets, Eigen::VectorXd::Zero(model->num_params()), options);
     }

@@ -255,7 +255,6 @@ def test_body_pose_prior_spreads_with_each_joints_range(frank, ctx):
     prior's cost recomputed here at the fitted parameters, with the model's limits and with
     limits in rotated frames, which the limit terms use too."""
     from scipy.spatial.transform import Rotation
-    from dataclasses import asdict
     from totalcapture.fitting.model_keypoints import keypoint_regressors
     from totalcapture.synthetic.frames import make_frame
     f = make_frame(frank, 1, ["body25"], missing=0.1, ctx=ctx)
@@ -271,16 +270,14 @@ def test_body_pose_prior_spreads_with_each_joints_range(frank, ctx):
         from totalcapture import _core
         core = _core.FrankModel.load(str(frank.metadata["path"]))
     for fraction, limit_frames in ((0.35, frames), (0.35, rotated), (0.0, frames)):
-        o = asdict(FitOptions(body_pose_range_fraction=fraction))
-        o.pop("icp")
-        o["limits"] = [("body_pose", limit_frames, lo, hi)]
+        o = FitOptions(body_pose_range_fraction=fraction, limits=[("body_pose", limit_frames, lo, hi)])
         r = core.fit(sets, frank.zero_params(), o)
         theta = np.asarray(r["params"])[frank.block("body_pose")].reshape(-1, 3)[1:]
         if fraction > 0:
             u = np.einsum("jab,ja->jb", limit_frames[1:], theta)   # each axis of the limit frame
             expected = 0.5 * np.sum((u / (fraction * (hi[1:] - lo[1:]))) ** 2)
         else:
-            expected = 0.5 * np.sum((theta / o["body_pose_sigma_rad"]) ** 2)
+            expected = 0.5 * np.sum((theta / o.body_pose_sigma_rad) ** 2)
         assert r["term_costs"]["body_pose_prior"] == pytest.approx(expected, rel=1e-9)
     for bad in (dict(body_pose_range_fraction=-1.0), dict(body_pose_sigma_rad=0.0), dict(pose_iterations=-1)):
         with pytest.raises(ValueError, match=next(iter(bad))):
@@ -392,20 +389,46 @@ def test_final_stage_solver_choice_gives_the_same_fit(frank, ctx):
     assert np.abs(schur.vertices - sparse.vertices).max() < 1e-5
 
 
-def test_python_defaults_are_the_cpp_defaults():
-    """FitOptions passes every option to the core, and the `fit_frame` binary uses the C++
-    defaults: they must be the same, or the two would fit the same frame file differently."""
-    from dataclasses import asdict
-    from totalcapture import _core
-    cpp = _core.FrankModel.fit_option_defaults()
-    py = asdict(FitOptions())
-    icp = py.pop("icp")                # its own options, passed separately
-    assert set(py) == set(cpp)
-    assert {k: v for k, v in py.items() if v != cpp[k] or type(v) is not type(cpp[k])} == {}
-    cpp_icp = _core.FrankModel.icp_option_defaults()
-    py_icp = FitOptions().icp.core_dict()
-    assert set(py_icp) == set(cpp_icp) and set(icp) == set(cpp_icp)
-    assert {k: v for k, v in py_icp.items() if v != cpp_icp[k] or type(v) is not type(cpp_icp[k])} == {}
+def test_options_are_the_cpp_structs_typed_and_documented():
+    """FitOptions and IcpOptions are the C++ structs themselves (one owner of every name, default and
+    doc): typed attributes with docs, a keyword constructor that refuses unknown names and wrong
+    types naming the option, replace, to_dict, repr of what differs from the defaults, equality,
+    copy and pickle."""
+    import copy
+    import pickle
+    from totalcapture import FitOptions as Exported, IcpOptions
+    assert Exported is FitOptions
+    o = FitOptions(warm_start=True, body_sigma_m=0.02, loss="huber", icp=IcpOptions(searches=2))
+    assert (o.warm_start, o.body_sigma_m, o.loss, o.icp.searches) == (True, 0.02, "huber", 2)
+    assert repr(o) == "FitOptions(body_sigma_m=0.02, loss='huber', warm_start=True, icp=IcpOptions(searches=2))"
+    assert repr(FitOptions()) == "FitOptions()"
+    assert o.replace(warm_start=False).warm_start is False and o.warm_start is True
+    d = o.to_dict()
+    assert d["body_sigma_m"] == 0.02 and d["icp"]["searches"] == 2 and d["linear_solver"] == "sparse"
+    assert FitOptions(**d) == o and FitOptions() != o
+    assert pickle.loads(pickle.dumps(o)) == o and copy.deepcopy(o) == o
+    o.icp.searches = 5                                   # the nested options are the object itself
+    assert o.icp.searches == 5
+    for name, group in FitOptions.option_groups().items():
+        for field in group:
+            doc = getattr(FitOptions, field).__doc__
+            assert doc and len(doc) > 10, field
+    assert "warm start:" in FitOptions.__doc__ and "temporal_pose_sigma_rad" in FitOptions.__doc__
+    with pytest.raises(TypeError, match="unknown option 'warm_strat' \\(did you mean 'warm_start'\\?\\)"):
+        FitOptions(warm_strat=True)
+    with pytest.raises(TypeError, match="FitOptions.body_sigma_m: expected a number"):
+        FitOptions(body_sigma_m="1 cm")
+    with pytest.raises(TypeError, match="FitOptions.all_iterations: expected an integer"):
+        FitOptions(all_iterations=2.5)
+    with pytest.raises(TypeError, match="FitOptions.warm_start: expected True or False"):
+        FitOptions(warm_start=1)
+    with pytest.raises(ValueError, match="FitOptions.loss: expected none, huber or cauchy"):
+        FitOptions(loss="l1")
+    with pytest.raises(ValueError, match="IcpOptions.part_weights"):
+        IcpOptions(part_weights=[1, 2])
+    with pytest.raises(TypeError, match="FitOptions.icp: expected IcpOptions or a dict"):
+        FitOptions(icp=3)
+    assert FitOptions(all_iterations=np.int64(7)).all_iterations == 7
 
 
 def test_start_pose_bends_the_elbows_about_their_hinges_and_gives_pronation_to_the_forearm(frank):

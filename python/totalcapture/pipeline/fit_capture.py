@@ -17,7 +17,7 @@ import hashlib
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -94,7 +94,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
         raise ValueError(f"--out {out}: exists and is not a folder")
     run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
            "model": str(model.metadata.get("path", "")), "source": people.source,
-           "frames": len(people), "fit_options": asdict(opts.fit), "identity_frames": opts.identity_frames,
+           "frames": len(people), "fit_options": opts.fit.to_dict(), "identity_frames": opts.identity_frames,
            **(run_info or {})}
     run["fingerprint"] = run_fingerprint(model, run)
     _check_or_clear_previous_run(out, run["fingerprint"], opts.resume)
@@ -134,15 +134,15 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
             entry: dict = {"person": pf.person, "triangulation": pf.triangulation}
             prev = previous.get(pf.person)
             warm = opts.warm_start and prev is not None and frame - prev[0] <= 2
-            fopts = replace(opts.fit, warm_start=warm)
+            fopts = opts.fit.replace(warm_start=warm)
             if not warm:
                 fitted[pf.person] = 0                # a cold start learns the identity afresh
             if warm and fitted.get(pf.person, 0) < opts.identity_frames:
-                fopts = replace(fopts, warm_start_hold_identity=False)   # still learning who this is
+                fopts = fopts.replace(warm_start_hold_identity=False)   # still learning who this is
             if warm and frame - prev[0] > 1:
                 # The temporal pull's spreads are per frame: a skipped frame allows twice the motion.
                 gap = frame - prev[0]
-                fopts = replace(fopts, temporal_pose_sigma_rad=fopts.temporal_pose_sigma_rad * gap,
+                fopts = fopts.replace(temporal_pose_sigma_rad=fopts.temporal_pose_sigma_rad * gap,
                                 temporal_expression_sigma=fopts.temporal_expression_sigma * gap)
             t0 = time.perf_counter()
             if pf.triangulation:

@@ -1,4 +1,4 @@
-"""ICP options, and a point cloud turned into the arrays the C++ core takes.
+"""A point cloud turned into the arrays the C++ core takes for ICP (options: `IcpOptions`, bound from C++).
 
 Bad clouds never stop a fit: an empty cloud, one in the wrong units or one far from the
 keypoints is reported as a warning and the keypoint fit stands. The core crops clouds to a box
@@ -7,43 +7,11 @@ evenly, with a warning, so memory and time stay bounded (cpp/pointcloud/cloud_pr
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 from typing import Optional, Union
 
 import numpy as np
 
 from ..pointcloud.cloud import PointCloud
-
-
-@dataclass
-class IcpOptions:
-    """Documented defaults of the ICP stage (docs/icp.md)."""
-    searches: int = 3                 # correspondence searches
-    lm_iterations: int = 3            # LM iterations after each search (6 x 6 fitted no better)
-    start_distance_m: float = 0.10    # rejection distance of the first search, shrinking to...
-    end_distance_m: float = 0.02      # ...this one (geometrically)
-    max_normal_angle_deg: float = 50.0
-    reject_boundary: bool = True      # pairs whose cloud point is on a depth edge or hole rim
-    max_model_points: int = 2500      # visible model vertices per search
-    reverse_points: int = 4000        # cloud points matched to the model per search (0: off)
-    reverse_voxel_m: float = 0.03     # ...one per voxel of this side (nearest its centre)
-    sigma_m: float = 0.01             # expected point-to-plane residual (sensor noise + clothing)
-    loss: str = "cauchy"
-    loss_scale_sigmas: float = 2.0
-    body_only: bool = False           # True: free only translation, body pose and identity during ICP
-    hold_hands: bool = True           # keep the hands' keypoint fit (fingers would flip between clouds)
-    part_weights: tuple = (1.0, 1.0, 0.0, 0.0)   # body, face, left hand, right hand vertices (hands: keypoints pin them better)
-    stop_parameter_change: float = 1e-4
-    normal_neighbours: int = 12       # k of the normal estimate (clouds without normals)
-    boundary_ratio: float = 0.35
-    crop_margin_m: float = 0.3        # keep cloud points within the keypoints' box grown by this
-    plane_distance_m: float = 0.02    # points this close to the floor plane (RANSAC) are dropped
-    max_cloud_points: int = 300_000   # more are subsampled evenly, with a warning
-
-    def core_dict(self) -> dict:
-        d = asdict(self)
-        d["part_weights"] = [float(w) for w in self.part_weights]
-        return d
 
 
 def cloud_arrays(cloud: Union[PointCloud, np.ndarray]) -> tuple[Optional[dict], list[str]]:

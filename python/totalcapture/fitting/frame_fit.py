@@ -2,75 +2,25 @@
 
 Keypoints come per convention as an (N, 4) array of x, y, z (metres), confidence; NaN or a
 confidence of 0 marks a missing point. The C++ core does the fitting (Ceres, analytic
-Jacobians); this module checks the input, names what is wrong, and packages the result.
+Jacobians) with its own options (`FitOptions`, bound from C++); this module checks the input,
+names what is wrong, and packages the result.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Callable, Mapping, Optional
 
 import numpy as np
 
 from ..model.frank_model import FrankModel
-from .icp_input import IcpOptions, cloud_arrays
+from .._core import FitOptions
+from .cloud_input import cloud_arrays
 from .model_keypoints import keypoint_regressors, regress
 
 
 class FitError(ValueError):
     """The frame cannot be fitted (too few keypoints, wrong units, unknown convention)."""
-
-
-@dataclass
-class FitOptions:
-    """Documented defaults; sigmas are the expected noise, weights are their inverses."""
-    body_sigma_m: float = 0.01
-    hand_sigma_m: float = 0.005
-    face_sigma_m: float = 0.002
-    loss: str = "cauchy"               # none, huber or cauchy
-    loss_scale_sigmas: float = 10.0    # robust loss scale, in sigmas of the keypoint's group
-    seam_sigma_m: float = 0.002    # stiffer seams slow LM down a lot
-    seam_pair_step: int = 4        # every k-th pair of each seam ring, weighted to keep its stiffness (1: all)
-    body_pose_sigma_rad: float = 0.3   # pull to the rest pose (joints without limits, or range fraction 0); root exempt
-    body_pose_range_fraction: float = 0.35  # body pose spread per joint axis: this fraction of its range of motion
-    hand_pose_sigma_rad: float = 1.0
-    hand_rest_curl: float = 0.3        # hand prior pulls to a relaxed hand: this fraction of each joint's flexion range
-    hand_hinge_range_fraction: float = 0.5  # finger hinges: off-axis spread as a fraction of the off-axis half-range
-    face_pose_sigma_rad: float = 0.3
-    limit_sigma_rad: float = 0.1
-    finger_coupling_sigma_rad: float = 0.2   # last finger joint bends ~ratio x the middle one (0: off)
-    finger_coupling_ratio: float = 0.67
-    identity_sigma: float = 2.0
-    expression_sigma: float = 1.0
-    expression_bound_weight: float = 30.0
-    rigid_iterations: int = 10
-    body_iterations: int = 25
-    parts_iterations: int = 0         # >0 adds a hands+face stage before the full refinement
-    pose_iterations: int = 8          # a stage over every pose with the identities held, before the final one (0: none)
-    all_iterations: int = 60
-    function_tolerance: float = 1e-3      # final stage: stop at this relative cost change
-    body_function_tolerance: float = 1e-4  # body stage
-    min_cost_change: float = 1.0           # every stage also stops at a step that gains less (cost = 1/2 sum (r/sigma)^2)
-    trust_region_radius: float = 1e4      # LM's first trust region in the parts and final stages
-    fix_hand_sides: bool = True           # hands given on the wrong side: swapped, relabelled or left out (result.input_changes says)
-    face_identity_components: int = 40  # free face identity components (-1: all 150)
-    warm_start: bool = False
-    warm_start_hold_identity: bool = True   # tracking: keep the previous frame's identities (METHOD.md 5)
-    warm_trust_region_radius: float = 1e4   # LM's first trust region in a warm start (use 0.3 with warm_loss_widen_to_median=0)
-    warm_function_tolerance: float = 3e-3   # warm start: stop at this relative cost change
-    warm_loss_widen_to_median: float = 1.5  # warm start: a keypoint loss whose median distance is beyond its scale starts at this x the median, then the stated ones (0: off)
-    warm_widened_iterations: int = 3        # warm start: steps of a widened first stage (0: all_iterations); the finish refines
-    warm_finish_tolerance: float = 1e-3     # warm start: the finish skips a first step that would change the cost by less than this fraction (0: always steps)
-    temporal_pose_sigma_rad: float = 0.2    # warm start: every joint angle pulled to the previous frame's (0: off)
-    temporal_expression_sigma: float = 0.2  # warm start: every expression pulled to the previous frame's (0: off)
-    closed_form_start: bool = True     # cold start: limbs and fingers from the keypoints' bone directions
-    num_threads: int = 1
-    log_progress: bool = False         # print Ceres' per-iteration log (diagnosis)
-    nonmonotonic_steps: bool = False   # LM may accept uphill steps: faster, but it lost hard frames
-    split_keypoint_terms: bool = True  # keypoints as residual blocks grouped by their parameters (faster, same fit)
-    linear_solver: str = "sparse"      # sparse (block-sparse normal equations) or dense
-    final_dense_schur: bool = True     # with "sparse": the cold final stage and ICP solve with dense Schur
-    icp: IcpOptions = field(default_factory=IcpOptions)   # used when fit_frame gets a cloud
 
 
 class _MeshPoser:
@@ -207,7 +157,6 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     kp = _check_keypoints(model, keypoints)
     core = _core_of(model)
     sets = _core_sets(model, kp)
-    o = {f.name: getattr(opts, f.name) for f in fields(opts) if f.name != "icp"}  # asdict deep-copies: 0.3 ms
     x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
     t0 = time.perf_counter()
     warnings: list[str] = []
@@ -215,10 +164,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     if cloud is not None:
         core_cloud, warnings = cloud_arrays(cloud)
     try:
-        if core_cloud is None:
-            r = core.fit(sets, x0, o)
-        else:
-            r = core.fit(sets, x0, o, cloud=core_cloud, icp=opts.icp.core_dict())
+        r = core.fit(sets, x0, opts, cloud=core_cloud)
     except _core.FitError as e:
         raise FitError(f"keypoints: {e}") from None
     params = np.asarray(r["params"])
