@@ -8,7 +8,8 @@
 Modules: views (batched camera geometry), dlt (weighted linear triangulation), ransac (which
 views agree), refine (LM on reprojection error), robust (the three together, per point),
 batch (input checks, undistortion, the point arrays), associate (people across views and
-frames), hand_sides (left/right swaps), camera_check (bad calibrations), triangulate (all).
+frames), hand_sides (left/right swaps), passes (the body pass and the final pass), camera_check
+(bad calibrations), triangulate (all).
 """
 from .camera_check import CameraCheck, check_cameras
 from .options import TriangulationOptions

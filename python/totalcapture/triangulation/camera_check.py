@@ -44,8 +44,10 @@ from scipy.optimize import linear_sum_assignment
 
 from ..cameras.camera import Camera
 from ..cameras.detections import DetectionSequence
+from .associate import associate_sequence, body_conventions
 from .batch import PersonRef, PointBatch, PreparedSequence, build_batch, prepare
 from .options import TriangulationOptions
+from .passes import body_pass
 from .robust import triangulate_points
 from .views import Observations
 
@@ -391,13 +393,11 @@ def check_cameras(cameras: Union[Sequence[Camera], Mapping[str, Camera]], detect
                   options: Optional[TriangulationOptions] = None) -> CameraCheck:
     """Check every camera of a sequence: per-camera leave-one-out median reprojection errors,
     rotations, and the cameras to exclude, with reasons."""
-    from .associate import associate_sequence, body_conventions
     opts = options or TriangulationOptions()
     prep = prepare(cameras, detections, opts.min_confidence)
     active = np.ones(len(prep.names), dtype=bool)
     body = body_conventions(prep)
     batch = build_batch(prep, associate_sequence(prep, opts, active))
     if opts.fix_body_sides:
-        from .triangulate import _first_pass
-        _first_pass(batch, prep, opts, active, body)       # body flips are not calibration faults
+        body_pass(batch, prep, opts, active, body)       # body flips are not calibration faults
     return check_cameras_prepared(prep, batch, opts, active, body)

@@ -4,13 +4,14 @@ Steps (each in its own module):
   1. check and undistort every detection (batch.prepare);
   2. associate detections across views into people, per frame (associate);
   3. triangulate the body points (robust: RANSAC over views, weighted DLT, LM refinement),
-     swap flipped left/right body points per view and triangulate them again (hand_sides);
+     swap flipped left/right body points per view and triangulate them again (passes.body_pass,
+     hand_sides);
   4. check the cameras leave-one-out on the body points and exclude the ones that disagree
      (camera_check); without them, people are re-associated (if any view had several) and
      step 3 is redone;
   5. swap mislabelled hands per view against the body's (or the hands' own) wrists (hand_sides);
   6. triangulate everything (robust); check the hands once more, whole hand against whole hand,
-     and triangulate them again if a view swapped;
+     and triangulate them again if a view swapped (5 and 6: passes.final_pass);
   7. give people ids stable over frames (associate.assign_identities, on the body keypoints
      two frames share; numbered in order of first appearance in the frames given).
 The output per person is {convention: (N, 4) x, y, z metres, confidence} as fit_frame takes it,
@@ -27,11 +28,11 @@ import numpy as np
 from ..cameras.camera import Camera
 from ..cameras.detections import DetectionSequence
 from .associate import assign_identities, associate_sequence, body_conventions
-from .batch import PointBatch, build_batch, prepare
+from .batch import build_batch, prepare
 from .camera_check import CameraCheck, check_cameras_prepared
-from .hand_sides import fix_body_sides, fix_hand_sides, hand_conventions, hand_wrist_rows, recheck_hand_sides
+from .hand_sides import hand_conventions
 from .options import TriangulationOptions
-from .robust import PointEstimates, triangulate_points
+from .passes import body_pass, final_pass
 
 
 @dataclass
@@ -67,60 +68,6 @@ class TriangulationResult:
         return {f: p.keypoints for f, ps in self.frames.items() for p in ps if p.id == person_id}
 
 
-def _merge(M: int, V: int, parts: list[tuple[np.ndarray, PointEstimates]]) -> PointEstimates:
-    out = PointEstimates(np.full((M, 3), np.nan), np.zeros(M), np.zeros((M, V), bool), np.full((M, V), np.nan))
-    for rows, est in parts:
-        out.X[rows], out.confidence[rows], out.used[rows], out.errors_px[rows] = \
-            est.X, est.confidence, est.used, est.errors_px
-    return out
-
-
-def _first_pass(batch: PointBatch, prep, opts: TriangulationOptions, active: np.ndarray,
-                body: list[str]) -> PointEstimates:
-    """Body points and hand wrists, with flipped body points swapped (recorded in batch.fixes)."""
-    geom, obs = prep.geom, batch.obs
-    M, V = obs.conf.shape
-    body_rows = batch.rows_of(set(body))
-    first = np.union1d(body_rows, hand_wrist_rows(batch))
-    est = _merge(M, V, [(first, triangulate_points(geom, obs.take(first), opts, active))])
-    if opts.fix_body_sides and len(body_rows):
-        for whole_only in (True, False):            # whole-body flips first (see hand_sides.py)
-            swaps = fix_body_sides(batch, geom, est.X, body, opts.inlier_threshold_px, active, whole_only)
-            for (p, v), n in sorted(swaps.items()):
-                batch.fixes.setdefault(p, []).append(f"{prep.names[v]}: {n} left/right body pair(s) swapped")
-            if swaps:
-                est = _merge(M, V, [(first, triangulate_points(geom, obs.take(first), opts, active))])
-    return est
-
-
-def _final_pass(batch: PointBatch, prep, opts: TriangulationOptions, active: np.ndarray,
-                body: list[str], first: PointEstimates) -> PointEstimates:
-    """Hands swapped against the first pass's wrists, then every point triangulated."""
-    geom, obs = prep.geom, batch.obs
-    M, V = obs.conf.shape
-    body_rows = batch.rows_of(set(body))
-    hand_swaps: list = []
-    if opts.fix_hand_sides:
-        hand_swaps = fix_hand_sides(batch, geom, first.X, opts.inlier_threshold_px, opts.side_swap_ratio, active)
-        for p, v in hand_swaps:
-            batch.fixes.setdefault(p, []).append(f"{prep.names[v]}: hands swapped")
-    rest = np.setdiff1d(np.arange(M), body_rows)
-    est = _merge(M, V, [(body_rows, _take(first, body_rows)),
-                        (rest, triangulate_points(geom, obs.take(rest), opts, active))])
-    if opts.fix_hand_sides:
-        again = recheck_hand_sides(batch, geom, est.X, opts.inlier_threshold_px, opts.side_swap_ratio, active)
-        for p, v in again:
-            batch.fixes.setdefault(p, []).append(f"{prep.names[v]}: hands swapped (whole-hand check)")
-        if again:
-            est = _merge(M, V, [(body_rows, _take(first, body_rows)),
-                                (rest, triangulate_points(geom, obs.take(rest), opts, active))])
-    return est
-
-
-def _take(est: PointEstimates, rows: np.ndarray) -> PointEstimates:
-    return PointEstimates(est.X[rows], est.confidence[rows], est.used[rows], est.errors_px[rows])
-
-
 def triangulate_sequence(cameras: Union[Sequence[Camera], Mapping[str, Camera]], detections: DetectionSequence,
                          options: Optional[TriangulationOptions] = None) -> TriangulationResult:
     """Triangulate every frame and person of `detections` with the calibrated `cameras` (a list
@@ -137,7 +84,7 @@ def triangulate_sequence(cameras: Union[Sequence[Camera], Mapping[str, Camera]],
     batch = build_batch(prep, persons, companions)
     # Body flips are fixed before the camera check: a camera whose detector mirrors the person
     # is not a bad calibration.
-    first = _first_pass(batch, prep, opts, active, body)
+    first = body_pass(batch, prep, opts, active, body)
     check = None
     if opts.check_cameras and V >= 3:
         check = check_cameras_prepared(prep, batch, opts, active, body)
@@ -146,8 +93,8 @@ def triangulate_sequence(cameras: Union[Sequence[Camera], Mapping[str, Camera]],
                 active[names.index(n)] = False
             if any(len(views[v]) > 1 for views in prep.frames.values() for v in range(V)):
                 batch = build_batch(prep, associate_sequence(prep, opts, active), companions)
-            first = _first_pass(batch, prep, opts, active, body)
-    est = _final_pass(batch, prep, opts, active, body, first)
+            first = body_pass(batch, prep, opts, active, body)
+    est = final_pass(batch, prep, opts, active, body, first)
 
     # Identities: tracked on each person's triangulated body keypoints (all conventions without a body).
     per_person: dict[int, list] = {}
