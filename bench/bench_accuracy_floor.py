@@ -32,7 +32,8 @@ def main() -> None:
     from totalcapture.assets.source import open_assets
     from totalcapture.evaluation.accuracy_floor import frame_floor, sampler_covariance, vertex_floor
     from totalcapture.fitting import fit_frame
-    from totalcapture.fitting.model_keypoints import group_of, keypoint_regressors
+    from totalcapture.keypoints.groups import group_of
+    from totalcapture.model.keypoint_regressors import keypoint_regressors
     from totalcapture.model.builder.asset_context import AssetContext
     from totalcapture.model.builder.build import build_models
     from totalcapture.model.frank_model import FrankModel

@@ -31,7 +31,7 @@ def main() -> None:
     args = ap.parse_args()
     from totalcapture.assets.source import open_assets
     from totalcapture.fitting import FitOptions, fit_frame
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.model.keypoint_regressors import keypoint_regressors, regress
     from totalcapture.model.builder.asset_context import AssetContext
     from totalcapture.model.builder.build import build_models
     from totalcapture.model.frank_model import FrankModel

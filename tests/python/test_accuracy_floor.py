@@ -77,7 +77,8 @@ def test_fits_stay_near_the_floor_of_the_synthetic_frames(frank, ctx, convention
     """fit_frame's keypoint error on the benchmark's kind of frame (10/5/2 mm noise, 10 % missing)
     against the floor of the same frames: on 100 frames 1.03x (BODY_25) and 1.13x (all keypoints)."""
     from totalcapture.evaluation.accuracy_floor import frame_floor, sampler_covariance
-    from totalcapture.fitting.model_keypoints import group_of, keypoint_regressors
+    from totalcapture.keypoints.groups import group_of
+    from totalcapture.model.keypoint_regressors import keypoint_regressors
     from totalcapture.synthetic.frames import DEFAULT_SIGMA_M, make_frame
     regs = keypoint_regressors(frank)
     S = sampler_covariance(frank, draws=5000)

@@ -33,7 +33,7 @@ def _write_openpose(root: Path, det, layout_size: int) -> None:
 def synthetic_capture(frank, tmp_path_factory):
     """Six cameras around one person moving over 4 frames; detections are exact projections."""
     from totalcapture.io.calibration import write_calibration_json
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress as reg
+    from totalcapture.model.keypoint_regressors import keypoint_regressors, regress as reg
     from totalcapture.synthetic.camera_rig import camera_ring, detect
     from totalcapture.synthetic.frames import make_frame
     root = tmp_path_factory.mktemp("capture")

@@ -26,7 +26,7 @@ def _errors(frank, frame, result, conventions):
 
 def _next_frame(frank, frame, seed):
     """The next frame of a sequence: every joint moved ~2 degrees, 2 cm; fresh noise."""
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.model.keypoint_regressors import keypoint_regressors, regress
     rng = np.random.default_rng(seed)
     x = frame.params.copy()
     for b in frank.blocks:
@@ -190,7 +190,7 @@ def test_result_poses_its_mesh_on_first_use_and_copies_carry_it(frank, ctx):
     import copy
     import dataclasses
     import pickle
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.model.keypoint_regressors import keypoint_regressors, regress
     from totalcapture.synthetic.frames import make_frame
     f = make_frame(frank, 3, ALL, missing=0.1, ctx=ctx)
     r = fit_frame(frank, {c: f.keypoints[c] for c in ALL})
@@ -234,7 +234,7 @@ def test_keypoint_terms_split_by_their_parameters_give_the_same_fit(frank, ctx):
 def test_body_is_placed_from_the_other_keypoints_when_the_torso_is_hidden(frank, ctx):
     """Fewer than three torso keypoints seen: the rigid start uses every seen keypoint instead
     of refusing the frame (only fewer than three keypoints in all is a FitError)."""
-    from totalcapture.fitting.model_keypoints import torso_indices
+    from totalcapture.keypoints.groups import torso_indices
     from totalcapture.synthetic.frames import make_frame
     torso = torso_indices("body25")
     errs = []
@@ -256,7 +256,7 @@ def test_body_pose_prior_spreads_with_each_joints_range(frank, ctx):
     limits in rotated frames, which the limit terms use too."""
     from scipy.spatial.transform import Rotation
     from dataclasses import asdict
-    from totalcapture.fitting.model_keypoints import keypoint_regressors
+    from totalcapture.model.keypoint_regressors import keypoint_regressors
     from totalcapture.synthetic.frames import make_frame
     f = make_frame(frank, 1, ["body25"], missing=0.1, ctx=ctx)
     kp = f.keypoints["body25"]
@@ -415,7 +415,7 @@ def test_start_pose_bends_the_elbows_about_their_hinges_and_gives_pronation_to_t
     +-20 degree twist range)."""
     from scipy.spatial.transform import Rotation
     from totalcapture.fitting import start_pose
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.model.keypoint_regressors import keypoint_regressors, regress
     frames = frank.limits["body_pose"][0]
     names = frank.parts["body"].joint_names
     bp = frank.block("body_pose")

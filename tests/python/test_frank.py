@@ -212,7 +212,7 @@ def test_arm_and_wrist_limits_twist_about_the_bones_and_let_the_elbow_straighten
     axis 0 twists the forearm, the upper arm and the hand without moving the wrist, the elbow
     or the middle knuckle, -z flexes the elbow, whose range reaches a straight arm; the right
     side mirrors the left."""
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.model.keypoint_regressors import keypoint_regressors, regress
     py, _, _ = frank_pair
     frames, lo, hi = py.limits["body_pose"]
     names = py.parts["body"].joint_names

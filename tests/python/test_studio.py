@@ -190,7 +190,7 @@ def person_setup(frank, ctx):
 
 
 def test_ground_truth_person_is_consistent_and_off_the_model(person_setup):
-    from totalcapture.fitting.model_keypoints import regress
+    from totalcapture.model.keypoint_regressors import regress
     from totalcapture.studio.ground_truth import _vertex_normals
     model, ctx, p = person_setup
     np.testing.assert_allclose(model.forward(p.params), p.model_vertices, atol=1e-9)

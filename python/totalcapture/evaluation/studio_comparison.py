@@ -59,7 +59,7 @@ def noisy_keypoints(person, conventions, rng: np.random.Generator, sigma_m: dict
                     missing: float) -> dict[str, np.ndarray]:
     """(K, 4) x, y, z, confidence per convention: the person's true keypoints plus Gaussian noise
     by group, as synthetic.frames.make_frame draws them; `missing` of them NaN."""
-    from ..fitting.model_keypoints import group_of
+    from ..keypoints.groups import group_of
     out = {}
     for name in conventions:
         clean = person.keypoints[name]

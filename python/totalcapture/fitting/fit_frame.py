@@ -14,7 +14,7 @@ import numpy as np
 
 from ..model.frank_model import FrankModel
 from .icp_input import IcpOptions, cloud_arrays
-from .model_keypoints import keypoint_regressors, regress
+from ..model.keypoint_regressors import keypoint_regressors, regress
 
 
 class FitError(ValueError):

@@ -14,7 +14,7 @@ import argparse
 import json
 import sys
 
-from .layouts import LAYOUTS, RIG
+from .layouts import LAYOUTS, RIG, TORSO
 from .surface_points import all_points
 
 
@@ -33,10 +33,11 @@ def _side(kind: str, arg) -> str:
 
 
 def convention_table(name: str, points: dict) -> dict:
-    layout, reference = LAYOUTS[name]
-    index_of = {_key(k, a): i for i, (_, (k, a)) in enumerate(layout)}
+    layout = LAYOUTS[name]
+    index_of = {_key(k, a): i for i, (_, (k, a)) in enumerate(layout.keypoints)}
+    torso = {_key(k, a) for k, a in TORSO} if layout.group == "body" else set()
     kps = []
-    for i, (kname, (kind, arg)) in enumerate(layout):
+    for i, (kname, (kind, arg)) in enumerate(layout.keypoints):
         if kind == "joint":
             d = {"joint": arg, "rig": RIG}
         elif kind == "mean":
@@ -45,14 +46,16 @@ def convention_table(name: str, points: dict) -> dict:
             d = dict(points[arg].to_json())
             d["landmark"] = arg
         entry = {"index": i, "name": kname, "side": _side(kind, arg), "definition": d}
+        if _key(kind, arg) in torso:
+            entry["torso"] = True
         if kind != "mean":
             j = index_of.get(_key(kind, _flip(arg)))
             if j is not None and j != i:
                 entry["mirror"] = j
         kps.append(entry)
     return {
-        "kind": "keypoint_convention", "name": name, "num_keypoints": len(kps),
-        "units": "metres", "reference": reference,
+        "kind": "keypoint_convention", "name": name, "group": layout.group, "num_keypoints": len(kps),
+        "units": "metres", "reference": layout.reference,
         "vertex_ids": "hm08 base mesh (19158 vertices): skin < 13380 is also the stitched mesh's "
                       "vertex id; 14598..14741 are eyeball helper vertices (mapped by the "
                       "stitched model)",

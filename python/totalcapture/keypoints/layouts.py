@@ -4,10 +4,13 @@ Each keypoint is (name, definition) with definition one of
   ("joint", bone)            a game_engine rig joint, reproduced by a fitted vertex regressor;
   ("mean", (bone, bone))     the mean of rig joints (OpenPose's neck and mid-hip);
   ("point", surface_name)    a surface point of ``surface_points.all_points``.
-``generate.py`` turns these into the JSON tables in data_schema/conventions/; code reads the
-tables, never this module.
+A layout also says its group (body, hands or face: data_schema/conventions/groups.json); the torso
+points of a body layout are those defined as in TORSO. ``generate.py`` turns these into the JSON
+tables in data_schema/conventions/; code reads the tables, never this module.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 RIG = "game_engine"
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
@@ -34,6 +37,8 @@ def _side_body(s):
 
 
 L, R = _side_body("l"), _side_body("r")
+# Shoulders, hips, neck and pelvis centre: the points a body fit's rigid start aligns first.
+TORSO = (L["shoulder"], R["shoulder"], L["hip"], R["hip"], NECK, MID_HIP)
 
 
 def _pairs(prefix_l, prefix_r, parts):
@@ -144,21 +149,33 @@ def _face70():
 
 
 OPENPOSE = "https://github.com/CMU-Perceptual-Computing-Lab/openpose/blob/master/doc/02_output.md"
+
+
+class Layout(NamedTuple):
+    keypoints: list            # (name, definition) in the convention's order
+    group: str                 # body, hands or face
+    reference: str             # where the order and meaning come from
+
+
 LAYOUTS = {
-    "coco19": (COCO19, "CMU Panoptic Studio COCO19 body keypoints (Joo et al., Panoptic Studio; "
-                       "http://domedb.perception.cs.cmu.edu), as in the Total Capture paper"),
-    "body25": (BODY25, f"OpenPose BODY_25 (pose output format), {OPENPOSE}"),
-    "body25b": (BODY25B, "OpenPose BODY_25B (experimental models, "
-                         "https://github.com/CMU-Perceptual-Computing-Lab/openpose_train/tree/"
-                         "master/experimental_models): COCO-17 order then neck, head top, feet"),
-    "mediapipe33": (MEDIAPIPE33, "MediaPipe Pose (BlazePose) 33 landmarks, "
-                                 "https://developers.google.com/mediapipe/solutions/vision/"
-                                 "pose_landmarker"),
-    "hand21_left": ([(n, d) for n, d in _hand("l")],
-                    f"OpenPose / MediaPipe hand, 21 points (left hand), {OPENPOSE}"),
-    "hand21_right": ([(n, d) for n, d in _hand("r")],
-                     f"OpenPose / MediaPipe hand, 21 points (right hand), {OPENPOSE}"),
-    "face70": (_face70(), "OpenPose face, 70 points: the 68 iBUG 300-W landmarks "
-                          "(https://ibug.doc.ic.ac.uk/resources/300-W/) then the right and left "
-                          f"pupils, {OPENPOSE}"),
+    "coco19": Layout(COCO19, "body",
+                     "CMU Panoptic Studio COCO19 body keypoints (Joo et al., Panoptic Studio; "
+                     "http://domedb.perception.cs.cmu.edu), as in the Total Capture paper"),
+    "body25": Layout(BODY25, "body", f"OpenPose BODY_25 (pose output format), {OPENPOSE}"),
+    "body25b": Layout(BODY25B, "body",
+                      "OpenPose BODY_25B (experimental models, "
+                      "https://github.com/CMU-Perceptual-Computing-Lab/openpose_train/tree/"
+                      "master/experimental_models): COCO-17 order then neck, head top, feet"),
+    "mediapipe33": Layout(MEDIAPIPE33, "body",
+                          "MediaPipe Pose (BlazePose) 33 landmarks, "
+                          "https://developers.google.com/mediapipe/solutions/vision/"
+                          "pose_landmarker"),
+    "hand21_left": Layout([(n, d) for n, d in _hand("l")], "hands",
+                          f"OpenPose / MediaPipe hand, 21 points (left hand), {OPENPOSE}"),
+    "hand21_right": Layout([(n, d) for n, d in _hand("r")], "hands",
+                           f"OpenPose / MediaPipe hand, 21 points (right hand), {OPENPOSE}"),
+    "face70": Layout(_face70(), "face",
+                     "OpenPose face, 70 points: the 68 iBUG 300-W landmarks "
+                     "(https://ibug.doc.ic.ac.uk/resources/300-W/) then the right and left "
+                     f"pupils, {OPENPOSE}"),
 }

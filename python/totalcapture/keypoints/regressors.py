@@ -21,6 +21,8 @@ from ..schemas import schema_dir
 
 SCHEMA = "keypoint_convention"
 JOINT_REGRESSORS = "joint_regressors"
+GROUPS = "groups"
+_DEFS = {JOINT_REGRESSORS: "joint_regressors", GROUPS: "keypoint_groups"}   # the tables that are no convention
 
 
 def conventions_dir() -> Path:
@@ -45,8 +47,8 @@ def _validate(instance, defname: str, where: str) -> None:
 
 
 def list_conventions() -> list:
-    """Names of the committed conventions (the table files other than the joint regressors)."""
-    return sorted(p.stem for p in conventions_dir().glob("*.json") if p.stem != JOINT_REGRESSORS)
+    """Names of the committed conventions (the table files other than the joint regressors and groups)."""
+    return sorted(p.stem for p in conventions_dir().glob("*.json") if p.stem not in _DEFS)
 
 
 @lru_cache(maxsize=None)
@@ -54,12 +56,15 @@ def _load(name: str) -> dict:
     path = conventions_dir() / f"{name}.json"
     with open(path, encoding="utf-8") as f:
         data = json.load(f)
-    _validate(data, "convention" if name != JOINT_REGRESSORS else "joint_regressors", str(path))
-    if name != JOINT_REGRESSORS:
+    _validate(data, _DEFS.get(name, "convention"), str(path))
+    if name not in _DEFS:
         if data["name"] != name or data["num_keypoints"] != len(data["keypoints"]):
             raise ValueError(f"{path}: name or num_keypoints does not match the file")
         if [k["index"] for k in data["keypoints"]] != list(range(len(data["keypoints"]))):
             raise ValueError(f"{path}: keypoints/index: must be 0..{len(data['keypoints']) - 1}")
+        torso = [k["index"] for k in data["keypoints"] if k.get("torso")]
+        if torso and data["group"] != "body":
+            raise ValueError(f"{path}: keypoints/{torso[0]}/torso: only body conventions have torso points")
     return data
 
 
@@ -73,6 +78,11 @@ def load_convention(name: str) -> dict:
 
 def load_joint_regressors() -> dict:
     return _load(JOINT_REGRESSORS)
+
+
+def load_keypoint_groups() -> dict:
+    """groups.json: group name (body, hands, face) -> what is known of it (`extent_m`)."""
+    return _load(GROUPS)["groups"]
 
 
 def _row(defn: dict, joints: dict) -> tuple:

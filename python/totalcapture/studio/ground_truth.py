@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 
 from ..assets.phenotype import macro_delta, sample_phenotype
 from ..assets.targets import load_local_modifiers
-from ..fitting.model_keypoints import keypoint_regressors, regress
+from ..model.keypoint_regressors import keypoint_regressors, regress
 from ..model.builder.asset_context import AssetContext
 from ..model.builder.mesh_ops import fold_weights, quads_to_triangles
 from ..model.builder.options import BuildOptions

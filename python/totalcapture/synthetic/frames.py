@@ -11,8 +11,9 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from ..fitting.model_keypoints import group_of, keypoint_regressors, regress
+from ..keypoints.groups import group_of
 from ..model.frank_model import FrankModel
+from ..model.keypoint_regressors import keypoint_regressors, regress
 from .pose_sampler import SamplerOptions, sample_params
 
 DEFAULT_SIGMA_M = {"body": 0.01, "hands": 0.005, "face": 0.002}

@@ -27,6 +27,7 @@ from typing import Optional, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ..keypoints.groups import group_of
 from .batch import Detection, PersonRef, PreparedSequence
 from .options import TriangulationOptions
 from .views import ViewGeometry
@@ -151,7 +152,6 @@ def associate_frame(geom: ViewGeometry, views: list[list[Detection]], body: Sequ
 def body_conventions(prep: PreparedSequence) -> list[str]:
     """Conventions used for association and the camera check: the body ones with a table (not
     hands, face or conventions unknown to data_schema/conventions); all if there are none."""
-    from ..fitting.model_keypoints import group_of
     body = [c for c in sorted(prep.sizes) if c in prep.known and group_of(c) == "body"]
     return body or sorted(prep.sizes)
 

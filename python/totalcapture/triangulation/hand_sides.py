@@ -29,6 +29,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..keypoints.groups import group_of
 from ..keypoints.regressors import list_conventions, load_convention
 from .batch import PointBatch
 from .views import ViewGeometry
@@ -50,7 +51,6 @@ def _index(conv: str, name: str) -> Optional[int]:
 @lru_cache(maxsize=None)
 def hand_conventions() -> Optional[tuple[str, str]]:
     """(left, right) hand conventions: the 'hands' group tables whose points are all one side."""
-    from ..fitting.model_keypoints import group_of
     sides = {}
     for c in list_conventions():
         if group_of(c) == "hands":

@@ -5,6 +5,8 @@ from collections import deque
 
 import numpy as np
 
+from ...keypoints.groups import group_extent_m, group_of, torso_indices
+from ...keypoints.regressors import build_keypoint_regressor, list_conventions, load_convention
 from ..frank_layout import ATTACHMENTS, parameter_blocks
 from ..joint_limits import body_limits, face_limits, hand_limits
 from ..frank_model import PART_ORDER, FrankModel, chain_to_root
@@ -76,7 +78,6 @@ def attachment_skin(body: PartModel, cover: np.ndarray, body_joint: str,
 
 def keypoint_regressors_for(model: FrankModel) -> dict[str, tuple]:
     """Every convention's regressor (data_schema/conventions) re-indexed onto unified vertices."""
-    from ...keypoints.regressors import build_keypoint_regressor, list_conventions
     from ..unified_ids import regressor_on_unified
     return {name: regressor_on_unified(model, *build_keypoint_regressor(name)) for name in list_conventions()}
 
@@ -84,17 +85,23 @@ def keypoint_regressors_for(model: FrankModel) -> dict[str, tuple]:
 def keypoint_joints(convention: str) -> list[str]:
     """Per keypoint the rig joint it stands for, "tip:<finger>" for fingertips, else "" (the
     closed-form start of the fitter turns bones towards these)."""
-    from ...keypoints.regressors import load_convention
     out = []
     for k in load_convention(convention)["keypoints"]:
         d = k["definition"]
         if "joint" in d:
             out.append(d["joint"])
-        elif k["name"].endswith("_tip") and convention.startswith("hand21"):
+        elif k["name"].endswith("_tip") and group_of(convention) == "hands":
             out.append("tip:" + k["name"][: -len("_tip")])
         else:
             out.append("")
     return out
+
+
+def keypoint_info(convention: str) -> dict:
+    """What the model file stores of a convention besides its regressor (its table's facts)."""
+    group = group_of(convention)
+    return {"group": group, "torso": torso_indices(convention), "extent_m": list(group_extent_m(group)),
+            "joints": keypoint_joints(convention)}
 
 
 def pose_block_limits(parts: dict[str, PartModel], gamma: dict[str, np.ndarray]) -> dict[str, tuple]:
@@ -177,10 +184,7 @@ def stitch(parts: dict[str, PartModel], seam_rings: int = DEFAULT_SEAM_RINGS) ->
                        metadata={"blend": {"seam_rings": seam_rings, "source_offsets": offsets}})
     model.limits = pose_block_limits(parts, gamma)
     model.keypoint_regressors = keypoint_regressors_for(model)
-    from ...fitting.model_keypoints import EXTENT_M, group_of, torso_indices
-    model.keypoint_info = {c: {"group": group_of(c), "torso": torso_indices(c) if group_of(c) == "body" else [],
-                               "extent_m": list(EXTENT_M[group_of(c)]), "joints": keypoint_joints(c)}
-                           for c in model.keypoint_regressors}
+    model.keypoint_info = {c: keypoint_info(c) for c in model.keypoint_regressors}
     report["num_vertices"] = model.num_vertices
     report["num_params"] = model.num_params
     return model, report

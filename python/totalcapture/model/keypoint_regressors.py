@@ -1,19 +1,9 @@
-"""Keypoint conventions on the stitched model: groups, torso points and the regressors it stores."""
+"""The keypoint regressors a stitched model stores, and applying one to its vertices."""
 from __future__ import annotations
 
 import numpy as np
 
-from ..keypoints.regressors import load_convention
-from ..model.frank_model import FrankModel
-
-GROUPS = {"hand21_left": "hands", "hand21_right": "hands", "face70": "face"}   # others: body
-TORSO_WORDS = ("shoulder", "hip", "neck", "pelvis", "centre", "center")
-# Plausible extent (m) of each group's keypoints: far outside means wrong units.
-EXTENT_M = {"body": (0.25, 3.0), "hands": (0.03, 0.4), "face": (0.03, 0.4)}
-
-
-def group_of(convention: str) -> str:
-    return GROUPS.get(convention, "body")
+from .frank_model import FrankModel
 
 
 def keypoint_regressors(model: FrankModel) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -25,12 +15,8 @@ def keypoint_regressors(model: FrankModel) -> dict[str, tuple[np.ndarray, np.nda
     return model.keypoint_regressors
 
 
-def torso_indices(convention: str) -> list[int]:
-    table = load_convention(convention)
-    return [k["index"] for k in table["keypoints"] if any(w in k["name"] for w in TORSO_WORDS)]
-
-
 def regress(regressor, vertices: np.ndarray) -> np.ndarray:
+    """(K, 3) keypoints of (N_U, 3) unified vertices by a CSR regressor of `keypoint_regressors`."""
     indptr, ids, w = regressor
     if len(ids) and indptr[0] == 0 and indptr[-1] == len(ids) and np.all(np.diff(indptr) > 0):
         # CSR rows are runs: sum each run (5x add.at's speed)
