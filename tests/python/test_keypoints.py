@@ -183,3 +183,19 @@ def test_refitting_joint_regressors_reproduces_committed(real_models):
     nothing."""
     from totalcapture.keypoints.generate import main
     assert main(["--fit", "--check"]) == 0
+
+
+def test_groups_and_torso_points_come_from_the_tables():
+    from totalcapture.keypoints import group_extent_m, group_of, torso_indices
+    assert {c: group_of(c) for c in COUNTS} == {"coco19": "body", "body25": "body", "body25b": "body",
+                                                "mediapipe33": "body", "hand21_left": "hands",
+                                                "hand21_right": "hands", "face70": "face"}
+    names = lambda c: [load_convention(c)["keypoints"][i]["name"] for i in torso_indices(c)]  # noqa: E731
+    assert names("body25") == ["neck", "right_shoulder", "left_shoulder", "mid_hip", "right_hip", "left_hip"]
+    assert names("coco19") == ["neck", "body_centre", "left_shoulder", "left_hip", "right_shoulder", "right_hip"]
+    assert names("body25b") == ["left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck"]
+    assert names("mediapipe33") == ["left_shoulder", "right_shoulder", "left_hip", "right_hip"]
+    assert not any(torso_indices(c) for c in ("hand21_left", "hand21_right", "face70"))
+    assert group_extent_m("body") == (0.25, 3.0) and group_extent_m("face") == (0.03, 0.4)
+    with pytest.raises(ValueError, match="group: expected one of body, hands, face, got 'feet'"):
+        group_extent_m("feet")
