@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import sys
 
 import numpy as np
@@ -232,6 +234,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Library errors name arguments in backticks (`frames`) and open with the path they are about; the
+# command line names its flags instead.
+ARGUMENT_FLAGS = {"calibration": "--calibration", "detections": "--detections", "keypoints3d": "--keypoints3d",
+                  "layout": "--layout", "frames": "--frames", "videos": "--videos", "out_dir": "--out",
+                  "exclude_cameras": "--exclude-camera", "resume=False": "--restart", "force=True": "--force"}
+PATH_FLAGS = ("--calibration", "--detections", "--keypoints3d", "--videos", "--frame", "--cloud", "--model",
+              "--mesh", "--out", "--assets")
+
+
+def flag_names(message: str, args: argparse.Namespace) -> str:
+    """A library error in the command line's words: `argument` -> its flag, and a message about a
+    path given by a flag opens with that flag."""
+    message = re.sub(r"`([^`]+)`", lambda m: ARGUMENT_FLAGS.get(m.group(1), m.group(0)), message)
+    given = [(flag, str(Path(value))) for flag in PATH_FLAGS
+             if (value := getattr(args, flag[2:].replace("-", "_"), None)) not in (None, "")]
+    opening = [(len(path), flag) for flag, path in given
+               if message.startswith((f"{path}:", f"{path}/", f"{path}{os.sep}", f"{path} "))]
+    longest = [flag for n, flag in opening if n == max(opening)[0]] if opening else []
+    return f"{longest[0]} {message}" if len(longest) == 1 else message   # one path, two flags: say neither
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -243,7 +266,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         return args.func(args)
     except (ValueError, OSError, RuntimeError) as e:
-        print(f"totalcapture: error: {e}", file=sys.stderr)
+        print(f"totalcapture: error: {flag_names(str(e), args)}", file=sys.stderr)
         return 1
     except ImportError as e:
         hint = (" (the C++ module is missing: install the package, see README: bash scripts/setup.sh demo)"

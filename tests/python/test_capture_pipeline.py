@@ -117,6 +117,18 @@ def test_identity_is_refined_over_the_first_frames_then_held(frank, synthetic_ca
     assert cli_main(args + ["--out", str(tmp_path / "c"), "--identity-frames", "-1"]) == 1
 
 
+def test_cli_says_flags_where_the_library_says_arguments_and_paths():
+    from argparse import Namespace
+    from totalcapture.cli import flag_names
+    args = Namespace(detections="pose/", out=Path("fit_out"), keypoints3d=None, calibration="fit_out")
+    assert flag_names("`frames` '9:': no frame in range", args) == "--frames '9:': no frame in range"
+    assert flag_names("`videos` needs `calibration` (x)", args) == "--videos needs --calibration (x)"
+    assert flag_names("pose/cam01_json/a.json: bad", args) == "--detections pose/cam01_json/a.json: bad"
+    assert flag_names("poses: no such file or folder", args) == "poses: no such file or folder"
+    assert flag_names("fit_out: exists and is not a folder", args) == "fit_out: exists and is not a folder"  # two flags
+    assert flag_names("`unknown` stays", args) == "`unknown` stays"
+
+
 def test_bad_capture_input_is_named(frank, synthetic_capture, tmp_path, capsys):
     root, _, _ = synthetic_capture
     model = ["--model", str(frank.metadata["path"]), "--quiet"]

@@ -247,3 +247,27 @@ def test_holistic_csv_without_the_columns_is_refused(tmp_path):
     path.write_text("sync_index,point_id,x,y,z\n0,0,1,2,3\n")
     with pytest.raises(ValueError, match=r"xyz_HOLISTIC\.csv: header: no column x_coord, y_coord, z_coord"):
         read_holistic_xyz_csv(path)
+
+
+# --- the detections family (io/detections.py) ------------------------------------------------------
+
+def test_detections_family_finds_the_format_from_the_path(tmp_path):
+    from totalcapture.io.detections import FORMATS, detect_detections_format, read_detections
+    pose = real("pose2sim_balancing", "pose")
+    csv = _holistic_folder() / "xy_HOLISTIC.csv"
+    assert FORMATS == ("openpose", "holistic_csv")
+    assert detect_detections_format(pose) == "openpose" and detect_detections_format(csv) == "holistic_csv"
+    seq = read_detections(pose, cameras=POSE2SIM_CAMERAS, layout="BODY_25B")
+    direct = read_openpose_sequence(pose, layout="BODY_25B", cameras=POSE2SIM_CAMERAS)
+    assert seq.cameras == direct.cameras and seq.frame_ids() == direct.frame_ids()
+    np.testing.assert_array_equal(seq.frames[7]["cam_02"][0].keypoints["body25b"],
+                                  direct.frames[7]["cam_02"][0].keypoints["body25b"])
+    assert read_detections(csv, cameras=CALISCOPE_CAMERAS, face_mesh=False).cameras == CALISCOPE_CAMERAS
+    (tmp_path / "notes.txt").write_text("x")
+    with pytest.raises(ValueError, match=r"notes\.txt: expected a folder of OpenPose JSON folders .* or a "
+                                         r"MediaPipe Holistic xy_\*\.csv"):
+        read_detections(tmp_path / "notes.txt")
+    with pytest.raises(ValueError, match=r"nowhere: no such file or folder"):
+        read_detections(tmp_path / "nowhere")
+    with pytest.raises(ValueError, match=r"format: expected one of openpose, holistic_csv, got 'yolo'"):
+        read_detections(pose, format="yolo")

@@ -224,3 +224,38 @@ def test_malformed_trc_names_file_and_field(tmp_path, line, text, message):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(ValueError, match=rf"t\.trc: {message}"):
         read_trc(path)
+
+
+# --- the 3D keypoints family (io/keypoints3d.py) ---------------------------------------------------
+
+def test_keypoints3d_family_finds_the_format_and_picks_frames(tmp_path):
+    from totalcapture.io.frame_file import write_frame
+    from totalcapture.io.keypoints3d import FORMATS, detect_keypoints3d_format, read_keypoints3d
+    assert FORMATS == ("trc", "holistic_csv", "panoptic", "frames")
+    trc = real("pose2sim_balancing", POSE2SIM_TRC)
+    assert detect_keypoints3d_format(trc) == "trc"
+    people = read_keypoints3d(trc, frames=lambda have: have[10:13])
+    assert sorted(people) == [10, 11, 12]
+    np.testing.assert_array_equal(people[11][0]["body25b"], pose2sim_trc_keypoints(read_trc(trc))[11][0]["body25b"])
+    assert sorted(read_keypoints3d(trc, first_frame=5))[:2] == [5, 6]          # options reach the reader
+    # Panoptic: only the frames picked are read (frame 401's file is broken and not asked for)
+    seq = tmp_path / "seq"
+    _write_sequence(seq, 400)
+    body_path(seq, 401).write_text("not JSON")
+    assert detect_keypoints3d_format(seq) == "panoptic"
+    people = read_keypoints3d(seq, frames=lambda have: [f for f in have if f == 400])
+    assert list(people) == [400] and sorted(people[400]) == [0, 3]
+    with pytest.raises(ValueError, match=r"body3DScene_00000401\.json"):
+        read_keypoints3d(seq)
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    write_frame(frames / "000003_p1.json", {"body25b": np.ones((25, 4))})
+    assert detect_keypoints3d_format(frames) == "frames"
+    assert list(read_keypoints3d(frames)) == [3] and list(read_keypoints3d(frames)[3]) == [1]
+    (tmp_path / "a.txt").write_text("x")
+    with pytest.raises(ValueError, match=r"a\.txt: expected a \.trc file, a caliscope xyz_\*\.csv, a CMU "
+                                         r"Panoptic sequence folder or a folder of frame files"):
+        read_keypoints3d(tmp_path / "a.txt")
+    with pytest.raises(ValueError, match=r"empty: no frame files \(\*\.json\) in this folder"):
+        (tmp_path / "empty").mkdir()
+        read_keypoints3d(tmp_path / "empty")

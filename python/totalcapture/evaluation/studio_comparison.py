@@ -76,7 +76,7 @@ def _cloud_for_icp(capture, which: str):
     if which == "person":       # an oracle segmentation: what ICP gets if the floor and boxes were removed
         from ..studio import is_person
         return capture.merged.subset(is_person(capture.merged.labels))
-    raise ValueError(f"--icp-cloud: expected merged or person, got {which!r}")
+    raise ValueError(f"icp_cloud: expected merged or person, got {which!r}")
 
 
 def run_bench(config: BenchConfig, model=None, ctx=None,

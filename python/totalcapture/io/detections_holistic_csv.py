@@ -14,13 +14,16 @@ We have no face-mesh convention: the face-mesh entry is kept so that callers can
 points caliscope tracks; `face_mesh=False` drops it. The CSV has no confidences: present points
 get 1.0, absent ones are NaN rows. Pixels are caliscope's (whole pixels, already un-rotated to
 the sensor's orientation, which is the one the calibration describes).
+
+Registered as the "holistic_csv" format of io/detections.py (`read_holistic_detections`) and of
+io/keypoints3d.py (`read_holistic_keypoints3d`), both claimed by `is_holistic_csv`.
 """
 from __future__ import annotations
 
 import csv
 import os
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -151,6 +154,11 @@ def _assemble(block: np.ndarray, row: np.ndarray, values: np.ndarray, face_mesh:
     return out
 
 
+def is_holistic_csv(path: Path) -> bool:
+    """A .csv file (the families' test: the readers check the columns)."""
+    return path.is_file() and path.suffix.lower() == ".csv"
+
+
 def read_holistic_xy_csv(path: str | os.PathLike, cameras: Optional[Sequence[str]] = None,
                          face_mesh: bool = True) -> DetectionSequence:
     """caliscope's xy_<TRACKER>.csv (Holistic point ids): one person per camera per frame.
@@ -204,3 +212,18 @@ def read_holistic_xyz_csv(path: str | os.PathLike, face_mesh: bool = True) -> di
         if kp:
             out[int(keys[idx[0], 0])] = kp
     return out
+
+
+def read_holistic_detections(path: str | os.PathLike, cameras: Optional[Sequence[str]] = None,
+                             layout: Optional[str] = None, face_mesh: bool = True) -> DetectionSequence:
+    """The detections family's reader: `read_holistic_xy_csv`. `layout` names an OpenPose body
+    layout; Holistic's points are numbered by caliscope (the module doc), so it does not apply."""
+    return read_holistic_xy_csv(path, cameras=cameras, face_mesh=face_mesh)
+
+
+def read_holistic_keypoints3d(path: str | os.PathLike,
+                              frames: Optional[Callable[[list[int]], list[int]]] = None
+                              ) -> dict[int, dict[int, dict[str, np.ndarray]]]:
+    """The 3D keypoints family's reader: one person (0) per sync_index, without the face mesh
+    (no convention of ours). Reads every frame (`frames` is for readers that read frame by frame)."""
+    return {f: {0: kp} for f, kp in read_holistic_xyz_csv(path, face_mesh=False).items()}

@@ -2,6 +2,8 @@
 
     seq = read_openpose_sequence("pose/", layout="BODY_25B", cameras=[c.name for c in cameras])
 
+Registered as the "openpose" format of io/detections.py (`is_openpose_folder`, this reader).
+
 The body layout is the caller's to name when the array length cannot tell it: 25 points are
 BODY_25 or BODY_25B, which differ in order. 18 points are OpenPose's COCO model, mapped by name
 onto our coco19 through data_schema/mappings/openpose_coco18.json (body_centre stays missing).
@@ -55,8 +57,8 @@ def infer_layout(num_points: int, where: str) -> str:
         return matches[0]
     if len(matches) > 1:
         raise ValueError(f"{where}: {num_points} body points fit {' and '.join(matches)}, which differ in "
-                         f"order: say which (layout={matches[0]!r} or {matches[1]!r}; "
-                         "on the command line --layout body25 or --layout body25b; Pose2Sim's demo data is BODY_25B)")
+                         f"order: say which with `layout` (layout={matches[0]!r} or {matches[1]!r}; "
+                         "Pose2Sim's demo data is BODY_25B)")
     sizes = ", ".join(f"{name} {_body_points(name)}" for name in BODY_LAYOUTS)
     raise ValueError(f"{where}: {num_points} body points is no supported layout ({sizes})")
 
@@ -155,6 +157,11 @@ def match_camera_folders(folders: Sequence[str], cameras: Sequence[str]) -> dict
                              "pass folder_to_camera={folder: camera}")
         taken[c] = f
     return out
+
+
+def is_openpose_folder(path: Path) -> bool:
+    """Claims every folder (the detections family's test; the reader says what is wrong with one)."""
+    return path.is_dir()
 
 
 def read_openpose_sequence(root: str | os.PathLike, layout: Optional[str] = None,

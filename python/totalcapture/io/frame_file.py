@@ -1,11 +1,16 @@
-"""Frame files (data_schema/frame.schema.json) and fit result files (fit_result.schema.json)."""
+"""Frame files (data_schema/frame.schema.json) and fit result files (fit_result.schema.json).
+
+A folder of frame files is the "frames" format of io/keypoints3d.py (`is_frame_folder`,
+`read_frame_folder`).
+"""
 from __future__ import annotations
 
 import json
 import math
 import os
+import re
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
@@ -32,6 +37,47 @@ def read_frame(path: str | os.PathLike) -> dict[str, np.ndarray]:
         a[:, :3] *= scale
         out[conv] = a
     return out
+
+
+def is_frame_folder(path: Path) -> bool:
+    """Claims every folder (the 3D keypoints family tries it last; the reader names what is wrong)."""
+    return path.is_dir()
+
+
+def read_frame_folder(path: str | os.PathLike, frames: Optional[Callable[[list[int]], list[int]]] = None
+                      ) -> dict[int, dict[int, dict[str, np.ndarray]]]:
+    """frame -> person -> keypoints of every *.json frame file in a folder (ids by `frame_file_ids`).
+    Reads every file (`frames` is for readers that read frame by frame)."""
+    path = Path(path)
+    files = sorted(path.glob("*.json"))
+    if not files:
+        raise ValueError(f"{path}: no frame files (*.json) in this folder")
+    people: dict[int, dict[int, dict[str, np.ndarray]]] = {}
+    for f in files:
+        frame, person = frame_file_ids(f)
+        if person in people.setdefault(frame, {}):
+            raise ValueError(f"{path}: two files for frame {frame}, person {person} (the second is {f.name})")
+        people[frame][person] = read_frame(f)
+    return people
+
+
+def frame_file_ids(path: Path) -> tuple[int, int]:
+    """(frame, person) of a frame file: from a name like 000042_p1.json (what `totalcapture fit`
+    writes into triangulated/), else the file's `frame` field and person 0, else the last
+    number in the name."""
+    m = re.search(r"(\d+)_p(\d+)$", path.stem)
+    if m:
+        return int(m.group(1)), int(m.group(2))
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if isinstance(data, dict) and isinstance(data.get("frame"), int):
+            return int(data["frame"]), 0
+    except (OSError, ValueError):
+        pass                                  # read_frame names the problem when it reads the file
+    runs = re.findall(r"\d+", path.stem)
+    if not runs:
+        raise ValueError(f"{path}: no frame number (a 'frame' field or digits in the name)")
+    return int(runs[-1]), 0
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

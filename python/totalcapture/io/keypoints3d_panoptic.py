@@ -2,6 +2,9 @@
 
     people = read_panoptic_frame("171204_pose1", 400)   # body + hands + face merged by subject id
 
+Registered as the "panoptic" format of io/keypoints3d.py (`is_panoptic_sequence`,
+`read_panoptic_sequence`).
+
 Files of a sequence folder (panoptic-toolbox README and python demos):
     hdPose3d_stage1_coco19/body3DScene_<frame:08d>.json   bodies[].joints19: 19 x (x, y, z, confidence)
     hdHand3d/handRecon3D_hd<frame:08d>.json                people[].left_hand / right_hand
@@ -17,6 +20,8 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Callable, Optional
+
 import numpy as np
 
 from ..schemas import validate
@@ -141,3 +146,16 @@ def panoptic_frames(sequence: str | os.PathLike) -> list[int]:
     prefix = "body3DScene_"
     return sorted(int(p.stem[len(prefix):]) for p in folder.glob(f"{prefix}*.json")
                   if p.stem[len(prefix):].isdigit())
+
+
+def is_panoptic_sequence(path: Path) -> bool:
+    """A folder with a hdPose3d_stage1_coco19/ folder (the 3D keypoints family's test)."""
+    return path.is_dir() and (path / BODY_DIR).is_dir()
+
+
+def read_panoptic_sequence(sequence: str | os.PathLike,
+                           frames: Optional[Callable[[list[int]], list[int]]] = None) -> dict[int, People3D]:
+    """frame -> people of every HD frame with a body file, or only of those `frames` picks from
+    them (a sequence has thousands; each is read on its own)."""
+    have = panoptic_frames(sequence)
+    return {f: read_panoptic_frame(sequence, f) for f in (frames(have) if frames is not None else have)}

@@ -4,6 +4,8 @@
     frames = pose2sim_trc_keypoints(trc)               # {frame: {0: {"body25b": (25, 4)}}}, our axes
     write_trc("out.trc", trc)
 
+Registered as the "trc" format of io/keypoints3d.py (`is_trc_file`, `read_pose2sim_trc`).
+
 Layout (OpenSim "Marker (.trc) Files"): line 1 `PathFileType 4 (X/Y/Z) <file>`; line 2 header
 keys (DataRate CameraRate NumFrames NumMarkers Units OrigDataRate OrigDataStartFrame
 OrigNumFrames); line 3 their values; line 4 `Frame#`, `Time`, then each marker name followed by
@@ -16,7 +18,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -181,3 +183,15 @@ def pose2sim_trc_keypoints(trc: TrcData, first_frame: int = 0,
     `first_frame` (the first image of the triangulated range, e.g. 0 for '..._0-100.trc', which
     Pose2Sim writes as Frame# 1), so they line up with the detection files' frame numbers."""
     return trc_keypoints(trc, mapping, axes=POSE2SIM_TRC_TO_WORLD, first_frame=first_frame)
+
+
+def is_trc_file(path: Path) -> bool:
+    """A .trc file (the 3D keypoints family's test)."""
+    return path.is_file() and path.suffix.lower() == ".trc"
+
+
+def read_pose2sim_trc(path: str | os.PathLike, frames: Optional[Callable[[list[int]], list[int]]] = None,
+                      first_frame: int = 0) -> dict[int, dict[int, dict[str, np.ndarray]]]:
+    """The 3D keypoints family's reader: `pose2sim_trc_keypoints` of the file. Reads every frame
+    (`frames` is for readers that read frame by frame)."""
+    return pose2sim_trc_keypoints(read_trc(path), first_frame=first_frame)

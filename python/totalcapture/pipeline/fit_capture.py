@@ -91,7 +91,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     opts = options or CaptureFitOptions()
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out}: exists and is not a folder")
+        raise ValueError(f"{out}: exists and is not a folder")
     run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
            "model": str(model.metadata.get("path", "")), "source": people.source,
            "frames": len(people), "fit_options": asdict(opts.fit), "identity_frames": opts.identity_frames,
@@ -230,8 +230,8 @@ def _check_or_clear_previous_run(out: Path, fingerprint: str, resume: bool) -> N
         except (OSError, ValueError):
             old = None
         if old != fingerprint:
-            raise ValueError(f"--out {out}: holds results of a run with other inputs, model or options "
-                             f"(run.json); pass --restart to replace them, or choose another --out")
+            raise ValueError(f"{out}: holds results of a run with other inputs, model or options "
+                             f"(run.json); pass `resume=False` to replace them, or choose another folder")
         return
     for sub in ("frames", "fits", "meshes", "triangulated", "overlays"):
         folder = out / sub

@@ -12,7 +12,8 @@ import numpy as np
 
 from ..cameras import DetectionSequence
 from ..model.frank_model import FrankModel
-from .capture_input import people_from_detections, people_from_keypoints3d, read_detections, triangulation_summary
+from ..io.detections import read_detections
+from .capture_input import people_from_detections, people_from_keypoints3d, triangulation_summary
 from .fit_capture import CaptureFitOptions, fit_capture, frame_name, params_from_fit, read_fit, write_json
 from .people_frames import PeopleFrames
 
@@ -24,14 +25,14 @@ def match_videos(folder: str | os.PathLike, cameras: Sequence[str]) -> dict[str,
     from ..io.detections_openpose import match_camera_folders
     folder = Path(folder)
     if not folder.is_dir():
-        raise ValueError(f"--videos {folder}: not a folder")
+        raise ValueError(f"{folder}: not a folder")
     files = {p.stem: p for p in sorted(folder.iterdir()) if p.suffix.lower() in VIDEO_SUFFIXES}
     if not files:
-        raise ValueError(f"--videos {folder}: no video files ({', '.join(VIDEO_SUFFIXES)})")
+        raise ValueError(f"{folder}: no video files ({', '.join(VIDEO_SUFFIXES)})")
     try:
         mapping = match_camera_folders(list(files), list(cameras))
     except ValueError:
-        raise ValueError(f"--videos {folder}: the videos ({', '.join(sorted(files))}) do not each match one "
+        raise ValueError(f"{folder}: the videos ({', '.join(sorted(files))}) do not each match one "
                          f"calibration camera ({', '.join(cameras)}); name them after the cameras "
                          f"(cam01.mp4 matches cam_01)") from None
     return {cam: files[stem] for stem, cam in mapping.items()}
@@ -46,7 +47,7 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
     """The whole job; returns the summary (out_dir/summary.json)."""
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out}: exists and is not a folder")
+        raise ValueError(f"{out}: exists and is not a folder")
     opts = options or CaptureFitOptions()
     t0 = time.perf_counter()
     inputs = {"calibration": calibration, "detections": detections, "layout": layout,
@@ -61,19 +62,19 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
         names = {cam.name for cam in cameras}
         unknown = [c for c in exclude_cameras if c not in names]
         if unknown:
-            raise ValueError(f"--exclude-camera: {', '.join(unknown)} not in the calibration "
+            raise ValueError(f"`exclude_cameras`: {', '.join(unknown)} not in the calibration "
                              f"({', '.join(sorted(names))})")
     elif exclude_cameras:
-        raise ValueError("--exclude-camera needs --calibration")
+        raise ValueError("`exclude_cameras` needs `calibration`")
     video_files = None
     if videos:
         if cameras is None:
-            raise ValueError("--videos needs --calibration (overlays project the fit into the cameras)")
+            raise ValueError("`videos` needs `calibration` (overlays project the fit into the cameras)")
         video_files = match_videos(videos, [c.name for c in cameras])   # checked before any fitting
     if detections is not None:
         if cameras is None:
-            raise ValueError("--detections needs --calibration (the cameras the detections come from)")
-        det = read_detections(detections, cameras, layout)
+            raise ValueError("`detections` needs `calibration` (the cameras the detections come from)")
+        det = read_detections(detections, cameras=[c.name for c in cameras], layout=layout)
         # Cameras left out: read like the others (their files must still match), then dropped.
         dropped = set(exclude_cameras)
         if dropped:
@@ -98,7 +99,7 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
         people = people_from_keypoints3d(keypoints3d, frames)
         people.cameras = cameras
     else:
-        raise ValueError("give --detections (with --calibration) or --keypoints3d")
+        raise ValueError("give `detections` (with `calibration`) or `keypoints3d`")
     if not len(people):
         raise ValueError("the input has no frames to fit")
     summary = fit_capture(model, people, out, opts,

@@ -55,7 +55,7 @@ def _finished_build(out: Path, opts: BuildOptions, sha: str, paths: dict[str, Pa
     """True when `out` holds a finished build made with these options from these assets.
 
     A cache folder's name already encodes options, assets and builder revision; a folder the
-    user named (--out) is checked against its report, and refused if it holds another build.
+    user named (`out_dir`) is checked against its report, and refused if it holds another build.
     """
     try:
         report = json.loads((out / REPORT).read_text())
@@ -67,7 +67,7 @@ def _finished_build(out: Path, opts: BuildOptions, sha: str, paths: dict[str, Pa
         and report.get("builder_revision") == BUILDER_REVISION
     if not same and (out / REPORT).exists():
         raise ValueError(f"{out}: holds models built with other options or assets "
-                         f"({report.get('options')}); pass --force to rebuild there, or another --out")
+                         f"({report.get('options')}); pass `force=True` to rebuild there, or another `out_dir`")
     return all(p.is_file() for p in paths.values())
 
 
