@@ -59,7 +59,7 @@ def noisy_keypoints(person, conventions, rng: np.random.Generator, sigma_m: dict
                     missing: float) -> dict[str, np.ndarray]:
     """(K, 4) x, y, z, confidence per convention: the person's true keypoints plus Gaussian noise
     by group, as synthetic.frames.make_frame draws them; `missing` of them NaN."""
-    from ..fitting.model_keypoints import group_of
+    from ..keypoints.groups import group_of
     out = {}
     for name in conventions:
         clean = person.keypoints[name]
@@ -76,7 +76,7 @@ def _cloud_for_icp(capture, which: str):
     if which == "person":       # an oracle segmentation: what ICP gets if the floor and boxes were removed
         from ..studio import is_person
         return capture.merged.subset(is_person(capture.merged.labels))
-    raise ValueError(f"--icp-cloud: expected merged or person, got {which!r}")
+    raise ValueError(f"icp_cloud: expected merged or person, got {which!r}")
 
 
 def run_bench(config: BenchConfig, model=None, ctx=None,

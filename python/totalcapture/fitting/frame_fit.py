@@ -16,7 +16,7 @@ import numpy as np
 from ..model.frank_model import FrankModel
 from .._core import FitOptions
 from .cloud_input import cloud_arrays
-from .model_keypoints import keypoint_regressors, regress
+from ..model.keypoint_regressors import keypoint_regressors, regress
 
 
 class FitError(ValueError):
