@@ -21,6 +21,7 @@
 #include "model/lbs_skinned_points.h"
 #include "random_model.h"
 #include "solver/frame_solver.h"
+#include "solver/rigid_fit.h"
 
 namespace {
 

@@ -1,7 +1,7 @@
 // What a parameter-space prior tells the solver about its rows without being evaluated: which
 // components of its one parameter block each residual row depends on. The solver shows a prior
-// to Ceres as row groups over only the pieces they touch (frame_solver.cpp, split_prior_rows);
-// a prior that says this is not probed for it (which took ~0.4 ms of every fit).
+// to Ceres as row groups over only the pieces they touch (parameter_pieces.cpp, split_prior_rows);
+// a prior that says this is not probed for it (docs/solver.md).
 #pragma once
 
 #include <vector>

@@ -1,7 +1,7 @@
-// Per-frame fit of a tc::SkinnedPoints model to 3D keypoints (plus seams
-// and priors) with Ceres Levenberg-Marquardt, in stages. Nothing here
-// assumes a block layout: stages and priors name the model's blocks (or a
-// sub-range of one, e.g. the root rotation inside "pose"). See docs/solver.md.
+// Per-frame fit of a tc::SkinnedPoints model to 3D keypoints (plus any residual on model points
+// and priors) with Ceres Levenberg-Marquardt, in stages. Nothing here assumes a block layout:
+// stages and priors name the model's blocks (or a sub-range of one, e.g. the root rotation
+// inside "pose"). See docs/solver.md.
 #pragma once
 
 #include <ceres/cost_function.h>
@@ -11,29 +11,16 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "costs/keypoint_error_function.h"
-#include "costs/point_to_plane_error_function.h"
-#include "costs/seam_error_function.h"
+#include "costs/skinned_error_function.h"
 #include "model/skinned_points.h"
+#include "solver/block_range.h"
+#include "solver/fit_error.h"
 
 namespace tc {
-
-/// The fit cannot be done (e.g. too few keypoints to place the body).
-class FitError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-/// Components [begin, end) of the named block; end < 0 means the block's end.
-struct BlockRange {
-  std::string block;
-  int begin = 0;
-  int end = -1;
-};
 
 struct KeypointTerm {
   std::string name;
@@ -41,12 +28,6 @@ struct KeypointTerm {
   KeypointErrorFunction::Targets targets;  // (K, 3) metres; NaN rows = missing
   Eigen::VectorXd confidences;             // (K,) >= 0; 0 or NaN = missing
   KeypointErrorOptions options;
-};
-
-struct SeamTerm {
-  std::string name;
-  std::vector<SeamPair> pairs;
-  double weight = 1.0;
 };
 
 /// A parameter-space prior (e.g. a PosePriorErrorFunction) acting on one
@@ -57,19 +38,19 @@ struct PriorTerm {
   std::shared_ptr<ceres::CostFunction> cost;
 };
 
-/// Point-to-plane pairs (ICP correspondences of one search).
-struct PlaneTerm {
+/// Any residual on model points other than keypoints (seams, point-to-plane pairs, flow): a
+/// SkinnedErrorFunction on the solver's model. Shown to Ceres like the keypoint terms.
+struct SkinnedTerm {
   std::string name;
-  std::vector<PlanePair> pairs;
-  RobustLoss loss = RobustLoss::kNone;
-  double loss_scale = 1.0;
+  std::shared_ptr<SkinnedErrorFunction> cost;
 };
 
+/// A frame's terms. Keypoint terms are the solver's own (it groups them into residual blocks,
+/// widens their losses and reports their distances); every other residual is a SkinnedTerm.
 struct FrameTerms {
   std::vector<KeypointTerm> keypoints;
-  std::vector<SeamTerm> seams;
+  std::vector<SkinnedTerm> skinned;
   std::vector<PriorTerm> priors;
-  std::vector<PlaneTerm> planes;
 };
 
 struct SolverStage {
@@ -133,7 +114,7 @@ struct SolverOptions {
   bool warm_start = false;
   RigidInitOptions rigid_init;
   int num_threads = 1;
-  // Measured (bench_solver, P = 89): normal Cholesky is 2.5x faster than QR.
+  // Normal Cholesky rather than QR: the normal equations of these small problems are well scaled.
   ceres::LinearSolverType linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
   bool log_progress = false;
   /// Let LM accept steps that raise the cost a little if the recent ones fell enough
@@ -195,8 +176,6 @@ class FrameSolver {
   explicit FrameSolver(std::shared_ptr<const SkinnedPoints> model);
 
   const SkinnedPoints& model() const { return *model_; }
-  /// Index of the named block in model().blocks(); throws std::invalid_argument.
-  int block_index(const std::string& name) const;
 
   /// Fits one frame. Deterministic for a given input and thread count.
   /// Throws std::invalid_argument on malformed terms / options, FitError when
@@ -207,14 +186,5 @@ class FrameSolver {
  private:
   std::shared_ptr<const SkinnedPoints> model_;
 };
-
-/// Closed-form rigid alignment (weighted Kabsch) of `term`'s keypoints
-/// `keypoints` (empty = all): updates the 3 rotation components (global
-/// rotation, composed on the left) and the translation block of `params`.
-/// Returns the number of keypoints used; throws FitError below min_keypoints.
-int rigid_align(const SkinnedPoints& model, const KeypointErrorFunction& term,
-                const std::vector<int>& keypoints, const BlockRange& rotation,
-                const std::string& translation_block, int min_keypoints,
-                Eigen::VectorXd* params);
 
 }  // namespace tc

@@ -1,7 +1,7 @@
-// Fitting the stitched model Frank to one frame of 3D keypoints
-// (METHOD.md section 3): E = E_keypoints + E_seam + E_prior, minimised with
-// staged Levenberg-Marquardt. This file only assembles terms and stages for
-// Frank's parameter blocks; the solving is FrameSolver's.
+// Fitting the stitched model Frank to one frame of 3D keypoints (METHOD.md section 3):
+// E = E_keypoints + E_seam + E_prior, minimised with staged Levenberg-Marquardt. This file
+// assembles the keypoint and seam terms and the stages for Frank's parameter blocks; the priors
+// are frank_priors', the solving is FrameSolver's.
 #pragma once
 
 #include <memory>
@@ -14,6 +14,7 @@
 #include "model/frank_model.h"
 #include "solver/fit_options.h"
 #include "solver/frame_solver.h"
+#include "solver/frank_priors.h"
 
 namespace tc {
 
@@ -39,13 +40,5 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
 
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                       const Eigen::VectorXd& initial, const FrankFitOptions& options);
-
-/// Tracking's temporal smoothness (METHOD.md 5), added to every warm start: each *_pose block and
-/// the expressions are pulled to `previous` (the previous frame's parameters) with the spreads
-/// temporal_pose_sigma_rad / temporal_expression_sigma, as priors "temporal_<block>". The data
-/// decide where they can see; where they cannot (how a bend splits along the spine, which of two
-/// similar expression units moved) the fit stays where it was instead of drifting with the noise.
-void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previous, const FrankFitOptions& options,
-                         FrameTerms* terms);
 
 }  // namespace tc

@@ -4,10 +4,10 @@
 
 #include <algorithm>
 #include <chrono>
-#include <map>
-#include <unordered_map>
 #include <cmath>
+#include <map>
 #include <stdexcept>
+#include <unordered_map>
 
 #include "pointcloud/kd_tree.h"
 #include "solver/hand_sides.h"
@@ -80,6 +80,255 @@ std::vector<int> voxel_representatives(const RowMatrixX3d& points, double voxel)
   return out;
 }
 
+/// The frame's usable keypoints (rows, metres): the cloud is cropped to a box around them.
+RowMatrixX3d usable_keypoints(const std::vector<FrankKeypointSet>& sets) {
+  std::vector<double> kp;
+  for (const FrankKeypointSet& s : sets) {
+    for (int k = 0; k < s.targets.rows(); ++k) {
+      if (k < s.confidences.size() && s.confidences[k] > 0 && s.targets.row(k).allFinite()) {
+        for (int c = 0; c < 3; ++c) kp.push_back(s.targets(k, c));
+      }
+    }
+  }
+  return Eigen::Map<const RowMatrixX3d>(kp.data(), static_cast<Eigen::Index>(kp.size() / 3), 3);
+}
+
+/// The part bits (1 << part) a unified vertex blends.
+int blended_parts(const FrankModel& m, int vertex) {
+  int parts = 0;
+  for (int k = m.blend_indptr[vertex]; k < m.blend_indptr[vertex + 1]; ++k) {
+    int p = 0;
+    while (p + 1 < FrankModel::kNumParts && m.blend_sources[k] >= m.source_offset(p + 1)) ++p;
+    parts |= 1 << p;
+  }
+  return parts;
+}
+
+/// The body joint that skins a unified vertex's main body source most (-1: none).
+int strongest_body_joint(const FrankModel& m, int vertex) {
+  int body_vertex = -1;
+  double best = 0.0;
+  for (int k = m.blend_indptr[vertex]; k < m.blend_indptr[vertex + 1]; ++k) {
+    const int src = m.blend_sources[k];
+    if (src < m.source_offset(1) && m.blend_weights[k] > best) {
+      best = m.blend_weights[k];
+      body_vertex = src - m.source_offset(FrankModel::kBody);
+    }
+  }
+  if (body_vertex < 0) return -1;
+  const LbsModel& body = m.parts[FrankModel::kBody];
+  int joint = -1;
+  double w = 0.0;
+  for (int e = body.skin_indptr[body_vertex]; e < body.skin_indptr[body_vertex + 1]; ++e) {
+    if (body.skin_weights[e] > w) {
+      w = body.skin_weights[e];
+      joint = body.skin_joints[e];
+    }
+  }
+  return joint;
+}
+
+/// Per skin vertex: the blocks that move it (a bit set; it follows from the parts it blends) and
+/// the body joint that moves it most. ICP terms group their pairs by it, so that a term spans one
+/// limb's chain of joints, not the whole body, and the problem stays block sparse.
+std::vector<std::uint64_t> vertex_signatures(const FrankModel& model, int skin) {
+  std::vector<std::uint64_t> signature(skin, 0);
+  std::map<int, std::uint32_t> of_parts;
+  for (int i = 0; i < skin; ++i) {
+    const int parts = blended_parts(model, i);
+    auto it = of_parts.find(parts);
+    if (it == of_parts.end()) {
+      std::uint32_t bits = 0;
+      for (int b : model.blocks_moving({i})) bits |= 1u << b;
+      it = of_parts.emplace(parts, bits).first;
+    }
+    signature[i] = static_cast<std::uint64_t>(it->second) | (static_cast<std::uint64_t>(strongest_body_joint(model, i) + 1) << 32);
+  }
+  return signature;
+}
+
+/// ICP's problem: the keypoint fit's cold final stage (every block the keypoints free, the
+/// identities too: the surface tells girth), less what ICP holds, run for lm_iterations.
+FrankProblem icp_problem(const std::shared_ptr<const FrankModel>& model, const std::vector<FrankKeypointSet>& sets,
+                         const Eigen::VectorXd& initial, const FrankFitOptions& options) {
+  FrankFitOptions cold = options;
+  cold.warm_start = false;
+  FrankProblem problem = build_frank_problem(model, sets, cold);
+  SolverStage stage = problem.solver.stages.back();
+  const IcpOptions& icp = options.icp;
+  if (icp.body_only) {
+    stage.free = {BlockRange{"translation"}, BlockRange{"body_pose"}, BlockRange{"body_identity"}};
+    stage.all_free = false;
+  } else if (icp.hold_hands) {
+    std::vector<BlockRange> kept;
+    for (const BlockRange& r : stage.free) {
+      if (r.block != "left_hand_pose" && r.block != "right_hand_pose" && r.block != "hand_identity") kept.push_back(r);
+    }
+    stage.free = kept;
+  }
+  stage.name = "icp";
+  stage.max_iterations = icp.lm_iterations;  // keeps the cold final stage's linear solver
+  stage.cold_start_only = false;
+  problem.solver.stages = {stage};
+  problem.solver.rigid_init.enabled = false;
+  // Tracking with a cloud: the ICP stage keeps the warm start's pull to the previous frame.
+  if (options.warm_start) add_temporal_priors(*model, initial, options, &problem.terms);
+  return problem;
+}
+
+/// What the searches share: the cloud, its tree and normals, and per skin vertex its part and signature.
+struct IcpScene {
+  const FrankModel& model;
+  const IcpOptions& icp;
+  const PointCloud& cloud;
+  const KdTree& tree;
+  CloudNormals& normals;
+  bool oriented = false;
+  int skin = 0;
+  int threads = 1;
+  double cos_max = 0.0;
+  std::vector<int> part;
+  std::vector<std::uint64_t> signature;
+  std::vector<int> reverse_pool;  // cloud points that may pair towards the model (one per voxel)
+};
+
+/// The posed mesh and its skin normals at `params`.
+struct PosedMesh {
+  RowMatrixX3d vertices, normals;
+};
+
+PosedMesh pose_mesh(const IcpScene& scene, const Eigen::VectorXd& params) {
+  PosedMesh m;
+  m.vertices.resize(scene.model.num_unified(), 3);
+  std::vector<std::int32_t> all_ids(scene.model.num_unified());
+  for (int i = 0; i < scene.model.num_unified(); ++i) all_ids[i] = i;
+  scene.model.evaluate(params.data(), all_ids, m.vertices.data(), nullptr);
+  m.normals = vertex_normals(m.vertices, scene.model.faces, scene.skin);
+  return m;
+}
+
+/// Skin vertices of weighted parts that face some sensor (all, without sensors), thinned by an
+/// even stride to max_model_points. The eyeballs, teeth and tongue never face a sensor unseen.
+std::vector<std::int32_t> visible_candidates(const IcpScene& scene, const PosedMesh& mesh) {
+  std::vector<std::int32_t> candidates;
+  for (int i = 0; i < scene.skin; ++i) {
+    if (scene.icp.part_weights[scene.part[i]] == 0.0) continue;
+    bool sees = scene.cloud.sensor_centres.empty();
+    for (const Eigen::Vector3d& c : scene.cloud.sensor_centres) {
+      if (mesh.normals.row(i).dot(c.transpose() - mesh.vertices.row(i)) > 0) {
+        sees = true;
+        break;
+      }
+    }
+    if (sees) candidates.push_back(i);
+  }
+  if (static_cast<int>(candidates.size()) > scene.icp.max_model_points) {
+    std::vector<std::int32_t> kept;
+    const double stride = static_cast<double>(candidates.size()) / scene.icp.max_model_points;
+    for (int k = 0; k < scene.icp.max_model_points; ++k) kept.push_back(candidates[static_cast<std::size_t>(k * stride)]);
+    candidates.swap(kept);
+  }
+  return candidates;
+}
+
+/// One search's pairs, by vertex signature (one point-to-plane term each).
+struct SearchPairs {
+  std::map<std::uint64_t, std::vector<PlanePair>> by_signature;
+  int kept = 0, reverse = 0;
+};
+
+/// A cloud point's normal agrees with the model's, and it is not on a boundary.
+bool acceptable(IcpScene& scene, int y, const Eigen::Vector3d& model_normal) {
+  if (scene.icp.reject_boundary && scene.normals.on_boundary(y)) return false;
+  const double c = model_normal.dot(scene.normals.normal(y));
+  return (scene.oriented ? c : std::abs(c)) >= scene.cos_max;
+}
+
+double pair_weight(const IcpScene& scene, int vertex) {
+  return scene.icp.part_weights[scene.part[vertex]] / (scene.icp.sigma_m * scene.icp.sigma_m);
+}
+
+/// Model -> cloud: each candidate to its nearest cloud point within `threshold`.
+void add_forward_pairs(IcpScene& scene, const PosedMesh& mesh, const std::vector<std::int32_t>& candidates,
+                       double threshold, SearchPairs* out) {
+  RowMatrixX3d queries(candidates.size(), 3);
+  for (std::size_t k = 0; k < candidates.size(); ++k) queries.row(k) = mesh.vertices.row(candidates[k]);
+  std::vector<int> nn;
+  std::vector<double> d2;
+  scene.tree.knn(queries.data(), static_cast<int>(candidates.size()), 1, &nn, &d2, scene.threads);
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const int y = nn[k];
+    if (y < 0 || d2[k] > threshold * threshold) continue;
+    if (!acceptable(scene, y, mesh.normals.row(candidates[k]).transpose())) continue;
+    out->by_signature[scene.signature[candidates[k]]].push_back(
+        PlanePair{candidates[k], scene.cloud.points.row(y).transpose(), scene.normals.normal(y), pair_weight(scene, candidates[k])});
+    ++out->kept;
+  }
+}
+
+/// Cloud -> model: one cloud point per voxel, each to its nearest weighted skin vertex that faces
+/// the sensor which saw it. All are matched; only the pairs that pass are thinned (an even stride)
+/// to reverse_points, so points far from the person never change which person points pair.
+void add_reverse_pairs(IcpScene& scene, const PosedMesh& mesh, double threshold, SearchPairs* out) {
+  std::vector<std::int32_t> allowed;
+  for (int i = 0; i < scene.skin; ++i) {
+    if (scene.icp.part_weights[scene.part[i]] > 0.0) allowed.push_back(i);
+  }
+  RowMatrixX3d model_points(allowed.size(), 3);
+  for (std::size_t k = 0; k < allowed.size(); ++k) model_points.row(k) = mesh.vertices.row(allowed[k]);
+  const KdTree model_tree(model_points);
+  if (scene.reverse_pool.empty()) scene.reverse_pool = voxel_representatives(scene.cloud.points, scene.icp.reverse_voxel_m);
+  const int m = static_cast<int>(scene.reverse_pool.size());
+  RowMatrixX3d picks(m, 3);
+  for (int k = 0; k < m; ++k) picks.row(k) = scene.cloud.points.row(scene.reverse_pool[k]);
+  std::vector<int> vn;
+  std::vector<double> vd2;
+  model_tree.knn(picks.data(), m, 1, &vn, &vd2, scene.threads);
+  std::vector<std::pair<int, int>> passed;  // (cloud point, skin vertex)
+  for (int k = 0; k < m; ++k) {
+    if (vn[k] < 0 || vd2[k] > threshold * threshold) continue;
+    const int y = scene.reverse_pool[k];
+    const int v = allowed[vn[k]];
+    if (!acceptable(scene, y, mesh.normals.row(v).transpose())) continue;
+    if (const Eigen::Vector3d* centre = scene.cloud.centre_of(y)) {
+      if (mesh.normals.row(v).dot(*centre - mesh.vertices.row(v).transpose()) <= 0) continue;  // faces away
+    }
+    passed.emplace_back(y, v);
+  }
+  const std::size_t n = std::min(passed.size(), static_cast<std::size_t>(scene.icp.reverse_points));
+  const double stride = n == 0 ? 1.0 : static_cast<double>(passed.size()) / static_cast<double>(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const auto [y, v] = passed[static_cast<std::size_t>(static_cast<double>(k) * stride)];
+    out->by_signature[scene.signature[v]].push_back(
+        PlanePair{v, scene.cloud.points.row(y).transpose(), scene.normals.normal(y), pair_weight(scene, v)});
+    ++out->kept;
+    ++out->reverse;
+  }
+}
+
+/// One robust point-to-plane term per vertex signature.
+std::vector<std::shared_ptr<PointToPlaneErrorFunction>> plane_terms(const std::shared_ptr<const FrankModel>& model,
+                                                                    const IcpOptions& icp, SearchPairs* pairs,
+                                                                    FrameTerms* terms) {
+  std::vector<std::shared_ptr<PointToPlaneErrorFunction>> costs;
+  for (auto& kv : pairs->by_signature) {
+    auto cost = std::make_shared<PointToPlaneErrorFunction>(model, std::move(kv.second), icp.loss,
+                                                            icp.loss_scale_sigmas * icp.sigma_m);
+    terms->skinned.push_back({"icp_" + std::to_string(kv.first), cost});
+    costs.push_back(cost);
+  }
+  return costs;
+}
+
+/// The keypoint fit the searches start from; `sets` get their hands' sides settled once, for the
+/// keypoint fit and the ICP stages alike.
+FrameResult keypoint_fit(const std::shared_ptr<const FrankModel>& model, std::vector<FrankKeypointSet>* sets,
+                         const Eigen::VectorXd& initial, FrankFitOptions* options, HandSideChanges* changes) {
+  if (options->fix_hand_sides) *changes = fix_hand_sides(*model, sets);
+  options->fix_hand_sides = false;
+  return fit_frank(model, *sets, initial, *options);
+}
+
 }  // namespace
 
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
@@ -91,23 +340,11 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   IcpReport local_report;
   IcpReport& rep = report != nullptr ? *report : local_report;
   rep = IcpReport{};
-  // The hands' sides are settled once, for the keypoint fit and the ICP stages alike.
   std::vector<FrankKeypointSet> sets = given;
-  HandSideChanges changes;
-  if (given_options.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
   FrankFitOptions options = given_options;
-  options.fix_hand_sides = false;
-  FrameResult result = fit_frank(model, sets, initial, options);
-  std::vector<double> kp;
-  for (const FrankKeypointSet& s : sets) {
-    for (int k = 0; k < s.targets.rows(); ++k) {
-      if (k < s.confidences.size() && s.confidences[k] > 0 && s.targets.row(k).allFinite()) {
-        for (int c = 0; c < 3; ++c) kp.push_back(s.targets(k, c));
-      }
-    }
-  }
-  const RowMatrixX3d keypoints = Eigen::Map<const RowMatrixX3d>(kp.data(), static_cast<Eigen::Index>(kp.size() / 3), 3);
-  const PreparedCloud prepared = prepare_cloud(input_cloud, keypoints, icp.preparation());
+  HandSideChanges changes;
+  FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes);
+  const PreparedCloud prepared = prepare_cloud(input_cloud, usable_keypoints(sets), icp.preparation());
   rep.warnings = prepared.warnings;
   rep.points_in = prepared.points_in;
   rep.points_used = prepared.cloud.size();
@@ -121,198 +358,36 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   const KdTree tree(cloud.points);
   rep.kd_tree_seconds = since(t_tree);
   CloudNormals cloud_normals(cloud, tree, icp.normals());
-  const bool oriented = cloud.has_normals() || !cloud.sensor_centres.empty();
-
-  // Skin vertices only: the eyeballs, teeth and tongue after them never face a sensor unseen.
-  const int skin = model->parts[FrankModel::kBody].num_vertices();
-  std::vector<std::int32_t> skin_ids(skin);
-  for (int i = 0; i < skin; ++i) skin_ids[i] = i;
-  const std::vector<int> part = dominant_part(*model);
-  // ICP terms group their pairs by which blocks move the vertex (a bit set; it follows from
-  // the parts a vertex blends, so blocks_moving runs once per part set) and by the body joint
-  // that moves it most: a term then spans one limb's chain of joints, not the whole body, and
-  // its share of the normal equations shrinks with the square of that.
-  std::vector<std::uint64_t> signature(skin, 0);
-  const LbsModel& body_part = model->parts[FrankModel::kBody];
-  {
-    std::map<int, std::uint32_t> of_parts;
-    for (int i = 0; i < skin; ++i) {
-      int parts = 0;
-      for (int k = model->blend_indptr[i]; k < model->blend_indptr[i + 1]; ++k) {
-        int p = 0;
-        while (p + 1 < FrankModel::kNumParts && model->blend_sources[k] >= model->source_offset(p + 1)) ++p;
-        parts |= 1 << p;
-      }
-      auto it = of_parts.find(parts);
-      if (it == of_parts.end()) {
-        std::uint32_t bits = 0;
-        for (int b : model->blocks_moving({i})) bits |= 1u << b;
-        it = of_parts.emplace(parts, bits).first;
-      }
-      // The body source with the largest blend weight, and its strongest skinning joint.
-      int body_vertex = -1;
-      double best = 0.0;
-      for (int k = model->blend_indptr[i]; k < model->blend_indptr[i + 1]; ++k) {
-        const int src = model->blend_sources[k];
-        if (src < model->source_offset(1) && model->blend_weights[k] > best) {
-          best = model->blend_weights[k];
-          body_vertex = src - model->source_offset(FrankModel::kBody);
-        }
-      }
-      int joint = -1;
-      if (body_vertex >= 0) {
-        double w = 0.0;
-        for (int e = body_part.skin_indptr[body_vertex]; e < body_part.skin_indptr[body_vertex + 1]; ++e) {
-          if (body_part.skin_weights[e] > w) {
-            w = body_part.skin_weights[e];
-            joint = body_part.skin_joints[e];
-          }
-        }
-      }
-      signature[i] = static_cast<std::uint64_t>(it->second) | (static_cast<std::uint64_t>(joint + 1) << 32);
-    }
-  }
-  const double cos_max = std::cos(icp.max_normal_angle_deg * M_PI / 180.0);
-
-  // The final stage of a cold fit: every block the keypoints free, the identities too (the
-  // surface is what tells girth, unlike a tracking warm start), from the keypoint fit's result.
-  FrankFitOptions cold = options;
-  cold.warm_start = false;
-  FrankProblem problem = build_frank_problem(model, sets, cold);
-  SolverStage stage = problem.solver.stages.back();
-  if (icp.body_only) {
-    stage.free = {BlockRange{"translation"}, BlockRange{"body_pose"}, BlockRange{"body_identity"}};
-    stage.all_free = false;
-  } else if (icp.hold_hands) {
-    std::vector<BlockRange> kept;
-    for (const BlockRange& r : stage.free) {
-      if (r.block != "left_hand_pose" && r.block != "right_hand_pose" && r.block != "hand_identity") kept.push_back(r);
-    }
-    stage.free = kept;
-  }
-  stage.name = "icp";
-  // Inherits the cold final stage's DENSE_SCHUR: LM solves 8 % faster than sparse here too
-  // (bench_icp, 3 frames, alternating runs).
-  stage.max_iterations = icp.lm_iterations;
-  stage.cold_start_only = false;
-  problem.solver.stages = {stage};
-  problem.solver.rigid_init.enabled = false;
-  // Tracking with a cloud: the ICP stage keeps the warm start's pull to the previous frame.
-  if (options.warm_start) add_temporal_priors(*model, initial, options, &problem.terms);
+  const int skin = model->parts[FrankModel::kBody].num_vertices();  // skin vertices only
+  IcpScene scene{*model, icp, cloud, tree, cloud_normals, cloud.has_normals() || !cloud.sensor_centres.empty(),
+                 skin, options.num_threads, std::cos(icp.max_normal_angle_deg * M_PI / 180.0),
+                 dominant_part(*model), vertex_signatures(*model, skin), {}};
+  const FrankProblem problem = icp_problem(model, sets, initial, options);
   FrameSolver solver(model);
-
   Eigen::VectorXd params = result.params;
   std::vector<StageReport> stages = result.stages;
-  std::vector<int> reverse_pool;  // cloud points that may pair towards the model
-  RowMatrixX3d posed(model->num_unified(), 3);
   for (int s = 0; s < icp.searches; ++s) {
     const double t = icp.searches == 1 ? 1.0 : static_cast<double>(s) / (icp.searches - 1);
-    const double threshold = icp.start_distance_m * std::pow(icp.end_distance_m / icp.start_distance_m, t);
     IcpSearchReport sr;
-    sr.threshold_m = threshold;
+    sr.threshold_m = icp.start_distance_m * std::pow(icp.end_distance_m / icp.start_distance_m, t);
     const Clock::time_point t_q = Clock::now();
-    std::vector<std::int32_t> all_ids(model->num_unified());
-    for (int i = 0; i < model->num_unified(); ++i) all_ids[i] = i;
-    model->evaluate(params.data(), all_ids, posed.data(), nullptr);
-    const RowMatrixX3d normals = vertex_normals(posed, model->faces, skin);
-    std::vector<std::int32_t> candidates;
-    for (int i = 0; i < skin; ++i) {
-      if (icp.part_weights[part[i]] == 0.0) continue;
-      bool sees = cloud.sensor_centres.empty();
-      for (const Eigen::Vector3d& c : cloud.sensor_centres) {
-        if (normals.row(i).dot(c.transpose() - posed.row(i)) > 0) {
-          sees = true;
-          break;
-        }
-      }
-      if (sees) candidates.push_back(i);
-    }
-    if (static_cast<int>(candidates.size()) > icp.max_model_points) {
-      std::vector<std::int32_t> kept;
-      const double stride = static_cast<double>(candidates.size()) / icp.max_model_points;
-      for (int k = 0; k < icp.max_model_points; ++k) kept.push_back(candidates[static_cast<std::size_t>(k * stride)]);
-      candidates.swap(kept);
-    }
+    const PosedMesh mesh = pose_mesh(scene, params);
+    const std::vector<std::int32_t> candidates = visible_candidates(scene, mesh);
     sr.candidates = static_cast<int>(candidates.size());
-    RowMatrixX3d queries(candidates.size(), 3);
-    for (std::size_t k = 0; k < candidates.size(); ++k) queries.row(k) = posed.row(candidates[k]);
-    std::vector<int> nn;
-    std::vector<double> d2;
-    tree.knn(queries.data(), static_cast<int>(candidates.size()), 1, &nn, &d2, options.num_threads);
-    // One term per set of blocks that move its vertices, so that the problem stays block
-    // sparse (torso points do not couple the face identity with the fingers).
-    std::map<std::uint64_t, PlaneTerm> terms;
-    int kept = 0;
-    for (std::size_t k = 0; k < candidates.size(); ++k) {
-      const int y = nn[k];
-      if (y < 0 || d2[k] > threshold * threshold) continue;
-      if (icp.reject_boundary && cloud_normals.on_boundary(y)) continue;
-      const Eigen::Vector3d ny = cloud_normals.normal(y);
-      const double c = normals.row(candidates[k]).dot(ny.transpose());
-      if ((oriented ? c : std::abs(c)) < cos_max) continue;
-      const double w = icp.part_weights[part[candidates[k]]] / (icp.sigma_m * icp.sigma_m);
-      PlaneTerm& term = terms[signature[candidates[k]]];
-      term.pairs.push_back(PlanePair{candidates[k], cloud.points.row(y).transpose(), ny, w});
-      ++kept;
-    }
-    // Cloud -> model: one cloud point per voxel, each to its nearest allowed skin vertex that
-    // faces the sensor which saw it. All of them are matched; only the pairs that pass are thinned
-    // (an even stride) to at most reverse_points, so points far from the person (floor, clutter)
-    // never change which person points pair.
-    if (icp.reverse_points > 0) {
-      std::vector<std::int32_t> allowed;
-      for (int i = 0; i < skin; ++i) {
-        if (icp.part_weights[part[i]] > 0.0) allowed.push_back(i);
-      }
-      RowMatrixX3d model_points(allowed.size(), 3);
-      for (std::size_t k = 0; k < allowed.size(); ++k) model_points.row(k) = posed.row(allowed[k]);
-      const KdTree model_tree(model_points);
-      if (reverse_pool.empty()) reverse_pool = voxel_representatives(cloud.points, icp.reverse_voxel_m);
-      const int m = static_cast<int>(reverse_pool.size());
-      RowMatrixX3d picks(m, 3);
-      for (int k = 0; k < m; ++k) picks.row(k) = cloud.points.row(reverse_pool[k]);
-      std::vector<int> vn;
-      std::vector<double> vd2;
-      model_tree.knn(picks.data(), m, 1, &vn, &vd2, options.num_threads);
-      std::vector<std::pair<int, int>> passed;  // (cloud point, skin vertex)
-      for (int k = 0; k < m; ++k) {
-        if (vn[k] < 0 || vd2[k] > threshold * threshold) continue;
-        const int y = reverse_pool[k];
-        const int v = allowed[vn[k]];
-        if (icp.reject_boundary && cloud_normals.on_boundary(y)) continue;
-        const Eigen::Vector3d ny = cloud_normals.normal(y);
-        const double c = normals.row(v).dot(ny.transpose());
-        if ((oriented ? c : std::abs(c)) < cos_max) continue;
-        if (const Eigen::Vector3d* centre = cloud.centre_of(y)) {
-          if (normals.row(v).dot(*centre - posed.row(v).transpose()) <= 0) continue;  // faces away
-        }
-        passed.emplace_back(y, v);
-      }
-      const std::size_t n = std::min(passed.size(), static_cast<std::size_t>(icp.reverse_points));
-      const double stride = n == 0 ? 1.0 : static_cast<double>(passed.size()) / static_cast<double>(n);
-      for (std::size_t k = 0; k < n; ++k) {
-        const auto [y, v] = passed[static_cast<std::size_t>(static_cast<double>(k) * stride)];
-        const double w = icp.part_weights[part[v]] / (icp.sigma_m * icp.sigma_m);
-        terms[signature[v]].pairs.push_back(PlanePair{v, cloud.points.row(y).transpose(), cloud_normals.normal(y), w});
-        ++kept;
-        ++sr.reverse_pairs;
-      }
-    }
-    problem.terms.planes.clear();
-    for (auto& kv : terms) {
-      kv.second.name = "icp_" + std::to_string(kv.first);
-      kv.second.loss = icp.loss;
-      kv.second.loss_scale = icp.loss_scale_sigmas * icp.sigma_m;
-      problem.terms.planes.push_back(std::move(kv.second));
-    }
+    SearchPairs pairs;
+    add_forward_pairs(scene, mesh, candidates, sr.threshold_m, &pairs);
+    if (icp.reverse_points > 0) add_reverse_pairs(scene, mesh, sr.threshold_m, &pairs);
+    sr.reverse_pairs = pairs.reverse;
+    FrameTerms terms = problem.terms;
+    const auto costs = plane_terms(model, icp, &pairs, &terms);
     rep.query_seconds += since(t_q);
-    sr.pairs = kept;
-    if (kept == 0) {
+    sr.pairs = pairs.kept;
+    if (pairs.kept == 0) {
       rep.searches.push_back(sr);
       continue;
     }
     const Clock::time_point t_s = Clock::now();
-    FrameResult r = solver.solve(problem.terms, params, problem.solver);
+    FrameResult r = solver.solve(terms, params, problem.solver);
     rep.solve_seconds += since(t_s);
     const double moved = (r.params - params).cwiseAbs().maxCoeff();
     params = r.params;
@@ -322,11 +397,10 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
       sr.iterations += st.iterations;
     }
     double sum = 0.0;
-    for (const PlaneTerm& term : problem.terms.planes) {
-      const PointToPlaneErrorFunction check_cost(model, term.pairs);
-      for (double d : check_cost.distances(params.data())) sum += d;
+    for (const auto& cost : costs) {
+      for (double d : cost->distances(params.data())) sum += d;
     }
-    sr.mean_distance_m = sum / kept;
+    sr.mean_distance_m = sum / pairs.kept;
     rep.searches.push_back(sr);
     rep.applied = true;
     rep.normals_computed = cloud_normals.computed();

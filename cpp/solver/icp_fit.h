@@ -12,6 +12,7 @@
 
 #include "pointcloud/cloud_preparation.h"
 #include "pointcloud/normal_estimation.h"
+#include "costs/point_to_plane_error_function.h"
 #include "pointcloud/point_cloud.h"
 #include "solver/frank_fit.h"
 #include "solver/icp_options.h"
