@@ -20,6 +20,7 @@
 #include "costs/linear_prior_error_function.h"
 #include "costs/row_support.h"
 #include "costs/keypoint_error_function.h"
+#include "costs/flow_error_function.h"
 #include "costs/point_to_plane_error_function.h"
 #include "costs/pose_prior_error_function.h"
 #include "costs/seam_error_function.h"
@@ -332,6 +333,68 @@ TC_TEST(point_to_plane_jacobian_values_and_robust_loss) {
                   std::invalid_argument, "unit");
   TC_CHECK_THROWS(tc::PointToPlaneErrorFunction(points, {{150, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 1.0}}),
                   std::invalid_argument, "points");
+}
+
+/// A camera 3 m in front of the origin looking back at it (+Z world towards the camera's -y).
+tc::PinholeCamera test_camera(double yaw) {
+  tc::PinholeCamera c;
+  const Eigen::Matrix3d look = (Eigen::Matrix3d() << 1, 0, 0, 0, 0, -1, 0, 1, 0).finished();  // world z up -> image y down
+  c.rotation = look * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  c.translation = Eigen::Vector3d(0.1, -0.2, 3.0);
+  c.fx = 900;
+  c.fy = 880;
+  c.cx = 320;
+  c.cy = 240;
+  c.skew = 2.0;
+  return c;
+}
+
+TC_TEST(flow_residual_is_the_pixel_offset_with_exact_jacobian) {
+  const auto points = make_points(small_model());
+  std::mt19937 rng(9);
+  const Eigen::VectorXd x = tc_test::random_parameters(points->model(), 0.4, rng).to_vector();
+  const int ids[3] = {7, 61, 140};
+  std::vector<double> pos(9);
+  points->evaluate(x.data(), {7, 61, 140}, pos.data(), nullptr);
+  const std::vector<tc::PinholeCamera> cameras = {test_camera(0.0), test_camera(1.1)};
+  const Eigen::Vector2d offsets[3] = {Eigen::Vector2d(3, -4), Eigen::Vector2d(-0.5, 0.25), Eigen::Vector2d(60, 80)};
+  std::vector<tc::FlowPair> pairs;
+  for (int i = 0; i < 3; ++i) {
+    Eigen::Vector2d u;
+    TC_REQUIRE(tc::project(cameras[i % 2], Eigen::Vector3d(pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]), &u));
+    // By hand: x = R p + t, u = (fx x/z + s y/z + cx, fy y/z + cy).
+    const Eigen::Vector3d xc = cameras[i % 2].rotation * Eigen::Vector3d(pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]) +
+                               cameras[i % 2].translation;
+    TC_CHECK_NEAR(u[0], 900 * xc[0] / xc[2] + 2.0 * xc[1] / xc[2] + 320, 1e-9);
+    TC_CHECK_NEAR(u[1], 880 * xc[1] / xc[2] + 240, 1e-9);
+    pairs.push_back({ids[i], i % 2, u - offsets[i], 4.0});
+  }
+  const tc::FlowErrorFunction plain(points, cameras, pairs);
+  const std::vector<double> r = residuals_at(plain, split(*points, x));
+  for (int i = 0; i < 3; ++i) {
+    TC_CHECK_NEAR(r[2 * i], 2.0 * offsets[i][0], 1e-9);
+    TC_CHECK_NEAR(r[2 * i + 1], 2.0 * offsets[i][1], 1e-9);
+  }
+  const std::vector<double> d = plain.distances(x.data());
+  for (int i = 0; i < 3; ++i) TC_CHECK_NEAR(d[i], offsets[i].norm(), 1e-9);
+  TC_CHECK_LE(jacobian_error(plain, split(*points, x), 1e-6), 1e-6);
+  // Cauchy at 5 px: the 100 px outlier is cut down, the Jacobian still exact.
+  const tc::FlowErrorFunction robust(points, cameras, pairs, tc::RobustLoss::kCauchy, 5.0);
+  const std::vector<double> rr = residuals_at(robust, split(*points, x));
+  TC_CHECK_LE(std::hypot(rr[4], rr[5]), 0.2 * std::hypot(r[4], r[5]));
+  TC_CHECK_LE(jacobian_error(robust, split(*points, x), 1e-6), 1e-6);
+  // Behind the camera: no residual, no derivative.
+  std::vector<tc::PinholeCamera> behind = cameras;
+  behind[0].translation[2] = -10.0;
+  const tc::FlowErrorFunction back(points, behind, {pairs[0]});
+  const std::vector<double> rb = residuals_at(back, split(*points, x));
+  TC_CHECK_NEAR(rb[0], 0.0, 0.0);
+  TC_CHECK_NEAR(rb[1], 0.0, 0.0);
+  TC_CHECK_THROWS(tc::FlowErrorFunction(points, cameras, {{7, 2, Eigen::Vector2d::Zero(), 1.0}}), std::invalid_argument, "camera");
+  TC_CHECK_THROWS(tc::FlowErrorFunction(points, cameras, {{150, 0, Eigen::Vector2d::Zero(), 1.0}}), std::invalid_argument, "points");
+  std::vector<tc::PinholeCamera> bad = cameras;
+  bad[1].rotation(0, 0) = 2.0;
+  TC_CHECK_THROWS(tc::FlowErrorFunction(points, bad, pairs), std::invalid_argument, "orthonormal");
 }
 
 TC_TEST(priors_values_and_jacobians) {
