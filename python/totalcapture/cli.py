@@ -182,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("paths", nargs="+", type=Path, metavar="PATH")
     i.set_defaults(func=_info)
 
+    from .pipeline.fit_capture import CaptureFitOptions
+    capture_defaults = CaptureFitOptions()
     fit = sub.add_parser("fit", help="fit the stitched model to 3D keypoints, or to a multi-camera capture",
                          formatter_class=argparse.RawDescriptionHelpFormatter,
                          description="Fit the stitched model (body, hands, face).\n\n"
@@ -211,15 +213,16 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--videos", metavar="DIR", help="videos of the cameras (named like them): draw overlays")
     fit.add_argument("--overlays", type=int, default=4, metavar="N", help="overlay N evenly spaced frames per camera (default 4)")
     fit.add_argument("--exclude-camera", action="append", default=[], metavar="NAME", help="leave a camera out (repeatable)")
-    fit.add_argument("--identity-frames", type=int, default=10, metavar="N",
-                     help="a capture: refine each person's shape over their first N fitted frames, then hold it (default 10)")
+    fit.add_argument("--identity-frames", type=int, default=capture_defaults.identity_frames, metavar="N",
+                     help="a capture: refine each person's shape over their first N fitted frames, then hold it (default %(default)s)")
     fit.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
     fit.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
     fit.add_argument("--quiet", action="store_true", help="no progress lines")
     fit.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
     fit.add_argument("--out", type=Path, metavar="PATH", help="--frame: result file (default F.fit.json); a capture: output folder (required)")
     fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="--frame: also write the fitted mesh (.obj, .ply or .glb)")
-    fit.add_argument("--threads", type=int, default=1, help="solver threads (default 1; results depend on it)")
+    fit.add_argument("--threads", type=int, default=capture_defaults.fit.num_threads,
+                     help="solver threads (default %(default)s; results depend on it)")
     fit.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
     fit.set_defaults(func=_fit)
 

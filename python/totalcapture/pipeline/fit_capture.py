@@ -29,6 +29,7 @@ from ..io.mesh_file import write_mesh
 from ..model.frank_model import FrankModel
 from ..schemas import validate
 from .people_frames import PeopleFrames
+from .person_tracks import PersonTracks
 from .reprojection import reprojection_errors, summarize_errors
 
 RUN_VERSION = [1, 0]
@@ -101,8 +102,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     (out / "frames").mkdir(parents=True, exist_ok=True)
     write_json(out / "run.json", run, "capture_run")
     cameras = people.cameras or []
-    previous: dict[int, tuple[int, np.ndarray]] = {}       # person -> (frame, params)
-    fitted: dict[int, int] = {}                             # person -> frames fitted so far
+    tracks = PersonTracks(identity_frames=opts.identity_frames, warm_start=opts.warm_start)
     frame_ids = people.frame_ids()
     t_start = time.perf_counter()
     t_last = 0.0
@@ -120,30 +120,17 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                     data = read_fit(fit_path) if p["status"] == "fitted" else None
                     params = params_from_fit(model, data) if data is not None else None
                     if params is None:              # failed there: the next frame starts cold, as it did
-                        previous.pop(p["person"], None)
+                        tracks.failed(p["person"])
                         continue
-                    previous[p["person"]] = (frame, params)
-                    # A cold start re-learns the identity from one frame: count from there.
-                    warm_there = bool(data.get("capture", {}).get("warm_start"))
-                    fitted[p["person"]] = fitted.get(p["person"], 0) + 1 if warm_there else 1
+                    tracks.fitted(p["person"], frame, params, bool(data.get("capture", {}).get("warm_start")))
                 skipped += 1
                 continue
         record = {"format": "totalcapture-capture-frame", "format_version": RUN_VERSION,
                   "frame": frame, "people": []}
         for pf in people.frames[frame]:
             entry: dict = {"person": pf.person, "triangulation": pf.triangulation}
-            prev = previous.get(pf.person)
-            warm = opts.warm_start and prev is not None and frame - prev[0] <= 2
-            fopts = opts.fit.replace(warm_start=warm)
-            if not warm:
-                fitted[pf.person] = 0                # a cold start learns the identity afresh
-            if warm and fitted.get(pf.person, 0) < opts.identity_frames:
-                fopts = fopts.replace(warm_start_hold_identity=False)   # still learning who this is
-            if warm and frame - prev[0] > 1:
-                # The temporal pull's spreads are per frame: a skipped frame allows twice the motion.
-                gap = frame - prev[0]
-                fopts = fopts.replace(temporal_pose_sigma_rad=fopts.temporal_pose_sigma_rad * gap,
-                                temporal_expression_sigma=fopts.temporal_expression_sigma * gap)
+            fopts, initial = tracks.start(pf.person, frame, opts.fit)
+            warm = initial is not None
             t0 = time.perf_counter()
             if pf.triangulation:
                 # The 3D points themselves, as a frame file (`totalcapture fit --frame` takes it).
@@ -154,11 +141,11 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
             if ignored:
                 entry["ignored_conventions"] = ignored
             try:
-                result = fit_frame(model, keypoints, fopts, initial=prev[1] if warm else None)
+                result = fit_frame(model, keypoints, fopts, initial=initial)
             except FitError as e:
                 entry.update(status="failed", reason=str(e), seconds=time.perf_counter() - t0)
                 record["people"].append(entry)
-                previous.pop(pf.person, None)
+                tracks.failed(pf.person)
                 continue
             fit_name = f"{name}_p{pf.person}"
             data = fit_result_dict(result, model, str(model.metadata.get("path", "")), frame=frame)
@@ -178,8 +165,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
             if result.input_changes:
                 entry["input_changes"] = list(result.input_changes)
             record["people"].append(entry)
-            previous[pf.person] = (frame, result.params)
-            fitted[pf.person] = fitted.get(pf.person, 0) + 1
+            tracks.fitted(pf.person, frame, result.params, warm)
         write_json(summary_path, record, "capture_frame")
         done_count += 1
         if on_frame is not None:
