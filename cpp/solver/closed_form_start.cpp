@@ -2,9 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Geometry>
 
@@ -16,6 +17,11 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
+
+constexpr const char* kFingers[] = {"thumb", "index", "middle", "ring", "pinky"};
+constexpr const char* kLimbs[][2] = {{"upperarm_l", "lowerarm_l"}, {"lowerarm_l", "hand_l"}, {"upperarm_r", "lowerarm_r"},
+                                     {"lowerarm_r", "hand_r"},     {"thigh_l", "calf_l"},     {"calf_l", "foot_l"},
+                                     {"thigh_r", "calf_r"},         {"calf_r", "foot_r"}};
 
 Mat3 aim(const Vec3& a, const Vec3& b) {
   const Vec3 an = a.normalized(), bn = b.normalized();
@@ -42,15 +48,12 @@ double twist_about(const Mat3& r, const Vec3& axis) {
 
 Mat3 turn(const Vec3& axis, double angle) { return Eigen::AngleAxisd(angle, axis).toRotationMatrix(); }
 
-// Two-bone inverse kinematics for an arm. Aimed by the shortest arc, the upper arm keeps its rest
-// twist and the forearm then has to bend sideways to reach the wrist, which no elbow does (the
-// limits allow +-10 degrees), so the fit started in the wrong basin: twisted 90 degrees at the
-// forearm, or with the hand turned past its wrist limits (B-frames 1 and 11: 40 and 51 ms).
-// Here the upper arm also turns about its own bone until the wrist lies on the elbow's hinge
-// circle, and the forearm bends about the hinge alone. `hinge` is the elbow's flexion axis,
-// `bend_lo`..`bend_hi` its range (radians, about `hinge`); d the upper arm's and f0 the
-// forearm's rest direction; t the wrist's direction from the elbow in the aimed upper arm's
-// frame. Returns the upper arm's extra twist and the elbow's bend.
+// Two-bone inverse kinematics for an arm: the upper arm turns about its own bone until the wrist
+// lies on the elbow's hinge circle, and the forearm bends about the hinge alone (aimed by the
+// shortest arc, the forearm would bend sideways, which no elbow does: docs/solver.md).
+// `hinge` is the elbow's flexion axis, `bend_lo`..`bend_hi` its range (radians, about `hinge`);
+// d the upper arm's and f0 the forearm's rest direction; t the wrist's direction from the elbow
+// in the aimed upper arm's frame. Returns the upper arm's extra twist and the elbow's bend.
 std::pair<double, double> arm_ik(const Vec3& d, const Vec3& f0, const Vec3& hinge, const Vec3& t, double bend_lo,
                                  double bend_hi) {
   // Twisting the upper arm by phi turns t by -phi about d; the wrist is on the hinge circle when
@@ -94,167 +97,244 @@ void kabsch(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, Mat3* r,
   *t = fit.translation();
 }
 
-}  // namespace
-
-bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
-                       Eigen::VectorXd* params) {
-  // Rest and observed positions of every named joint / fingertip the frame sees.
+// The frame's named joints and fingertips: rest positions (the model at zero) and observed ones
+// (averaged over the sets that see them). A name is in both maps or in neither.
+struct Joints {
   std::map<std::string, Vec3> rest, obs;
+  bool seen(const std::string& name) const { return obs.count(name) > 0; }
+};
+
+// Adds the named keypoints `s` sees: their rest positions, and their targets to `obs` (summed).
+void add_seen_keypoints(const FrankModel& model, const FrankKeypointSet& s, const Eigen::VectorXd& zero, Joints* joints,
+                        std::map<std::string, int>* count) {
+  const FrankModel::KeypointConvention* conv = model.convention(s.name);
+  if (conv == nullptr || conv->joints.empty()) return;
+  std::map<std::string, Vec3>& rest = joints->rest;
+  std::map<std::string, Vec3>& obs = joints->obs;
+  const std::vector<std::int32_t> support = s.regressor.support();
+  std::vector<double> pos(3 * support.size());
+  model.evaluate(zero.data(), support, pos.data(), nullptr);
+  std::map<std::int32_t, int> at;
+  for (std::size_t i = 0; i < support.size(); ++i) at[support[i]] = static_cast<int>(i);
+  const std::string side = s.name == "hand21_right" ? "r" : "l";
+  for (int k = 0; k < s.regressor.num_keypoints(); ++k) {
+    std::string name = conv->joints[k];
+    if (name.empty() || !(s.confidences[k] > 0) || !s.targets.row(k).allFinite()) continue;
+    if (name.rfind("tip:", 0) == 0) name = name.substr(4) + "_tip_" + side;
+    Vec3 r = Vec3::Zero();
+    for (int e = s.regressor.row_begin[k]; e < s.regressor.row_begin[k + 1]; ++e) {
+      r += s.regressor.weights[e] * Vec3(pos.data() + 3 * at[s.regressor.point_ids[e]]);
+    }
+    rest[name] = r;
+    obs[name] = (obs.count(name) ? obs[name] : Vec3::Zero()) + s.targets.row(k).transpose();
+    ++(*count)[name];
+  }
+}
+
+// Rest and observed positions of every named joint / fingertip the frame sees.
+Joints gather_joints(const FrankModel& model, const std::vector<FrankKeypointSet>& sets) {
+  Joints joints;
   std::map<std::string, int> count;
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.num_params());
-  for (const FrankKeypointSet& s : sets) {
-    const FrankModel::KeypointConvention* conv = model.convention(s.name);
-    if (conv == nullptr || conv->joints.empty()) continue;
-    const std::vector<std::int32_t> support = s.regressor.support();
-    std::vector<double> pos(3 * support.size());
-    model.evaluate(zero.data(), support, pos.data(), nullptr);
-    std::map<std::int32_t, int> at;
-    for (std::size_t i = 0; i < support.size(); ++i) at[support[i]] = static_cast<int>(i);
-    const std::string side = s.name == "hand21_right" ? "r" : "l";
-    for (int k = 0; k < s.regressor.num_keypoints(); ++k) {
-      std::string name = conv->joints[k];
-      if (name.empty() || !(s.confidences[k] > 0) || !s.targets.row(k).allFinite()) continue;
-      if (name.rfind("tip:", 0) == 0) name = name.substr(4) + "_tip_" + side;
-      Vec3 r = Vec3::Zero();
-      for (int e = s.regressor.row_begin[k]; e < s.regressor.row_begin[k + 1]; ++e) {
-        r += s.regressor.weights[e] * Vec3(pos.data() + 3 * at[s.regressor.point_ids[e]]);
-      }
-      rest[name] = r;
-      obs[name] = (obs.count(name) ? obs[name] : Vec3::Zero()) + s.targets.row(k).transpose();
-      ++count[name];
-    }
-  }
-  for (auto& kv : obs) kv.second /= count[kv.first];
-  std::vector<Vec3> src, dst;
-  for (const char* j : {"upperarm_l", "upperarm_r", "thigh_l", "thigh_r"}) {
-    if (obs.count(j)) {
-      src.push_back(rest[j]);
-      dst.push_back(obs[j]);
-    }
-  }
-  if (src.size() < 3) return false;
+  for (const FrankKeypointSet& s : sets) add_seen_keypoints(model, s, zero, &joints, &count);
+  for (auto& kv : joints.obs) kv.second /= count[kv.first];
+  return joints;
+}
 
-  const LbsModel& body = model.parts[FrankModel::kBody];
-  const std::vector<std::string>& names = model.joint_names[FrankModel::kBody];
-  auto index = [&](const std::string& n) {
+// The body's joint rotations as they are decided, parent before child: local (pose, angle-axis)
+// and world; a joint not yet `known` is at rest under its parent.
+struct BodyPose {
+  const LbsModel& body;
+  const std::vector<std::string>& names;
+  int nj;
+  std::vector<Vec3> pose;
+  std::vector<Mat3> world;
+  std::vector<bool> known;
+
+  explicit BodyPose(const FrankModel& model)
+      : body(model.parts[FrankModel::kBody]),
+        names(model.joint_names[FrankModel::kBody]),
+        nj(body.num_joints()),
+        pose(nj, Vec3::Zero()),
+        world(nj),
+        known(nj, false) {}
+
+  int index(const std::string& n) const {
     return static_cast<int>(std::find(names.begin(), names.end(), n) - names.begin());
-  };
-  const int nj = body.num_joints();
-  std::vector<Vec3> pose(nj, Vec3::Zero());
-  std::vector<Mat3> world(nj);
-  std::vector<bool> known(nj, false);
-  Mat3 r0;
-  Vec3 t;
-  kabsch(src, dst, &r0, &t);
-  pose[0] = log_rotation(r0);
-  world[0] = r0;
-  known[0] = true;
-  const Vec3 root = body.joints.row(0).transpose();
-  const Vec3 translation = t + r0 * root - root;
-  std::function<Mat3(int)> world_of = [&](int j) -> Mat3 {
+  }
+  Mat3 world_of(int j) {
     if (!known[j]) {
       world[j] = world_of(body.parents[j]) * rotation_from_angle_axis(pose[j]);
       known[j] = true;
     }
     return world[j];
-  };
-  static const char* limbs[][2] = {{"upperarm_l", "lowerarm_l"}, {"lowerarm_l", "hand_l"}, {"upperarm_r", "lowerarm_r"},
-                                   {"lowerarm_r", "hand_r"},     {"thigh_l", "calf_l"},     {"calf_l", "foot_l"},
-                                   {"thigh_r", "calf_r"},         {"calf_r", "foot_r"}};
-  // Elbow hinges from the body's joint limits: the forearm's third axis is minus its flexion axis,
-  // and its range there, negated, the bend (docs/DESIGN.md, model/joint_limits.py).
-  const FrankModel::BlockLimits* limits = model.limits_of("body_pose");
-  if (limits != nullptr && static_cast<int>(limits->lower.size()) != 3 * nj) limits = nullptr;
-  for (const auto& limb : limbs) {
-    if (!obs.count(limb[0]) || !obs.count(limb[1])) continue;
-    const int j = index(limb[0]);
-    if (j >= nj || known[j]) continue;
-    const Mat3 wp = world_of(body.parents[j]);
-    const Mat3 local = aim(rest[limb[1]] - rest[limb[0]], wp.transpose() * (obs[limb[1]] - obs[limb[0]]));
+  }
+  void set(int j, const Mat3& local, const Mat3& w) {
     pose[j] = log_rotation(local);
-    world[j] = wp * local;
+    world[j] = w;
     known[j] = true;
+  }
+};
+
+// The root's rotation from the torso joints (shoulders, hips) by Kabsch, and the translation that
+// goes with it; false when fewer than 3 of them are seen.
+bool place_torso(const Joints& joints, BodyPose* p, Vec3* translation) {
+  std::vector<Vec3> src, dst;
+  for (const char* j : {"upperarm_l", "upperarm_r", "thigh_l", "thigh_r"}) {
+    if (joints.seen(j)) {
+      src.push_back(joints.rest.at(j));
+      dst.push_back(joints.obs.at(j));
+    }
+  }
+  if (src.size() < 3) return false;
+  Mat3 r0;
+  Vec3 t;
+  kabsch(src, dst, &r0, &t);
+  p->set(0, r0, r0);
+  const Vec3 root = p->body.joints.row(0).transpose();
+  *translation = t + r0 * root - root;
+  return true;
+}
+
+// The body's joint limits when the model has them for every joint (else none).
+const FrankModel::BlockLimits* body_limits(const FrankModel& model, int nj) {
+  const FrankModel::BlockLimits* limits = model.limits_of("body_pose");
+  if (limits != nullptr && static_cast<int>(limits->lower.size()) != 3 * nj) return nullptr;
+  return limits;
+}
+
+// The arm whose upper arm joint j was just aimed (`local` under its parent's world `wp`): the
+// upper arm twists and the elbow bends about its hinge (arm_ik). Elbow hinges come from the body's
+// joint limits: the forearm's third axis is minus its flexion axis, and its range there, negated,
+// the bend (docs/DESIGN.md, model/joint_limits.py).
+void bend_arm(const Joints& joints, const FrankModel::BlockLimits& limits, const std::string& upper,
+              const std::string& elbow, int j, const Mat3& wp, const Mat3& local, BodyPose* p) {
+  const std::string wrist = "hand_" + upper.substr(upper.size() - 1);
+  const int l = p->index(elbow);
+  if (l >= p->nj || !joints.seen(wrist)) return;
+  const std::map<std::string, Vec3>& rest = joints.rest;
+  const std::map<std::string, Vec3>& obs = joints.obs;
+  const Vec3 d = (rest.at(elbow) - rest.at(upper)).normalized(), f0 = (rest.at(wrist) - rest.at(elbow)).normalized();
+  const Vec3 hinge = -limits.axis(static_cast<std::size_t>(l), 2).normalized();
+  const Vec3 t = p->world[j].transpose() * (obs.at(wrist) - obs.at(elbow));
+  if (t.norm() < 1e-9) return;
+  const auto [phi, bend] = arm_ik(d, f0, hinge, t.normalized(), -limits.upper[3 * l + 2], -limits.lower[3 * l + 2]);
+  const Mat3 twisted = local * turn(d, phi);
+  p->pose[j] = log_rotation(twisted);
+  p->world[j] = wp * twisted;
+  const Mat3 bent = turn(hinge, bend);
+  p->set(l, bent, p->world[j] * bent);
+}
+
+// Each limb bone, parent before child, turned so that it points from its joint's keypoint to its
+// child's (twist left at zero); the arms then by two-bone IK.
+void aim_limbs(const Joints& joints, const FrankModel::BlockLimits* limits, BodyPose* p) {
+  const std::map<std::string, Vec3>& rest = joints.rest;
+  const std::map<std::string, Vec3>& obs = joints.obs;
+  for (const auto& limb : kLimbs) {
+    if (!joints.seen(limb[0]) || !joints.seen(limb[1])) continue;
+    const int j = p->index(limb[0]);
+    if (j >= p->nj || p->known[j]) continue;
+    const Mat3 wp = p->world_of(p->body.parents[j]);
+    const Mat3 local = aim(rest.at(limb[1]) - rest.at(limb[0]), wp.transpose() * (obs.at(limb[1]) - obs.at(limb[0])));
+    p->set(j, local, wp * local);
     const std::string upper = limb[0], elbow = limb[1];
     if (limits == nullptr || upper.rfind("upperarm_", 0) != 0) continue;
-    const std::string wrist = "hand_" + upper.substr(upper.size() - 1);
-    const int l = index(elbow);
-    if (l >= nj || !obs.count(wrist)) continue;
-    const Vec3 d = (rest[elbow] - rest[upper]).normalized(), f0 = (rest[wrist] - rest[elbow]).normalized();
-    const Vec3 hinge = -limits->axis(static_cast<std::size_t>(l), 2).normalized();
-    const Vec3 t = world[j].transpose() * (obs[wrist] - obs[elbow]);
-    if (t.norm() < 1e-9) continue;
-    const auto [phi, bend] = arm_ik(d, f0, hinge, t.normalized(), -limits->upper[3 * l + 2], -limits->lower[3 * l + 2]);
-    const Mat3 twisted = local * turn(d, phi);
-    pose[j] = log_rotation(twisted);
-    world[j] = wp * twisted;
-    const Mat3 bent = turn(hinge, bend);
-    pose[l] = log_rotation(bent);
-    world[l] = world[j] * bent;
-    known[l] = true;
+    bend_arm(joints, *limits, upper, elbow, j, wp, local, p);
   }
-  Eigen::VectorXd x = *params;
-  static const char* fingers[] = {"thumb", "index", "middle", "ring", "pinky"};
-  for (const std::string side : {"l", "r"}) {
-    const std::string wrist = "hand_" + side;
-    std::vector<Vec3> hs{}, hd{};
-    if (!obs.count(wrist)) continue;
-    hs.push_back(rest[wrist]);
-    hd.push_back(obs[wrist]);
-    for (int f = 1; f < 5; ++f) {
-      const std::string m = std::string(fingers[f]) + "_01_" + side;
-      if (obs.count(m)) {
-        hs.push_back(rest[m]);
-        hd.push_back(obs[m]);
-      }
-    }
-    if (hs.size() < 4) continue;
-    Mat3 rh;
-    Vec3 unused;
-    kabsch(hs, hd, &rh, &unused);
-    const int hj = index(wrist);
-    if (hj >= nj) continue;
-    Mat3 wp = world_of(body.parents[hj]);
-    Mat3 wrist_local = wp.transpose() * rh;
-    // Pronation is the forearm's: the hand's turn about the forearm goes to the forearm (within its
-    // twist range), which keeps the bone where it is, and the wrist keeps flexion and deviation
-    // (its own twist range is +-20 degrees).
-    const int fj = body.parents[hj];
-    if (limits != nullptr && fj > 0 && fj < nj && known[fj] && obs.count("lowerarm_" + side)) {
-      // About the forearm frame's own twist axis (along the bone; the right arm's points back up
-      // it), so that its range clamps the right sign.
-      const Vec3 a0 = limits->axis(static_cast<std::size_t>(fj), 0).normalized();
-      const double tau = std::clamp(twist_about(wrist_local, a0), limits->lower[3 * fj], limits->upper[3 * fj]);
-      const Mat3 forearm = rotation_from_angle_axis(pose[fj]) * turn(a0, tau);
-      pose[fj] = log_rotation(forearm);
-      world[fj] = world_of(body.parents[fj]) * forearm;
-      wp = world[fj];
-      wrist_local = wp.transpose() * rh;
-    }
-    pose[hj] = log_rotation(wrist_local);
-    world[hj] = rh;
-    known[hj] = true;
-    const int part = side == "l" ? 2 : 3;
-    const std::vector<std::string>& hnames = model.joint_names[part];
-    const ParameterBlock& block = model.block(side == "l" ? "left_hand_pose" : "right_hand_pose");
-    for (const char* f : fingers) {
-      Mat3 w = rh;
-      std::vector<std::string> chain;
-      for (int k = 1; k <= 3; ++k) chain.push_back(std::string(f) + "_0" + std::to_string(k) + "_" + side);
-      chain.push_back(std::string(f) + "_tip_" + side);
-      for (int k = 0; k < 3; ++k) {
-        if (!obs.count(chain[k]) || !obs.count(chain[k + 1])) break;
-        const Mat3 local = aim(rest[chain[k + 1]] - rest[chain[k]], w.transpose() * (obs[chain[k + 1]] - obs[chain[k]]));
-        const int hjoint = static_cast<int>(std::find(hnames.begin(), hnames.end(), chain[k]) - hnames.begin());
-        if (hjoint <= 0 || hjoint >= static_cast<int>(hnames.size())) break;
-        x.segment<3>(block.offset + 3 * (hjoint - 1)) = log_rotation(local);
-        w = w * local;
-      }
+}
+
+// The hand's world rotation by Kabsch on its wrist and knuckles (index to pinky); false when
+// fewer than 3 knuckles are seen.
+bool hand_rotation(const Joints& joints, const std::string& side, Mat3* rh) {
+  const std::string wrist = "hand_" + side;
+  std::vector<Vec3> hs{joints.rest.at(wrist)}, hd{joints.obs.at(wrist)};
+  for (int f = 1; f < 5; ++f) {
+    const std::string m = std::string(kFingers[f]) + "_01_" + side;
+    if (joints.seen(m)) {
+      hs.push_back(joints.rest.at(m));
+      hd.push_back(joints.obs.at(m));
     }
   }
+  if (hs.size() < 4) return false;
+  Vec3 unused;
+  kabsch(hs, hd, rh, &unused);
+  return true;
+}
+
+// Pronation is the forearm's: the hand's turn about the forearm goes to the forearm (within its
+// twist range), which keeps the bone where it is, and the wrist keeps flexion and deviation (its
+// own twist range is +-20 degrees). Returns the forearm's world rotation, changed or not.
+Mat3 pronate_forearm(const FrankModel::BlockLimits* limits, bool forearm_seen, int fj, const Mat3& rh,
+                     const Mat3& wp, BodyPose* p) {
+  if (limits == nullptr || fj <= 0 || fj >= p->nj || !p->known[fj] || !forearm_seen) return wp;
+  // About the forearm frame's own twist axis (along the bone; the right arm's points back up it),
+  // so that its range clamps the right sign.
+  const Mat3 wrist_local = wp.transpose() * rh;
+  const Vec3 a0 = limits->axis(static_cast<std::size_t>(fj), 0).normalized();
+  const double tau = std::clamp(twist_about(wrist_local, a0), limits->lower[3 * fj], limits->upper[3 * fj]);
+  const Mat3 forearm = rotation_from_angle_axis(p->pose[fj]) * turn(a0, tau);
+  p->pose[fj] = log_rotation(forearm);
+  p->world[fj] = p->world_of(p->body.parents[fj]) * forearm;
+  return p->world[fj];
+}
+
+// One finger's bones, knuckle to tip, aimed like the limbs from the hand's world rotation `rh`,
+// into that hand's pose block of `x`; stops at the first bone whose ends are not both seen.
+void aim_finger(const FrankModel& model, const Joints& joints, const std::string& finger, const std::string& side,
+                const Mat3& rh, Eigen::VectorXd* x) {
+  const std::map<std::string, Vec3>& rest = joints.rest;
+  const std::map<std::string, Vec3>& obs = joints.obs;
+  const std::vector<std::string>& hnames = model.joint_names[side == "l" ? 2 : 3];
+  const ParameterBlock& block = model.block(side == "l" ? "left_hand_pose" : "right_hand_pose");
+  Mat3 w = rh;
+  std::vector<std::string> chain;
+  for (int k = 1; k <= 3; ++k) chain.push_back(finger + "_0" + std::to_string(k) + "_" + side);
+  chain.push_back(finger + "_tip_" + side);
+  for (int k = 0; k < 3; ++k) {
+    if (!joints.seen(chain[k]) || !joints.seen(chain[k + 1])) break;
+    const Mat3 local = aim(rest.at(chain[k + 1]) - rest.at(chain[k]), w.transpose() * (obs.at(chain[k + 1]) - obs.at(chain[k])));
+    const int hjoint = static_cast<int>(std::find(hnames.begin(), hnames.end(), chain[k]) - hnames.begin());
+    if (hjoint <= 0 || hjoint >= static_cast<int>(hnames.size())) break;
+    x->segment<3>(block.offset + 3 * (hjoint - 1)) = log_rotation(local);
+    w = w * local;
+  }
+}
+
+// One hand ("l" or "r"), when its wrist and 3 knuckles are seen: the wrist's rotation (Kabsch),
+// its turn about the forearm given to the forearm, then the fingers.
+void place_hand(const FrankModel& model, const Joints& joints, const FrankModel::BlockLimits* limits,
+                const std::string& side, BodyPose* p, Eigen::VectorXd* x) {
+  const std::string wrist = "hand_" + side;
+  Mat3 rh;
+  if (!joints.seen(wrist) || !hand_rotation(joints, side, &rh)) return;
+  const int hj = p->index(wrist);
+  if (hj >= p->nj) return;
+  const int fj = p->body.parents[hj];
+  const Mat3 wp = pronate_forearm(limits, joints.seen("lowerarm_" + side), fj, rh, p->world_of(fj), p);
+  p->set(hj, wp.transpose() * rh, rh);
+  for (const char* f : kFingers) aim_finger(model, joints, f, side, rh, x);
+}
+
+// The body pose and translation into their blocks of `x`.
+void write_body(const FrankModel& model, const BodyPose& p, const Vec3& translation, Eigen::VectorXd* x) {
   const ParameterBlock& bp = model.block("body_pose");
-  for (int j = 0; j < nj; ++j) x.segment<3>(bp.offset + 3 * j) = pose[j];
-  x.segment<3>(model.block("translation").offset) = translation;
-  *params = x;
+  for (int j = 0; j < p.nj; ++j) x->segment<3>(bp.offset + 3 * j) = p.pose[j];
+  x->segment<3>(model.block("translation").offset) = translation;
+}
+
+}  // namespace
+
+bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+                       Eigen::VectorXd* params) {
+  const Joints joints = gather_joints(model, sets);
+  BodyPose pose(model);
+  Vec3 translation;
+  if (!place_torso(joints, &pose, &translation)) return false;
+  const FrankModel::BlockLimits* limits = body_limits(model, pose.nj);
+  aim_limbs(joints, limits, &pose);
+  for (const std::string side : {"l", "r"}) place_hand(model, joints, limits, side, &pose, params);
+  write_body(model, pose, translation, params);
   return true;
 }
 
