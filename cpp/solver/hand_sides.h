@@ -1,8 +1,6 @@
-// Hands given on the wrong side. Hand detectors mix up left and right (MediaPipe's handedness
-// flips from frame to frame), and other people's triangulations pass that on. Fitted as given,
-// a hand on the wrong side pulls the wrist across the body: on synthetic frames with both hands
-// swapped the fitted wrists end 0.6-1.2 m off and the body's MPJPE 100-170 mm, with nothing to
-// say so. Each hand set's wrist keypoint is compared with the body keypoints' wrists.
+// Hands given on the wrong side, fixed before the fit: detectors (and triangulations that trust
+// them) mix up left and right, and a hand fitted on the wrong side drags the wrist across the
+// body unnoticed (docs/solver.md). Each hand set's wrist is compared with the body's wrists.
 #pragma once
 
 #include <map>
