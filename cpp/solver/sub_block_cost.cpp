@@ -7,11 +7,12 @@
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace tc {
-namespace {
 
-struct Scratch {
+/// Per-thread buffers of one evaluation, reused across evaluations.
+struct SubBlockCost::Scratch {
   std::vector<double> values;
   std::vector<double> jacobian;
   std::vector<const double*> blocks;
@@ -20,10 +21,7 @@ struct Scratch {
   std::vector<std::vector<std::pair<int, int>>> ranges;
 };
 
-Scratch& thread_scratch() {
-  thread_local Scratch scratch;
-  return scratch;
-}
+namespace {
 
 /// The last full evaluation of a wrapped cost split into row groups, per thread.
 struct RowGroupMemo {
@@ -93,111 +91,147 @@ void SubBlockCost::set_block_values(std::vector<const double*> blocks) {
   block_values_ = std::move(blocks);
 }
 
+// Called per residual block and evaluation: the steps only compare and copy, no allocation once warm.
 bool SubBlockCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
-  Scratch& s = thread_scratch();
-  const std::vector<int>& sizes = cost_->parameter_block_sizes();
-  const int rows = cost_->num_residuals();  // of the wrapped cost
-  s.blocks.resize(sizes.size());
-  // The wrapped cost's blocks: the solver's own vector when Ceres' values of the pieces match it
-  // (set_block_values), else the pieces with zeros elsewhere (they cannot change its value).
-  bool shared = !block_values_.empty();
+  thread_local Scratch s;
+  gather_blocks(parameters, &s);
+  const bool any_jacobian = wanted_ranges(jacobians, &s);
+  point_jacobians(any_jacobian, &s);
+  const double* all_residuals = nullptr;  // every row of the wrapped cost
+  const double* jacobian_base = nullptr;  // the wrapped blocks' Jacobians, packed
+  const bool ok = group_id_ != 0 && skinned_ == nullptr
+                      ? evaluate_row_group(s, any_jacobian, &all_residuals, &jacobian_base)
+                      : evaluate_wrapped(residuals, any_jacobian, &s, &all_residuals, &jacobian_base);
+  if (!ok) return false;
+  for (std::size_t r = 0; r < rows_.size(); ++r) residuals[r] = all_residuals[rows_[r]];
+  if (any_jacobian) copy_jacobians(jacobian_base, jacobians);
+  return true;
+}
+
+bool SubBlockCost::shows_block_values(double const* const* parameters) const {
+  if (block_values_.empty()) return false;
   int k = 0;
-  for (std::size_t i = 0; i < sizes.size() && shared; ++i) {
+  for (std::size_t i = 0; i < pieces_.size(); ++i) {
     for (const BlockPiece& p : pieces_[i]) {
-      shared = shared && std::memcmp(block_values_[i] + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size)) == 0;
+      if (std::memcmp(block_values_[i] + p.begin, parameters[k], sizeof(double) * static_cast<std::size_t>(p.size)) != 0) {
+        return false;
+      }
       ++k;
     }
   }
-  if (shared) {
-    for (std::size_t i = 0; i < sizes.size(); ++i) s.blocks[i] = block_values_[i];
-  } else {
-    s.values.assign(packed_size_, 0.0);
-    k = 0;
-    for (std::size_t i = 0; i < sizes.size(); ++i) {
-      double* block = s.values.data() + block_start_[i];
-      s.blocks[i] = block;
-      for (const BlockPiece& p : pieces_[i]) {
-        std::memcpy(block + p.begin, parameters[k++], sizeof(double) * static_cast<std::size_t>(p.size));
-      }
+  return true;
+}
+
+void SubBlockCost::gather_blocks(double const* const* parameters, Scratch* s) const {
+  const std::size_t n = cost_->parameter_block_sizes().size();
+  s->blocks.resize(n);
+  if (shows_block_values(parameters)) {
+    for (std::size_t i = 0; i < n; ++i) s->blocks[i] = block_values_[i];
+    return;
+  }
+  s->values.assign(packed_size_, 0.0);
+  int k = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    double* block = s->values.data() + block_start_[i];
+    s->blocks[i] = block;
+    for (const BlockPiece& p : pieces_[i]) {
+      std::memcpy(block + p.begin, parameters[k++], sizeof(double) * static_cast<std::size_t>(p.size));
     }
   }
-  // The column ranges Ceres wants Jacobians for, per wrapped block (neighbouring pieces merged).
-  s.ranges.resize(sizes.size());
+}
+
+bool SubBlockCost::wanted_ranges(double** jacobians, Scratch* s) const {
+  s->ranges.resize(pieces_.size());
   bool any_jacobian = false;
-  k = 0;
-  for (std::size_t i = 0; i < sizes.size(); ++i) {
-    s.ranges[i].clear();
+  int k = 0;
+  for (std::size_t i = 0; i < pieces_.size(); ++i) {
+    std::vector<std::pair<int, int>>& ranges = s->ranges[i];
+    ranges.clear();
     for (const BlockPiece& p : pieces_[i]) {
       if (jacobians != nullptr && jacobians[k] != nullptr) {
         any_jacobian = true;
-        if (!s.ranges[i].empty() && s.ranges[i].back().second == p.begin) {
-          s.ranges[i].back().second = p.begin + p.size;
+        if (!ranges.empty() && ranges.back().second == p.begin) {
+          ranges.back().second = p.begin + p.size;
         } else {
-          s.ranges[i].emplace_back(p.begin, p.begin + p.size);
+          ranges.emplace_back(p.begin, p.begin + p.size);
         }
       }
       ++k;
     }
   }
-  s.jacobians.assign(sizes.size(), nullptr);
-  if (any_jacobian) {
-    s.jacobian.resize(static_cast<std::size_t>(rows) * packed_size_);
-    for (std::size_t i = 0; i < sizes.size(); ++i) {
-      if (!s.ranges[i].empty()) s.jacobians[i] = s.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
-    }
+  return any_jacobian;
+}
+
+void SubBlockCost::point_jacobians(bool any_jacobian, Scratch* s) const {
+  const std::size_t rows = static_cast<std::size_t>(cost_->num_residuals());
+  s->jacobians.assign(pieces_.size(), nullptr);
+  if (!any_jacobian) return;
+  s->jacobian.resize(rows * packed_size_);
+  for (std::size_t i = 0; i < pieces_.size(); ++i) {
+    if (!s->ranges[i].empty()) s->jacobians[i] = s->jacobian.data() + rows * block_start_[i];
   }
-  double* all_residuals = residuals;
+}
+
+bool SubBlockCost::evaluate_wrapped(double* residuals, bool any_jacobian, Scratch* s, const double** all_residuals,
+                                    const double** jacobian_base) const {
+  double* out = residuals;
   if (!rows_.empty()) {
-    s.residuals.resize(rows);
-    all_residuals = s.residuals.data();
+    s->residuals.resize(cost_->num_residuals());
+    out = s->residuals.data();
   }
-  double** wrapped_jacobians = any_jacobian ? s.jacobians.data() : nullptr;
-  const double* jacobian_base = s.jacobian.data();  // the wrapped blocks' Jacobians, packed
-  if (group_id_ != 0 && skinned_ == nullptr) {
-    // One row group of a split prior: the whole prior is evaluated once per point and thread.
-    RowGroupMemo& m = thread_memo();
-    bool hit = m.id == group_id_ && (m.has_jacobian || !any_jacobian);
-    for (std::size_t i = 0, at = 0; i < sizes.size() && hit; at += sizes[i], ++i) {
-      hit = std::memcmp(m.values.data() + at, s.blocks[i], sizeof(double) * static_cast<std::size_t>(sizes[i])) == 0;
-    }
-    if (!hit) {
-      m.id = 0;
-      m.values.clear();
-      for (std::size_t i = 0; i < sizes.size(); ++i) m.values.insert(m.values.end(), s.blocks[i], s.blocks[i] + sizes[i]);
-      m.residuals.resize(rows);
-      m.has_jacobian = any_jacobian;
-      if (any_jacobian) {
-        m.jacobian.resize(static_cast<std::size_t>(rows) * packed_size_);
-        m.blocks.resize(sizes.size());
-        for (std::size_t i = 0; i < sizes.size(); ++i) m.blocks[i] = m.jacobian.data() + static_cast<std::size_t>(rows) * block_start_[i];
-      }
-      if (!cost_->Evaluate(s.blocks.data(), m.residuals.data(), any_jacobian ? m.blocks.data() : nullptr)) return false;
-      m.id = group_id_;
-    }
-    all_residuals = m.residuals.data();
-    jacobian_base = m.jacobian.data();
-  } else {
-    const bool ok = skinned_ != nullptr && any_jacobian
-                        ? skinned_->evaluate_ranges(s.blocks.data(), all_residuals, wrapped_jacobians, s.ranges)
-                        : cost_->Evaluate(s.blocks.data(), all_residuals, wrapped_jacobians);
-    if (!ok) return false;
+  double** wrapped_jacobians = any_jacobian ? s->jacobians.data() : nullptr;
+  const bool ok = skinned_ != nullptr && any_jacobian
+                      ? skinned_->evaluate_ranges(s->blocks.data(), out, wrapped_jacobians, s->ranges)
+                      : cost_->Evaluate(s->blocks.data(), out, wrapped_jacobians);
+  *all_residuals = out;
+  *jacobian_base = s->jacobian.data();
+  return ok;
+}
+
+bool SubBlockCost::evaluate_row_group(const Scratch& s, bool any_jacobian, const double** all_residuals,
+                                      const double** jacobian_base) const {
+  const std::vector<int>& sizes = cost_->parameter_block_sizes();
+  const std::size_t rows = static_cast<std::size_t>(cost_->num_residuals());
+  RowGroupMemo& m = thread_memo();
+  bool hit = m.id == group_id_ && (m.has_jacobian || !any_jacobian);
+  for (std::size_t i = 0, at = 0; i < sizes.size() && hit; at += sizes[i], ++i) {
+    hit = std::memcmp(m.values.data() + at, s.blocks[i], sizeof(double) * static_cast<std::size_t>(sizes[i])) == 0;
   }
-  for (std::size_t r = 0; r < rows_.size(); ++r) residuals[r] = all_residuals[rows_[r]];
-  if (!any_jacobian) return true;
-  const std::size_t shown_rows = rows_.empty() ? static_cast<std::size_t>(rows) : rows_.size();
-  k = 0;
+  if (!hit) {
+    m.id = 0;
+    m.values.clear();
+    for (std::size_t i = 0; i < sizes.size(); ++i) m.values.insert(m.values.end(), s.blocks[i], s.blocks[i] + sizes[i]);
+    m.residuals.resize(rows);
+    m.has_jacobian = any_jacobian;
+    if (any_jacobian) {
+      m.jacobian.resize(rows * packed_size_);
+      m.blocks.resize(sizes.size());
+      for (std::size_t i = 0; i < sizes.size(); ++i) m.blocks[i] = m.jacobian.data() + rows * block_start_[i];
+    }
+    if (!cost_->Evaluate(s.blocks.data(), m.residuals.data(), any_jacobian ? m.blocks.data() : nullptr)) return false;
+    m.id = group_id_;
+  }
+  *all_residuals = m.residuals.data();
+  *jacobian_base = m.jacobian.data();
+  return true;
+}
+
+void SubBlockCost::copy_jacobians(const double* jacobian_base, double** jacobians) const {
+  const std::vector<int>& sizes = cost_->parameter_block_sizes();
+  const std::size_t rows = static_cast<std::size_t>(cost_->num_residuals());
+  const std::size_t shown_rows = rows_.empty() ? rows : rows_.size();
+  int k = 0;
   for (std::size_t i = 0; i < sizes.size(); ++i) {
     for (const BlockPiece& p : pieces_[i]) {
       double* dst = jacobians[k++];
       if (dst == nullptr) continue;
-      const double* src = jacobian_base + static_cast<std::size_t>(rows) * block_start_[i];
+      const double* src = jacobian_base + rows * block_start_[i];
       for (std::size_t r = 0; r < shown_rows; ++r) {
         const std::size_t from = rows_.empty() ? r : static_cast<std::size_t>(rows_[r]);
         std::memcpy(dst + r * p.size, src + from * sizes[i] + p.begin, sizeof(double) * static_cast<std::size_t>(p.size));
       }
     }
   }
-  return true;
 }
 
 }  // namespace tc

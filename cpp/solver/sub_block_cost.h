@@ -54,6 +54,24 @@ class SubBlockCost final : public ceres::CostFunction {
   void set_block_values(std::vector<const double*> blocks);
 
  private:
+  struct Scratch;  // per-thread buffers of one evaluation
+  // Whether Ceres' values of every shown piece equal the solver's vector (set_block_values).
+  bool shows_block_values(double const* const* parameters) const;
+  // The wrapped cost's whole blocks: the solver's vector when it is shown, else the pieces with zeros.
+  void gather_blocks(double const* const* parameters, Scratch* s) const;
+  // The column ranges Ceres wants per wrapped block (neighbouring pieces merged); false: none.
+  bool wanted_ranges(double** jacobians, Scratch* s) const;
+  // The wrapped cost's block Jacobians, packed, where some of their columns are wanted.
+  void point_jacobians(bool any_jacobian, Scratch* s) const;
+  // The wrapped cost at the gathered blocks (a skinned one over the wanted ranges only).
+  bool evaluate_wrapped(double* residuals, bool any_jacobian, Scratch* s, const double** all_residuals,
+                        const double** jacobian_base) const;
+  // One row group of a split prior: the whole prior, evaluated once per point and thread.
+  bool evaluate_row_group(const Scratch& s, bool any_jacobian, const double** all_residuals,
+                          const double** jacobian_base) const;
+  // The shown rows of the wanted pieces' columns, into Ceres' Jacobians.
+  void copy_jacobians(const double* jacobian_base, double** jacobians) const;
+
   const ceres::CostFunction* cost_;
   const SkinnedErrorFunction* skinned_ = nullptr;  // cost_, when it is one
   std::vector<std::vector<BlockPiece>> pieces_;
