@@ -378,11 +378,11 @@ struct Placement {
 };
 
 /// The face shares the body's head rotation, an angle-axis in the body's axes: its frame may only
-/// shift (the real model's turns by 0.015 degrees). The hands share nothing: their frames turn.
+/// shift (the real model's turns by 0.015 degrees).
 Placement face_placement() { return {Mat3::Identity(), Vec3(0.05, -0.02, 0.10)}; }
 
-Placement hand_placement(char side) {
-  const Placement left{Eigen::AngleAxisd(40.0 * M_PI / 180.0, Vec3(1.0, -0.4, 0.2).normalized()).toRotationMatrix(),
+Placement hand_placement(char side, double turn_deg) {
+  const Placement left{Eigen::AngleAxisd(turn_deg * M_PI / 180.0, Vec3(1.0, -0.4, 0.2).normalized()).toRotationMatrix(),
                        Vec3(-0.30, 0.10, -0.90)};
   if (side == 'l') return left;
   return {kMirror * left.rotation * kMirror, kMirror * left.translation};  // the right hand: the left one mirrored
@@ -605,7 +605,7 @@ tc::FrankModel::KeypointConvention convention(const std::string& name, const std
 
 }  // namespace
 
-tc::FrankModel make_small_frank() {
+tc::FrankModel make_small_frank(double hand_frame_turn_deg) {
   const std::vector<Vec3> body_joints = body_rest_joints();
   const std::vector<Vec3> face_joints = face_rest_joints(body_joints);
   const HandSkeleton hands[2] = {hand_skeleton(body_joints, 'l'), hand_skeleton(body_joints, 'r')};
@@ -637,7 +637,8 @@ tc::FrankModel make_small_frank() {
   m.parts[0] = part_model(body_vs, body_faces, body_joints, kBodyParents, Placement{}, true, fields.joint, kBodyIdentity, 0);
 
   // Parts: their covered vertices (the face also its eyes), each in its own rest frame.
-  const Placement place[4] = {Placement{}, face_placement(), hand_placement('l'), hand_placement('r')};
+  const Placement place[4] = {Placement{}, face_placement(), hand_placement('l', hand_frame_turn_deg),
+                              hand_placement('r', hand_frame_turn_deg)};
   const std::vector<Vec3>* part_joints[4] = {nullptr, &face_joints, &hands[0].joints, &hands[1].joints};
   const std::string attach_joint[4] = {"", "neck_01", "hand_l", "hand_r"};
   std::array<std::vector<const Vertex*>, 4> part_vs;

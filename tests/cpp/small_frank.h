@@ -25,9 +25,11 @@ constexpr const char* kLeftHandKeypoints = "hand21_left";
 constexpr const char* kRightHandKeypoints = "hand21_right";
 constexpr const char* kFaceKeypoints = "face12";
 
-/// Deterministic; about 1000 unified vertices, 183 parameters.
-tc::FrankModel make_small_frank();
-/// One shared, finalized instance.
+/// Deterministic; about 1000 unified vertices, 183 parameters. Every part's rest frame is shifted
+/// from the body's; the hands' are also turned by `hand_frame_turn_deg` (the real model's are
+/// not: the closed-form start writes the fingers' turns in the body's axes).
+tc::FrankModel make_small_frank(double hand_frame_turn_deg = 0.0);
+/// One shared, finalized instance (hand frames not turned).
 std::shared_ptr<const tc::FrankModel> small_frank();
 
 /// The model's keypoints of `convention` at `params`, every one seen: noiseless fit input.

@@ -1,7 +1,10 @@
 // The small stitched model the solver tests fit (small_frank.h), and FrankModel's evaluation on
-// it: the rest mesh is the body's template, joint keypoints are rigid with their bones, seams
-// stay closed under pose, and the Jacobian (full and by columns) matches central differences.
+// it, also with the hands' rest frames turned from the body's: the rest mesh is the body's
+// template, joint keypoints are rigid with their bones, seams stay closed under pose, and the
+// Jacobian (full and by columns) matches central differences.
 #include <cmath>
+
+#include <Eigen/Geometry>
 #include <cstdio>
 #include <random>
 #include <string>
@@ -14,9 +17,14 @@ namespace {
 
 using tc_test::small_frank;
 
-Eigen::VectorXd posed(std::uint32_t seed) {
-  return tc_test::plausible_params(*small_frank(), seed, 0.4, Eigen::Vector3d(0.3, -0.2, 1.1),
-                                   Eigen::Vector3d(0.2, -0.1, 0.05));
+/// The small Frank with its hands' rest frames turned 40 degrees from the body's.
+const tc::FrankModel& turned_frank() {
+  static const tc::FrankModel model = tc_test::make_small_frank(40.0);
+  return model;
+}
+
+Eigen::VectorXd posed(const tc::FrankModel& m, std::uint32_t seed) {
+  return tc_test::plausible_params(m, seed, 0.4, Eigen::Vector3d(0.3, -0.2, 1.1), Eigen::Vector3d(0.2, -0.1, 0.05));
 }
 
 /// The seams' gaps (m) at `params`.
@@ -55,14 +63,21 @@ TC_TEST(small_frank_is_complete) {
   // The hands' seam rings ride on the body as the body's ring is skinned; the face's does not.
   TC_CHECK(m.seam_rides_with_body(2) && m.seam_rides_with_body(3));
   TC_CHECK(!m.seam_rides_with_body(1));
+  // Parts sit in their own rest frames: shifted, and for the turned variant the hands turned.
+  for (int p = 1; p < tc::FrankModel::kNumParts; ++p) {
+    TC_CHECK(m.attachments[p].gamma_rotation.isIdentity(0.0));
+    TC_CHECK((m.parts[p].joints.row(0) - m.parts[0].joints.row(m.attachments[p].body_joint)).norm() > 0.1);
+  }
+  TC_CHECK_NEAR(Eigen::AngleAxisd(turned_frank().attachments[2].gamma_rotation).angle(), 40.0 * M_PI / 180.0, 1e-12);
   // At rest the unified skin is the body's template, whichever part each vertex blends.
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(m.num_params());
   TC_CHECK_LE((tc_test::skin_at(m, zero) - m.parts[0].vertices).cwiseAbs().maxCoeff(), 1e-12);
 }
 
 TC_TEST(joint_keypoints_are_rigid_with_their_bones) {
-  const tc::FrankModel& m = *small_frank();
-  Eigen::VectorXd x = posed(1);
+  for (const tc::FrankModel* model : {small_frank().get(), &turned_frank()}) {
+  const tc::FrankModel& m = *model;
+  Eigen::VectorXd x = posed(m, 1);
   for (const char* id : {"body_identity", "face_identity", "hand_identity"}) {
     x.segment(m.block(id).offset, m.block(id).size).setZero();
   }
@@ -90,15 +105,17 @@ TC_TEST(joint_keypoints_are_rigid_with_their_bones) {
     }
     TC_CHECK(pairs >= 8);
   }
+  }
 }
 
 TC_TEST(seams_stay_closed_under_pose) {
   // The hands' rings ride exactly as the body's; so does the face's at the body's mean identity.
   // Another body identity moves the body's head joint against its neck, the face's does not:
   // with the head turned the face's ring then opens a little (as in the real model).
-  const tc::FrankModel& m = *small_frank();
+  for (const tc::FrankModel* model : {small_frank().get(), &turned_frank()}) {
+  const tc::FrankModel& m = *model;
   for (std::uint32_t seed : {2u, 3u}) {
-    Eigen::VectorXd x = posed(seed);
+    Eigen::VectorXd x = posed(m, seed);
     const std::vector<double> gaps = seam_gaps(m, x);
     x.segment(m.block("body_identity").offset, m.block("body_identity").size).setZero();
     const std::vector<double> mean_body = seam_gaps(m, x);
@@ -107,11 +124,13 @@ TC_TEST(seams_stay_closed_under_pose) {
       TC_CHECK_LE(gaps[i], m.seams[i].part == 1 ? 2e-3 : 1e-12);
     }
   }
+  }
 }
 
 TC_TEST(jacobian_matches_central_differences) {
-  const tc::FrankModel& m = *small_frank();
-  const Eigen::VectorXd x = posed(4);
+  for (const tc::FrankModel* model : {small_frank().get(), &turned_frank()}) {
+  const tc::FrankModel& m = *model;
+  const Eigen::VectorXd x = posed(m, 4);
   // Body, blended, seam-riding, finger, eye (extra unified) and raw source vertices.
   std::vector<std::int32_t> ids;
   std::mt19937 rng(5);
@@ -147,6 +166,7 @@ TC_TEST(jacobian_matches_central_differences) {
   m.evaluate_columns(x.data(), ids, columns, pos.data(), some.data());
   for (std::size_t k = 0; k < columns.size(); ++k) {
     TC_CHECK_LE((some.col(static_cast<int>(k)) - jac.col(columns[k])).cwiseAbs().maxCoeff(), 1e-12);
+  }
   }
 }
 
