@@ -335,7 +335,8 @@ Region hand_cover_region(const HandSkeleton& h, const BodyFields& f, char side) 
   add_tube(&r, w, palm_end, 0.03, 8, {0.0, 1.0 / 3.0, 2.0 / 3.0}, [&](double t, const Vec3& pos, const Vec3&) {
     Vertex v;
     v.pos = pos;
-    v.body_skin = ring_skin(wrist, elbow, t);
+    // The wrist ring and the next blend with the forearm: their part vertices ride on both.
+    v.body_skin = t == 0.0 ? ring_skin(wrist, elbow, t) : t < 0.5 ? Weights{{wrist, 0.8}, {elbow, 0.2}} : Weights{{wrist, 1.0}};
     v.part_skin = {{0, 1.0}};
     v.seam = t == 0.0;
     v.alpha = 3.0 * t / kSeamRings;

@@ -142,6 +142,8 @@ TC_TEST(jacobian_matches_central_differences) {
     }
   }
   ids.push_back(m.num_unified() - 1);
+  // The left hand's palm rings as the hand part poses them: they ride on the wrist and forearm.
+  for (int i = 0; i < 16; ++i) ids.push_back(m.num_unified() + m.source_offset(2) + i);
   const int n = static_cast<int>(ids.size()), p = m.num_params();
   tc::RowMatrixXd jac(3 * n, p);
   tc::RowMatrixX3d pos(n, 3);

@@ -210,16 +210,18 @@ TC_TEST(body_only_icp_frees_only_the_body) {
   }
 }
 
-/// Pairs kept by one correspondence search at the start distance.
-int first_pairs(const tc::PointCloud& cloud, const tc::IcpOptions& options) {
+/// One correspondence search at the start distance.
+tc::IcpSearchReport first_search(const tc::PointCloud& cloud, const tc::IcpOptions& options) {
   tc::IcpOptions o = options;
   o.searches = 1;
   o.end_distance_m = o.start_distance_m;
   tc::IcpReport rep;
   icp(cloud, o, &rep);
   if (rep.searches.size() != 1) throw std::logic_error("expected one search");
-  return rep.searches[0].pairs;
+  return rep.searches[0];
 }
+
+int first_pairs(const tc::PointCloud& cloud, const tc::IcpOptions& options) { return first_search(cloud, options).pairs; }
 
 TC_TEST(pairs_whose_normals_disagree_are_rejected) {
   const tc::PointCloud cloud = surface_cloud(fits().truth);
@@ -243,10 +245,14 @@ TC_TEST(pairs_on_the_cloud_boundary_are_rejected) {
       subset(surface_cloud(fits().truth), [&](const Vec3&, const Vec3& n) { return n.dot(forward) > 0.2; });
   tc::IcpOptions keep_boundary = icp_options();
   keep_boundary.reject_boundary = false;
-  const int kept = first_pairs(front, icp_options()), all = first_pairs(front, keep_boundary);
-  std::printf("    front half cloud: %d pairs with the boundary rejected, %d without\n", kept, all);
-  TC_CHECK(kept > 0);
-  TC_CHECK(kept < all);
+  const tc::IcpSearchReport kept = first_search(front, icp_options()), all = first_search(front, keep_boundary);
+  // Both directions: model -> cloud, and cloud -> model.
+  const int kept_forward = kept.pairs - kept.reverse_pairs, all_forward = all.pairs - all.reverse_pairs;
+  std::printf("    front half cloud, pairs model -> cloud: %d with the boundary rejected, %d without; "
+              "cloud -> model: %d, %d\n", kept_forward, all_forward, kept.reverse_pairs, all.reverse_pairs);
+  TC_CHECK(kept_forward > 0 && kept.reverse_pairs > 0);
+  TC_CHECK(kept_forward < all_forward);
+  TC_CHECK(kept.reverse_pairs < all.reverse_pairs);
 }
 
 TC_TEST(unusable_clouds_leave_the_keypoint_fit_with_a_reason) {
