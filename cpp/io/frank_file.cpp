@@ -1,12 +1,13 @@
-// Reader of stitched (Frank) model files: the parts are stored as
-// "<part>.<array>" next to the blending matrix, the attachments and the
-// parameter layout (python/totalcapture/model/frank_model.py writes them).
+// Reader of stitched (Frank) model files: a .tcm container (tcm_container.h) whose parts are
+// stored as "<part>.<array>" next to the blending matrix, the attachments and the parameter
+// layout (python/totalcapture/model/frank_model.py writes them).
 #include <algorithm>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
 #include "io/model_file.h"
+#include "io/tcm_container.h"
 #include "model/frank_model.h"
 
 namespace tc {
@@ -15,7 +16,7 @@ namespace {
 using Json = nlohmann::json;
 
 [[noreturn]] void fail(const std::string& path, const std::string& field, const std::string& what) {
-  throw ModelFileError(path + ": " + field + ": " + what);
+  throw_model_file_error(path, field, what);
 }
 
 const StoredArray& need(const ModelContainer& c, const std::string& name, ArrayDType dtype,
@@ -76,10 +77,7 @@ FrankModel read_frank(const std::string& path) {
                          {"joint_names", key(info, "joint_names", "parts/" + name + "/", path)},
                          {"expression_names", key(info, "expression_names", "parts/" + name + "/", path)}};
     sub.manifest_json = sub_manifest.dump();
-    const std::string prefix = name + ".";
-    for (const auto& item : container.arrays) {
-      if (item.first.rfind(prefix, 0) == 0) sub.arrays.emplace_back(item.first.substr(prefix.size()), item.second);
-    }
+    sub.arrays = container.arrays_under(name + ".");
     ModelFile part = model_file_from_container(sub, path + " (part " + name + ")");
     frank.parts[p] = std::move(part.model);
     frank.joint_names[p] = part.joint_names;
