@@ -604,49 +604,57 @@ tc::FrankModel::KeypointConvention convention(const std::string& name, const std
   return c;
 }
 
-}  // namespace
-
-tc::FrankModel make_small_frank(double hand_frame_turn_deg) {
-  const std::vector<Vec3> body_joints = body_rest_joints();
-  const std::vector<Vec3> face_joints = face_rest_joints(body_joints);
-  const HandSkeleton hands[2] = {hand_skeleton(body_joints, 'l'), hand_skeleton(body_joints, 'r')};
-  const BodyFields fields = body_fields(body_joints);
-  const Region body_only = body_region(body_joints, fields);
-  const Region covers[3] = {face_cover_region(body_joints, face_joints, fields),
-                            hand_cover_region(hands[0], fields, 'l'), hand_cover_region(hands[1], fields, 'r')};
-  const Region eyes = face_helper_region(face_joints);
-
-  // Body vertices: its own, then the ones each part covers (unified ids = body ids).
-  std::vector<const Vertex*> body_vs;
+/// Everything cut in the body's rest frame: skeletons, the body's own tubes, the regions the
+/// parts cover (face, left hand, right hand) and the eyes.
+struct Pieces {
+  std::vector<Vec3> body_joints, face_joints;
+  std::array<HandSkeleton, 2> hands;
+  BodyFields fields;
+  Region body_only, eyes;
+  std::array<Region, 3> covers;
+  std::array<int, 4> cover_start{};  // body vertex id of each part's first covered vertex
+  std::vector<const Vertex*> body_vertices;
   std::vector<Eigen::Vector3i> body_faces;
-  std::array<int, 4> cover_start{};
-  auto append = [&](const Region& r, std::vector<const Vertex*>* vs, std::vector<Eigen::Vector3i>* faces) {
-    const int base = static_cast<int>(vs->size());
-    for (const Vertex& v : r.vertices) vs->push_back(&v);
-    for (const Eigen::Vector3i& f : r.faces) faces->push_back(f + Eigen::Vector3i::Constant(base));
-    return base;
-  };
-  append(body_only, &body_vs, &body_faces);
-  for (int p = 0; p < 3; ++p) cover_start[p + 1] = append(covers[p], &body_vs, &body_faces);
-  const int nb = static_cast<int>(body_vs.size());
+  int num_body() const { return static_cast<int>(body_vertices.size()); }
+};
 
-  tc::FrankModel m;
-  m.joint_names[0] = kBodyNames;
-  m.joint_names[1] = kFaceNames;
-  m.joint_names[2] = hands[0].names;
-  m.joint_names[3] = hands[1].names;
-  m.parts[0] = part_model(body_vs, body_faces, body_joints, kBodyParents, Placement{}, true, fields.joint, kBodyIdentity, 0);
+/// Appends a region's vertices and faces; returns the index of its first vertex.
+int append(const Region& r, std::vector<const Vertex*>* vs, std::vector<Eigen::Vector3i>* faces) {
+  const int base = static_cast<int>(vs->size());
+  for (const Vertex& v : r.vertices) vs->push_back(&v);
+  for (const Eigen::Vector3i& f : r.faces) faces->push_back(f + Eigen::Vector3i::Constant(base));
+  return base;
+}
 
-  // Parts: their covered vertices (the face also its eyes), each in its own rest frame.
+void cut(Pieces* p) {
+  p->body_joints = body_rest_joints();
+  p->face_joints = face_rest_joints(p->body_joints);
+  p->hands = {hand_skeleton(p->body_joints, 'l'), hand_skeleton(p->body_joints, 'r')};
+  p->fields = body_fields(p->body_joints);
+  p->body_only = body_region(p->body_joints, p->fields);
+  p->covers = {face_cover_region(p->body_joints, p->face_joints, p->fields),
+               hand_cover_region(p->hands[0], p->fields, 'l'), hand_cover_region(p->hands[1], p->fields, 'r')};
+  p->eyes = face_helper_region(p->face_joints);
+  // Body vertices: its own, then the ones each part covers (unified ids = body ids).
+  append(p->body_only, &p->body_vertices, &p->body_faces);
+  for (int c = 0; c < 3; ++c) p->cover_start[c + 1] = append(p->covers[c], &p->body_vertices, &p->body_faces);
+}
+
+/// The four parts, each in its own rest frame, their attachments and seams.
+void add_parts(const Pieces& pc, double hand_frame_turn_deg, tc::FrankModel* m) {
+  m->joint_names = {kBodyNames, kFaceNames, pc.hands[0].names, pc.hands[1].names};
+  m->parts[0] = part_model(pc.body_vertices, pc.body_faces, pc.body_joints, kBodyParents, Placement{}, true,
+                           pc.fields.joint, kBodyIdentity, 0);
   const Placement place[4] = {Placement{}, face_placement(), hand_placement('l', hand_frame_turn_deg),
                               hand_placement('r', hand_frame_turn_deg)};
-  const std::vector<Vec3>* part_joints[4] = {nullptr, &face_joints, &hands[0].joints, &hands[1].joints};
+  const std::vector<Vec3>* part_joints[4] = {nullptr, &pc.face_joints, &pc.hands[0].joints, &pc.hands[1].joints};
   const std::string attach_joint[4] = {"", "neck_01", "hand_l", "hand_r"};
-  std::array<std::vector<const Vertex*>, 4> part_vs;
   for (int p = 1; p < 4; ++p) {
+    // Its covered vertices (the face also its eyes).
+    std::vector<const Vertex*> vs;
     std::vector<Eigen::Vector3i> faces;
-    append(covers[p - 1], &part_vs[p], &faces);
-    if (p == 1) append(eyes, &part_vs[p], &faces);
+    append(pc.covers[p - 1], &vs, &faces);
+    if (p == 1) append(pc.eyes, &vs, &faces);
     const std::vector<Vec3>& joints = *part_joints[p];
     const int k = p == 1 ? kFaceIdentity : kHandIdentity;
     std::vector<Field> joint_identity(joints.size(), Field::Zero(3, k));
@@ -655,101 +663,110 @@ tc::FrankModel make_small_frank(double hand_frame_turn_deg) {
       if (p == 1 && j >= 2) joint_identity[j].col(0) = Vec3(0, -0.002, 0.001);
       if (p > 1) joint_identity[j].col(0) = 0.06 * (joints[j] - joints[0]);
     }
-    m.parts[p] = part_model(part_vs[p], faces, *part_joints[p], p == 1 ? kFaceParents : kHandParents, place[p], false,
-                            joint_identity, k, p == 1 ? kExpressions : 0);
-    tc::PartAttachment& att = m.attachments[p];
+    m->parts[p] = part_model(vs, faces, joints, p == 1 ? kFaceParents : kHandParents, place[p], false, joint_identity, k,
+                             p == 1 ? kExpressions : 0);
+    tc::PartAttachment& att = m->attachments[p];
     att.body_joint = index_of(kBodyNames, attach_joint[p]);
     att.gamma_rotation = place[p].rotation;
-    att.offset = (*part_joints[p])[0] - body_joints[att.body_joint];
-    ride_like_body(part_vs[p], att.body_joint, &att);
-    for (std::size_t i = 0; i < covers[p - 1].vertices.size(); ++i) {
-      if (covers[p - 1].vertices[i].seam) m.seams.push_back({p, cover_start[p] + static_cast<int>(i), static_cast<int>(i)});
+    att.offset = joints[0] - pc.body_joints[att.body_joint];
+    ride_like_body(vs, att.body_joint, &att);
+    const std::vector<Vertex>& covered = pc.covers[p - 1].vertices;
+    for (std::size_t i = 0; i < covered.size(); ++i) {
+      if (covered[i].seam) m->seams.push_back({p, pc.cover_start[p] + static_cast<int>(i), static_cast<int>(i)});
     }
   }
+}
 
-  // Blending: body vertices from the body, covered ones blend towards their part; then the eyes.
+/// C: body vertices from the body, covered ones blend towards their part; then the eyes. The
+/// unified triangles: the body's and the eyes'.
+void add_blending(const Pieces& pc, tc::FrankModel* m) {
+  const int nb = pc.num_body();
   std::array<int, 5> source_offset{0, nb, 0, 0, 0};
-  for (int p = 1; p < 4; ++p) source_offset[p + 1] = source_offset[p] + static_cast<int>(part_vs[p].size());
-  m.blend_indptr = {0};
+  for (int p = 1; p < 4; ++p) source_offset[p + 1] = source_offset[p] + m->parts[p].num_vertices();
+  m->blend_indptr = {0};
   auto blend_row = [&](const std::vector<std::pair<int, double>>& row) {
     for (const auto& [s, w] : row) {
       if (w <= 0.0) continue;
-      m.blend_sources.push_back(s);
-      m.blend_weights.push_back(w);
+      m->blend_sources.push_back(s);
+      m->blend_weights.push_back(w);
     }
-    m.blend_indptr.push_back(static_cast<std::int32_t>(m.blend_sources.size()));
+    m->blend_indptr.push_back(static_cast<std::int32_t>(m->blend_sources.size()));
   };
-  for (int u = 0; u < cover_start[1]; ++u) blend_row({{u, 1.0}});
+  for (int u = 0; u < pc.cover_start[1]; ++u) blend_row({{u, 1.0}});
   for (int p = 1; p < 4; ++p) {
-    for (std::size_t i = 0; i < covers[p - 1].vertices.size(); ++i) {
-      const double a = covers[p - 1].vertices[i].alpha;
-      blend_row({{cover_start[p] + static_cast<int>(i), 1.0 - a}, {source_offset[p] + static_cast<int>(i), a}});
+    for (std::size_t i = 0; i < pc.covers[p - 1].vertices.size(); ++i) {
+      const double a = pc.covers[p - 1].vertices[i].alpha;
+      blend_row({{pc.cover_start[p] + static_cast<int>(i), 1.0 - a}, {source_offset[p] + static_cast<int>(i), a}});
     }
   }
-  const int eye_source = source_offset[1] + static_cast<int>(covers[0].vertices.size());
-  for (std::size_t i = 0; i < eyes.vertices.size(); ++i) blend_row({{eye_source + static_cast<int>(i), 1.0}});
-  m.faces.resize(static_cast<Eigen::Index>(body_faces.size() + eyes.faces.size()), 3);
-  for (std::size_t f = 0; f < body_faces.size(); ++f) m.faces.row(static_cast<Eigen::Index>(f)) = body_faces[f].transpose();
-  for (std::size_t f = 0; f < eyes.faces.size(); ++f) {
-    m.faces.row(static_cast<Eigen::Index>(body_faces.size() + f)) = (eyes.faces[f] + Eigen::Vector3i::Constant(nb)).transpose();
+  const int eye_source = source_offset[1] + static_cast<int>(pc.covers[0].vertices.size());
+  for (std::size_t i = 0; i < pc.eyes.vertices.size(); ++i) blend_row({{eye_source + static_cast<int>(i), 1.0}});
+  const std::size_t nf = pc.body_faces.size();
+  m->faces.resize(static_cast<Eigen::Index>(nf + pc.eyes.faces.size()), 3);
+  for (std::size_t f = 0; f < nf; ++f) m->faces.row(static_cast<Eigen::Index>(f)) = pc.body_faces[f].transpose();
+  for (std::size_t f = 0; f < pc.eyes.faces.size(); ++f) {
+    m->faces.row(static_cast<Eigen::Index>(nf + f)) = (pc.eyes.faces[f] + Eigen::Vector3i::Constant(nb)).transpose();
   }
+}
 
-  layout(&m);
+/// Unified ids of a named ring of a region whose first vertex is body vertex `base`.
+std::vector<int> ring_of(const Region& r, int base, const std::string& name) {
+  std::vector<int> ids;
+  for (int i : r.rings.at(name)) ids.push_back(base + i);
+  return ids;
+}
 
-  // Keypoints: joint rings' centroids (unified ids).
-  auto ring_of = [&](const Region& r, int base, const std::string& name) {
-    std::vector<int> ids;
-    for (int i : r.rings.at(name)) ids.push_back(base + i);
-    return ids;
-  };
+tc::FrankModel::KeypointConvention body_keypoints(const Pieces& pc) {
   tc::FrankModel::KeypointConvention body = convention(kBodyKeypoints, "body", 0.25, 3.0);
-  add_centroid(&body, ring_of(covers[0], cover_start[1], "nose"), "");
-  add_centroid(&body, ring_of(body_only, 0, "neck_01"), "");
-  for (const char* s : {"r", "l"}) {
-    const std::string side(s);
-    add_centroid(&body, ring_of(body_only, 0, "upperarm_" + side), "upperarm_" + side);
-    add_centroid(&body, ring_of(body_only, 0, "lowerarm_" + side), "lowerarm_" + side);
+  add_centroid(&body, ring_of(pc.covers[0], pc.cover_start[1], "nose"), "");
+  add_centroid(&body, ring_of(pc.body_only, 0, "neck_01"), "");
+  for (const std::string side : {"r", "l"}) {
+    add_centroid(&body, ring_of(pc.body_only, 0, "upperarm_" + side), "upperarm_" + side);
+    add_centroid(&body, ring_of(pc.body_only, 0, "lowerarm_" + side), "lowerarm_" + side);
     const int cover = side == "l" ? 1 : 2;
-    add_centroid(&body, ring_of(covers[cover], cover_start[cover + 1], "hand_" + side), "hand_" + side);
+    add_centroid(&body, ring_of(pc.covers[cover], pc.cover_start[cover + 1], "hand_" + side), "hand_" + side);
   }
-  add_centroid(&body, ring_of(body_only, 0, "pelvis"), "");
-  for (const char* s : {"r", "l"}) {
-    const std::string side(s);
-    for (const char* j : {"thigh_", "calf_", "foot_"}) add_centroid(&body, ring_of(body_only, 0, j + side), j + side);
+  add_centroid(&body, ring_of(pc.body_only, 0, "pelvis"), "");
+  for (const std::string side : {"r", "l"}) {
+    for (const char* j : {"thigh_", "calf_", "foot_"}) add_centroid(&body, ring_of(pc.body_only, 0, j + side), j + side);
   }
-  body.torso = {1, 2, 5, 8, 9, 12};
-  m.keypoint_conventions.push_back(body);
-  for (int h = 0; h < 2; ++h) {
-    const std::string side = h == 0 ? "l" : "r";
-    tc::FrankModel::KeypointConvention c = convention(h == 0 ? kLeftHandKeypoints : kRightHandKeypoints, "hands", 0.03, 0.4);
-    const Region& r = covers[1 + h];
-    const int base = cover_start[2 + h];
-    add_centroid(&c, ring_of(r, base, "hand_" + side), "hand_" + side);
-    for (const char* f : kFingers) {
-      for (int k = 1; k <= 3; ++k) {
-        const std::string joint = std::string(f) + "_0" + std::to_string(k) + "_" + side;
-        add_centroid(&c, ring_of(r, base, joint), joint);
-      }
-      add_centroid(&c, ring_of(r, base, std::string(f) + "_tip_" + side), std::string("tip:") + f);
+  body.torso = {1, 2, 5, 8, 9, 12};  // neck, shoulders, mid-hip, hips
+  return body;
+}
+
+tc::FrankModel::KeypointConvention hand_keypoints(const Pieces& pc, int h) {
+  const std::string side = h == 0 ? "l" : "r";
+  tc::FrankModel::KeypointConvention c = convention(h == 0 ? kLeftHandKeypoints : kRightHandKeypoints, "hands", 0.03, 0.4);
+  const Region& r = pc.covers[1 + h];
+  const int base = pc.cover_start[2 + h];
+  add_centroid(&c, ring_of(r, base, "hand_" + side), "hand_" + side);
+  for (const char* f : kFingers) {
+    for (int k = 1; k <= 3; ++k) {
+      const std::string joint = std::string(f) + "_0" + std::to_string(k) + "_" + side;
+      add_centroid(&c, ring_of(r, base, joint), joint);
     }
-    m.keypoint_conventions.push_back(c);
+    add_centroid(&c, ring_of(r, base, std::string(f) + "_tip_" + side), std::string("tip:") + f);
   }
+  return c;
+}
+
+tc::FrankModel::KeypointConvention face_keypoints(const Pieces& pc) {
   tc::FrankModel::KeypointConvention face = convention(kFaceKeypoints, "face", 0.03, 0.4);
-  const int face_vertices = static_cast<int>(covers[0].vertices.size());
+  const int face_vertices = static_cast<int>(pc.covers[0].vertices.size());
   for (int k = 0; k < 12; ++k) {
-    // Three vertices of the skull above the seam, the chin or an eye.
+    // Three vertices of the skull above the seam or of the chin; the last two, the eyes.
     std::vector<int> ids;
-    for (int i = 0; i < 3; ++i) {
-      const int v = 8 + (7 * k + 5 * i) % (face_vertices - 8);
-      ids.push_back(cover_start[1] + v);
-    }
-    if (k >= 10) ids = {nb + 8 * (k - 10), nb + 8 * (k - 10) + 2};  // the centre of an eye
+    for (int i = 0; i < 3; ++i) ids.push_back(pc.cover_start[1] + 8 + (7 * k + 5 * i) % (face_vertices - 8));
+    if (k >= 10) ids = {pc.num_body() + 8 * (k - 10), pc.num_body() + 8 * (k - 10) + 2};  // the centre of an eye
     add_centroid(&face, ids, "");
   }
-  m.keypoint_conventions.push_back(face);
+  return face;
+}
 
-  std::vector<Vec3> left_hand_body = hands[0].joints;
-  m.limits.push_back(block_limits("body_pose", body_limits(body_joints, left_hand_body)));
+/// Limits of every pose block: the body's, the face's free joints and each hand's (in the hand
+/// part's own frame).
+void add_limits(const Pieces& pc, tc::FrankModel* m) {
+  m->limits.push_back(block_limits("body_pose", body_limits(pc.body_joints, pc.hands[0].joints)));
   Limits face_limits;
   for (const char* n : {"jaw", "eye_l", "eye_r"}) {
     const auto b = box(kFaceLimitsDeg.at(n));
@@ -757,12 +774,27 @@ tc::FrankModel make_small_frank(double hand_frame_turn_deg) {
     face_limits.lower.push_back(b[0]);
     face_limits.upper.push_back(b[1]);
   }
-  m.limits.push_back(block_limits("face_pose", face_limits));
+  m->limits.push_back(block_limits("face_pose", face_limits));
   for (int h = 0; h < 2; ++h) {
     std::vector<Vec3> local;
-    for (const Vec3& j : hands[h].joints) local.push_back(place[2 + h].to_part(j));
-    m.limits.push_back(block_limits(h == 0 ? "left_hand_pose" : "right_hand_pose", hand_limits(local, h == 0 ? 'l' : 'r')));
+    for (Eigen::Index j = 0; j < m->parts[2 + h].joints.rows(); ++j) local.push_back(m->parts[2 + h].joints.row(j));
+    const char* block = h == 0 ? "left_hand_pose" : "right_hand_pose";
+    m->limits.push_back(block_limits(block, hand_limits(local, h == 0 ? 'l' : 'r')));
   }
+}
+
+}  // namespace
+
+tc::FrankModel make_small_frank(double hand_frame_turn_deg) {
+  Pieces pieces;
+  cut(&pieces);
+  tc::FrankModel m;
+  add_parts(pieces, hand_frame_turn_deg, &m);
+  add_blending(pieces, &m);
+  layout(&m);
+  m.keypoint_conventions = {body_keypoints(pieces), hand_keypoints(pieces, 0), hand_keypoints(pieces, 1),
+                            face_keypoints(pieces)};
+  add_limits(pieces, &m);
   m.finalize();
   return m;
 }
