@@ -75,11 +75,7 @@ tc::PointCloud subset(const tc::PointCloud& cloud, const std::function<bool(cons
   return out;
 }
 
-tc::IcpOptions icp_options() {
-  tc::IcpOptions icp;
-  icp.preparation.remove_plane = false;  // the small model's torso is prisms: their flat sides line up like a wall
-  return icp;
-}
+tc::IcpOptions icp_options() { return tc::IcpOptions(); }
 
 /// Mean distance (m) of the skin vertices mostly of the body or the face from where they are at
 /// `truth` (the hands are the keypoints' to place).
@@ -128,8 +124,10 @@ const Fits& fits() {
   return f;
 }
 
-tc::FrameResult icp(const tc::PointCloud& cloud, const tc::IcpOptions& options, tc::IcpReport* report) {
-  return tc::fit_frank_icp(small_frank(), fits().sets, zeros(), tc::FrankFitOptions(), cloud, options, report);
+tc::FrameResult icp(const tc::PointCloud& cloud, const tc::IcpOptions& icp, tc::IcpReport* report) {
+  tc::FrankFitOptions options;
+  options.icp = icp;
+  return tc::fit_frank_icp(small_frank(), fits().sets, zeros(), options, cloud, report);
 }
 
 void print(const char* what, const tc::FrameResult& r, const tc::IcpReport& rep) {
