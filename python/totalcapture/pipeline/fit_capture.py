@@ -27,6 +27,7 @@ from ..fitting import FitError, FitOptions, fit_frame
 from ..io.frame_file import _atomic_write_text, fit_result_dict, write_fit_result, write_frame
 from ..io.mesh_file import write_mesh
 from ..model.frank_model import FrankModel
+from ..model.model_key import model_key
 from ..schemas import validate
 from .people_frames import PeopleFrames
 from .reprojection import reprojection_errors, summarize_errors
@@ -93,7 +94,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out}: exists and is not a folder")
     run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
-           "model": str(model.metadata.get("path", "")), "source": people.source,
+           "model": str(model.metadata.get("path", "")), "model_key": model_key(model), "source": people.source,
            "frames": len(people), "fit_options": asdict(opts.fit), "identity_frames": opts.identity_frames,
            **(run_info or {})}
     run["fingerprint"] = run_fingerprint(model, run)

@@ -102,7 +102,8 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
     if not len(people):
         raise ValueError("the input has no frames to fit")
     summary = fit_capture(model, people, out, opts,
-                          run_info={"inputs": inputs, "triangulation_options": tri_options})
+                          run_info={"inputs": inputs, "triangulation_options": tri_options,
+                                    "frame_rate": _frame_rate(inputs)})
     if tri_summary is not None:
         write_json(out / "triangulation.json", tri_summary, "capture_triangulation")
         summary["triangulation"] = tri_summary
@@ -111,6 +112,13 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
         summary["overlays"] = draw_overlays(model, people, out, video_files, overlays)
     write_json(out / "summary.json", summary, "capture_summary")
     return summary
+
+
+def _frame_rate(inputs: dict) -> Optional[dict]:
+    """The capture's frame rate and where it came from (exports time their frames by it)."""
+    from ..io.frame_rate import capture_frame_rate
+    found = capture_frame_rate(inputs)
+    return None if found is None else {"fps": found[0], "source": found[1]}
 
 
 def draw_overlays(model: FrankModel, people: PeopleFrames, out: Path, files: dict[str, Path],
