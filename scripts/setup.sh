@@ -11,7 +11,10 @@ case "$mode" in demo|test) ;; *) echo "usage: $0 demo|test" >&2; exit 2;; esac
 cd "$(dirname "$0")/.."
 
 APT_PACKAGES=(build-essential cmake pkg-config git python3 python3-dev python3-venv python3-pip
-              libceres-dev libeigen3-dev libflann-dev nlohmann-json3-dev)
+              libceres-dev libeigen3-dev libflann-dev nlohmann-json3-dev
+              libjs-three     # three.js, vendored into the run report's 3D viewer (report/viewer.py)
+              chromium        # the report opened in a real browser by the tests (Playwright drives it)
+              blender)        # the GLB and BVH exports imported by Blender in the tests (about 85 s to install)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -153,6 +153,17 @@ def _fit_capture(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from .export import export_run
+    from .export.rig import RigOptions
+    paths = export_run(args.run, args.format, args.out, model=args.model, fps=args.fps, people=args.person,
+                       units=args.units, rig_options=RigOptions(corrections=not args.no_corrections),
+                       progress=not args.quiet)
+    for path in paths:
+        print(path)
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
     run_demo(out_dir=args.out, assets=args.assets, progress=True)
@@ -220,6 +231,34 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--threads", type=int, default=1, help="solver threads (default 1; results depend on it)")
     fit.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
     fit.set_defaults(func=_fit)
+
+    from .export.export_run import FORMATS
+    exp = sub.add_parser("export", help="a finished run's people as animated GLB, BVH, NPZ or PLY meshes",
+                         formatter_class=argparse.RawDescriptionHelpFormatter,
+                         description="Export a finished run of `totalcapture fit` or `totalcapture track`, one file "
+                                     "per person (p<person>.<ext>; a PLY sequence is a folder p<person>/):\n"
+                                     "  glb           skinned mesh (4 influences), expressions as morph targets, "
+                                     "the motion as an animation\n"
+                                     "  bvh           skeleton and motion (+ p<person>.bvh.json: frames, held frames, "
+                                     "conventions)\n"
+                                     "  npz           every frame's parameters, costs and keypoints (exact; "
+                                     "totalcapture.export.load_motion)\n"
+                                     "  ply-sequence  one mesh per fitted frame\n"
+                                     "Failed frames are gaps: no key in the GLB, the previous pose held (and listed) "
+                                     "in the BVH. See docs/export.md.",
+                         epilog="examples:\n  totalcapture export fit_out/ --format glb\n"
+                                "  totalcapture export fit_out/ --format bvh --units cm --out anim/")
+    exp.add_argument("run", type=Path, metavar="RUN_DIR", help="the --out folder of a finished fit or track")
+    exp.add_argument("--format", required=True, choices=list(FORMATS), help="what to write")
+    exp.add_argument("--out", type=Path, metavar="DIR", help="output folder (default RUN_DIR/export/)")
+    exp.add_argument("--person", type=int, action="append", metavar="ID", help="only this person (repeatable)")
+    exp.add_argument("--fps", type=float, help="frame rate, when the run's inputs carry none (OpenPose folders)")
+    exp.add_argument("--units", choices=("m", "cm"), default="m", help="BVH units (default m)")
+    exp.add_argument("--no-corrections", action="store_true",
+                     help="GLB: no corrective morph targets (the plain 4-influence skin; its miss is in the file)")
+    exp.add_argument("--model", type=Path, metavar="M.tcm", help="the model the run was fitted with (default: run.json's)")
+    exp.add_argument("--quiet", action="store_true", help="no progress bar")
+    exp.set_defaults(func=_export)
 
     demo = sub.add_parser("demo", help="build the models, pose them, fit synthetic data, write meshes and pictures",
                           description="Build (or reuse) the part models, pose them with a few plausible poses "
