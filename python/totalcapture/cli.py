@@ -28,6 +28,9 @@ examples:
                                            the same, then ICP against a point cloud
   totalcapture fit --calibration Calib.toml --detections pose/ --layout body25b --out fit_out/
                                            triangulate and fit a multi-camera capture
+  totalcapture export fit_out/ --format glb
+                                           animated skinned GLB per person (also bvh, npz, ply-sequence)
+  totalcapture report fit_out/             one HTML page: plots, overlays, a 3D viewer
   totalcapture demo --out demo_output      pose the parts, fit synthetic frames and a synthetic
                                            studio capture (with and without ICP), render pictures
 """
@@ -164,6 +167,12 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from .report import write_report
+    print(write_report(args.run, args.out, model=args.model, fps=args.fps, progress=not args.quiet))
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
     run_demo(out_dir=args.out, assets=args.assets, progress=True)
@@ -259,6 +268,21 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--model", type=Path, metavar="M.tcm", help="the model the run was fitted with (default: run.json's)")
     exp.add_argument("--quiet", action="store_true", help="no progress bar")
     exp.set_defaults(func=_export)
+
+    rep = sub.add_parser("report", help="one self-contained HTML page about a finished run",
+                         description="Write a report of a finished run of `totalcapture fit` or `totalcapture track`: "
+                                     "inputs and options, per-camera reprojection over time, the fitted keypoints' "
+                                     "acceleration, per-term costs, failures and input changes, the overlays, and a 3D "
+                                     "viewer playing every person's animated mesh. One HTML file that works offline "
+                                     "(three.js from Debian's libjs-three is inlined).",
+                         epilog="example:\n  totalcapture report fit_out/            writes fit_out/report.html",
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    rep.add_argument("run", type=Path, metavar="RUN_DIR", help="the --out folder of a finished fit or track")
+    rep.add_argument("--out", type=Path, metavar="FILE", help="the page (default RUN_DIR/report.html)")
+    rep.add_argument("--fps", type=float, help="frame rate, when the run's inputs carry none (OpenPose folders)")
+    rep.add_argument("--model", type=Path, metavar="M.tcm", help="the model the run was fitted with (default: run.json's)")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep.set_defaults(func=_report)
 
     demo = sub.add_parser("demo", help="build the models, pose them, fit synthetic data, write meshes and pictures",
                           description="Build (or reuse) the part models, pose them with a few plausible poses "

@@ -55,6 +55,8 @@ class _Blob:
     def sparse_positions(self, displacement: np.ndarray) -> int:
         """A morph target's POSITION: zeros except the vertices it moves (a sparse accessor)."""
         moved = np.flatnonzero(np.abs(displacement).max(1) > 0).astype(np.uint32)
+        if not len(moved):
+            moved = np.zeros(1, dtype=np.uint32)        # three.js ignores a target with no data at all
         values = displacement[moved].astype(np.float32)
         full_min = np.minimum(values.min(0, initial=0.0), 0.0) if len(moved) < len(displacement) else values.min(0)
         full_max = np.maximum(values.max(0, initial=0.0), 0.0) if len(moved) < len(displacement) else values.max(0)
@@ -103,7 +105,7 @@ def glb_document(rig: Rig, name: str, extras: dict[str, Any]) -> gl.GLTF2:
         targets=targets, material=0)
     gltf.materials.append(gl.Material(name="skin", doubleSided=True, pbrMetallicRoughness=gl.PbrMetallicRoughness(
         baseColorFactor=[0.8, 0.62, 0.52, 1.0], metallicFactor=0.0, roughnessFactor=0.7)))
-    gltf.meshes.append(gl.Mesh(name=name, primitives=[prim], weights=[0.0] * len(targets),
+    gltf.meshes.append(gl.Mesh(name=f"{name}_mesh", primitives=[prim], weights=[0.0] * len(targets),
                                extras={"targetNames": target_names}))
     ibm = np.tile(np.eye(4), (J, 1, 1))
     ibm[:, :3, 3] = -points_y_up(sk.rest_positions)
@@ -111,7 +113,7 @@ def glb_document(rig: Rig, name: str, extras: dict[str, Any]) -> gl.GLTF2:
                               inverseBindMatrices=blob.accessor(
                                   np.transpose(ibm, (0, 2, 1)).reshape(J, 16).astype(np.float32), "MAT4")))
     mesh_node = len(gltf.nodes)
-    gltf.nodes.append(gl.Node(name=name, mesh=0, skin=0))
+    gltf.nodes.append(gl.Node(name=f"{name}_mesh", mesh=0, skin=0))   # distinct from the scene's name
     gltf.scenes[0].nodes = [mesh_node, joint_nodes[0]]
     if len(rig.keyed):
         _animation(gltf, blob, rig, joint_nodes, mesh_node)
