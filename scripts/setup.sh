@@ -14,7 +14,8 @@ APT_PACKAGES=(build-essential cmake pkg-config git python3 python3-dev python3-v
               libceres-dev libeigen3-dev libflann-dev nlohmann-json3-dev
               libjs-three     # three.js, vendored into the run report's 3D viewer (report/viewer.py)
               chromium        # the report opened in a real browser by the tests (Playwright drives it)
-              blender)        # the GLB and BVH exports imported by Blender in the tests (about 85 s to install)
+              blender         # the GLB and BVH exports imported by Blender in the tests (about 85 s to install)
+              python3-numpy)  # Blender's glTF importer needs numpy in the system Python
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
