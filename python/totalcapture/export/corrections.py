@@ -36,23 +36,34 @@ def principal_corrections(misses: np.ndarray, vertex_ids: np.ndarray, tolerance_
     F, V, _ = misses.shape
     flat = misses.reshape(F, -1)
     basis = _principal_axes(flat, max_targets)                       # (k_max, 3V) orthonormal rows
-    left = flat.copy()
-    k = 0
-    while k < len(basis) and np.linalg.norm(left.reshape(F, V, 3), axis=2).max(initial=0.0) > tolerance_m:
-        left -= np.outer(left @ basis[k], basis[k])
-        k += 1
-    return Corrections(vertex_ids=vertex_ids, targets=basis[:k].reshape(k, V, 3), weights=flat @ basis[:k].T)
+    coeff = flat @ basis.T                                             # (F, k_max)
+
+    def worst(k: int) -> float:
+        left = flat - coeff[:, :k] @ basis[:k]
+        return float(np.sqrt(np.einsum("fvc,fvc->fv", *(left.reshape(F, V, 3),) * 2).max(initial=0.0)))
+    lo, hi = 0, len(basis)                                             # the miss shrinks as k grows:
+    if worst(hi) > tolerance_m:                                        # bisect for the fewest targets
+        lo = hi
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if worst(mid) <= tolerance_m:
+            hi = mid
+        else:
+            lo = mid + 1
+    return Corrections(vertex_ids=vertex_ids, targets=basis[:lo].reshape(lo, V, 3), weights=coeff[:, :lo])
 
 
-def _principal_axes(flat: np.ndarray, count: int) -> np.ndarray:
-    """The `count` leading right singular vectors of flat (F, D), from the smaller Gram matrix."""
+def _principal_axes(flat: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """About the `count` leading right singular vectors of flat (F, D): a randomised range finder
+    with power iterations (Halko et al. 2011), far cheaper than a Gram matrix of 1000 frames. The
+    caller measures what the axes leave, so an axis a little off costs a target, not accuracy."""
     F, D = flat.shape
-    if F <= D:
-        vals, vecs = np.linalg.eigh(flat @ flat.T)
-        order = np.argsort(vals)[::-1][:count]
-        keep = order[vals[order] > vals.max(initial=0.0) * 1e-20]
-        axes = (flat.T @ vecs[:, keep]) / np.sqrt(vals[keep])
-        return axes.T
-    vals, vecs = np.linalg.eigh(flat.T @ flat)
-    order = np.argsort(vals)[::-1][:count]
-    return vecs[:, order[vals[order] > vals.max(initial=0.0) * 1e-20]].T
+    k = min(count, F, D)
+    if k == 0:
+        return np.zeros((0, D))
+    rng = np.random.default_rng(seed)
+    q = np.linalg.qr(flat @ rng.normal(size=(D, min(k + 10, F, D))))[0]          # (F, k + p)
+    for _ in range(3):
+        q = np.linalg.qr(flat @ np.linalg.qr(flat.T @ q)[0])[0]
+    _, s, vt = np.linalg.svd(q.T @ flat, full_matrices=False)
+    return vt[:k][s[:k] > max(s[0], 0.0) * 1e-10]

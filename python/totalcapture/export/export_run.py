@@ -60,8 +60,8 @@ def _write_bvh(job: _Job, motion: PersonMotion, stage: Path) -> list[Path]:
     model = job.model
     skeleton = build_skeleton(model, motion.identity_params)
     baked = motion.baked(model)[held_rows(motion.fitted)]
-    rotations = np.array([local_rotations(model, skeleton, x) for x in baked])
-    root = np.array([root_position(skeleton, x[model.block("translation")]) for x in baked])
+    rotations = local_rotations(model, skeleton, baked)
+    root = root_position(skeleton, baked[:, model.block("translation")])
     job.bar.advance(motion.num_frames)
     path = write_bvh(stage / f"p{motion.person}.bvh", skeleton, rotations, root, 1.0 / motion.frame_rate, job.units)
     side = stage / f"p{motion.person}.bvh.json"

@@ -146,11 +146,13 @@ def held_identity(model: FrankModel, fitted_params: np.ndarray) -> np.ndarray:
 
 def identity_deviation_m(model: FrankModel, motion: PersonMotion) -> np.ndarray:
     """(F,) largest vertex distance between each frame's own fit and its pose on the baked identity."""
+    from .frank_forward import forward_frames
     out = np.full(motion.num_frames, np.nan)
     baked = motion.baked(model)
-    for i in np.flatnonzero(motion.fitted):
-        if np.array_equal(baked[i], motion.params[i]):
-            out[i] = 0.0
-        else:
-            out[i] = float(np.linalg.norm(model.forward(baked[i]) - model.forward(motion.params[i]), axis=1).max())
+    rows = np.flatnonzero(motion.fitted)
+    out[rows] = 0.0
+    other = rows[[not np.array_equal(baked[i], motion.params[i]) for i in rows]]
+    for i in other:
+        a, b = forward_frames(model, np.stack([baked[i], motion.params[i]]))
+        out[i] = float(np.linalg.norm(a - b, axis=1).max())
     return out

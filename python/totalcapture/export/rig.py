@@ -55,13 +55,13 @@ def build_rig(model: FrankModel, motion: PersonMotion, options: RigOptions = Rig
     bind = bind_vertices(model, identity)
     keyed = np.flatnonzero(motion.fitted)
     params = motion.baked(model)[keyed]
-    transforms = np.array([skinning_transforms(model, skeleton, x) for x in params])     # (K, J, 3, 4)
+    transforms = skinning_transforms(model, skeleton, params)                             # (K, J, 3, 4)
     composed, inexact = composed_weights(model, skeleton)
     ids = np.flatnonzero(inexact)
     expr = model.block("expression")
     targets_e = expression_targets(model)
     fit_poses = _fit_poses(model, params, identity, options)
-    fit_t = np.array([skinning_transforms(model, skeleton, x) for x in fit_poses])
+    fit_t = skinning_transforms(model, skeleton, fit_poses)
     dense = fit_four(composed, bind, fit_t, forward_frames(model, fit_poses, ids), ids)
     joints, weights = top_influences(dense)
     exact = forward_frames(model, params, ids)
@@ -72,13 +72,13 @@ def build_rig(model: FrankModel, motion: PersonMotion, options: RigOptions = Rig
         corr = principal_corrections(misses, ids, options.tolerance_m, options.max_corrections)
     else:
         corr = Corrections(vertex_ids=ids, targets=np.zeros((0, len(ids), 3)), weights=np.zeros((len(keyed), 0)))
-    after, _ = _skin(transforms, joints[ids], weights[ids],
-                     rest + np.einsum("fk,kvc->fvc", corr.weights, corr.targets))
+    # Skinning is linear in the rest point: the corrections move each vertex by L_v c.
+    after = skinned + np.einsum("fvab,fvb->fva", rot, np.einsum("fk,kvc->fvc", corr.weights, corr.targets))
     rig = Rig(skeleton=skeleton, bind=bind, faces=model.faces, joints=joints, weights=weights,
               expression_names=list(model.parts["face"].expression_names), expression_targets=targets_e,
               corrections=corr, keyed=keyed, times=motion.times[keyed],
-              rotations=np.array([local_rotations(model, skeleton, x) for x in params]),
-              root=np.array([root_position(skeleton, x[model.block("translation")]) for x in params]),
+              rotations=local_rotations(model, skeleton, params),
+              root=root_position(skeleton, params[:, model.block("translation")]),
               expressions=params[:, expr])
     rig.errors = _error_report(skeleton, composed, ids, np.linalg.norm(skinned - exact, axis=2),
                                np.linalg.norm(after - exact, axis=2), motion.frames[keyed])
@@ -101,8 +101,9 @@ def _skin(transforms: np.ndarray, joints: np.ndarray, weights: np.ndarray, rest:
     """4-influence skinning of rest points (K, V, 3): positions (K, V, 3) and blended rotations L_v."""
     pos, rot = np.empty_like(rest), np.empty(rest.shape + (3,))
     for s in range(0, len(rest), chunk):
-        m = np.einsum("vi,kviab->kvab", weights, transforms[s:s + chunk, joints])   # (k, V, 3, 4)
-        pos[s:s + chunk] = np.einsum("kvab,kvb->kva", m[..., :3], rest[s:s + chunk]) + m[..., 3]
+        t = transforms[s:s + chunk, joints]                                        # (k, V, 4, 3, 4)
+        m = (t * weights[None, :, :, None, None]).sum(axis=2)                      # (k, V, 3, 4)
+        pos[s:s + chunk] = (m[..., :3] @ rest[s:s + chunk, :, :, None])[..., 0] + m[..., 3]
         rot[s:s + chunk] = m[..., :3]
     return pos, rot
 

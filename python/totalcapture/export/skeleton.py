@@ -76,42 +76,63 @@ def build_skeleton(model: FrankModel, params: np.ndarray) -> Skeleton:
                                                     offsets_a)[:, :3, 3])
 
 
+def pose_index(model: FrankModel) -> np.ndarray:
+    """(3J,) for each pose component of the stacked parts (PART_ORDER), its index in the parameter
+    vector, -1 where no block drives it (it stays zero)."""
+    start, o = {}, 0
+    for name in PART_ORDER:
+        start[name] = o
+        o += 3 * model.parts[name].num_joints
+    out = np.full(o, -1, dtype=np.int64)
+    for b in model.blocks:
+        for m in b["maps"]:
+            if m["target"] == "pose":
+                first = start[m["part"]] + m["part_offset"]
+                out[first:first + m["count"]] = b["offset"] + m["block_offset"] + np.arange(m["count"])
+    return out
+
+
 def local_rotations(model: FrankModel, skeleton: Skeleton, params: np.ndarray) -> np.ndarray:
-    """(J, 3, 3) each joint's rotation relative to its parent (world-aligned rest frames)."""
-    split = model.split(params)
-    r = rodrigues(np.concatenate([split[n]["pose"] for n in PART_ORDER]))
+    """(..., J, 3, 3) each joint's rotation relative to its parent (world-aligned rest frames), for
+    params (P,) or (F, P)."""
+    idx = pose_index(model)
+    params = np.asarray(params, dtype=float)
+    pose = np.where(idx >= 0, params[..., np.maximum(idx, 0)], 0.0)
+    r = rodrigues(pose.reshape(params.shape[:-1] + (-1, 3)))
     g = skeleton.alignment
     return g @ r @ np.transpose(g, (0, 2, 1))
 
 
 def root_position(skeleton: Skeleton, translation: np.ndarray) -> np.ndarray:
-    """The root joint's position: its rest position plus the model's translation."""
+    """The root joint's position: its rest position plus the model's translation (..., 3)."""
     return skeleton.rest_offset[0] + np.asarray(translation, dtype=float)
 
 
 def world_transforms(parents: np.ndarray, rotations: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(J, 4, 4) world frames from local rotations (J, 3, 3) and translations (J, 3)."""
-    out = np.zeros((len(parents), 4, 4))
-    out[:, 3, 3] = 1.0
+    """(..., J, 4, 4) world frames from local rotations (..., J, 3, 3) and translations (..., J, 3)."""
+    out = np.zeros(rotations.shape[:-2] + (4, 4))
+    out[..., 3, 3] = 1.0
     for j, p in enumerate(parents):
         if p < 0:
-            out[j, :3, :3], out[j, :3, 3] = rotations[j], offsets[j]
+            out[..., j, :3, :3], out[..., j, :3, 3] = rotations[..., j, :, :], offsets[..., j, :]
         else:
-            out[j, :3, :3] = out[p, :3, :3] @ rotations[j]
-            out[j, :3, 3] = out[p, :3, :3] @ offsets[j] + out[p, :3, 3]
+            out[..., j, :3, :3] = out[..., p, :3, :3] @ rotations[..., j, :, :]
+            out[..., j, :3, 3] = np.einsum("...ab,...b->...a", out[..., p, :3, :3], offsets[..., j, :]) + out[..., p, :3, 3]
     return out
 
 
 def posed_world(model: FrankModel, skeleton: Skeleton, params: np.ndarray) -> np.ndarray:
-    """(J, 4, 4) world frames of every joint for `params` (the identity is the skeleton's)."""
-    offsets = skeleton.rest_offset.copy()
-    offsets[0] = root_position(skeleton, params[model.block("translation")])
+    """(..., J, 4, 4) world frames of every joint for params (P,) or (F, P) (the identity is the
+    skeleton's)."""
+    params = np.asarray(params, dtype=float)
+    offsets = np.broadcast_to(skeleton.rest_offset, params.shape[:-1] + skeleton.rest_offset.shape).copy()
+    offsets[..., 0, :] = root_position(skeleton, params[..., model.block("translation")])
     return world_transforms(skeleton.parents, local_rotations(model, skeleton, params), offsets)
 
 
 def skinning_transforms(model: FrankModel, skeleton: Skeleton, params: np.ndarray) -> np.ndarray:
-    """(J, 3, 4) W_j W_j,rest⁻¹: what each joint does to a rest point (rest frames are translations)."""
+    """(..., J, 3, 4) W_j W_j,rest⁻¹: what each joint does to a rest point (rest frames are translations)."""
     w = posed_world(model, skeleton, params)
-    out = w[:, :3, :].copy()
-    out[:, :, 3] -= np.einsum("jab,jb->ja", w[:, :3, :3], skeleton.rest_positions)
+    out = w[..., :3, :].copy()
+    out[..., :, 3] -= np.einsum("...jab,jb->...ja", w[..., :3, :3], skeleton.rest_positions)
     return out
