@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -19,10 +20,15 @@ import time
 from pathlib import Path
 
 
-def timed(cmd: list[str]) -> float:
+def timed(cmd: list[str]) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of the process): on a shared machine the CPU time says what the
+    command costs, the wall time what it took beside the others."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> None:
@@ -43,12 +49,14 @@ def main() -> None:
     print(f"synthetic run: {args.frames} frames x {args.people} people in {time.perf_counter() - t:.1f} s "
           f"({run}); machine {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
     cli = [sys.executable, "-m", "totalcapture.cli"]
+    print(f"load average before: {os.getloadavg()[0]:.1f}")
     for fmt, goal in (("glb", 10), ("bvh", 10), ("npz", 10), ("ply-sequence", None)):
-        s = timed(cli + ["export", str(run), "--format", fmt, "--quiet"])
-        print(f"export --format {fmt:13s} {s:6.2f} s" + (f"  (goal <= {goal} s)" if goal else ""))
-    s = timed(cli + ["report", str(run), "--quiet"])
+        wall, cpu = timed(cli + ["export", str(run), "--format", fmt, "--quiet"])
+        print(f"export --format {fmt:13s} {wall:6.2f} s wall, {cpu:6.2f} s CPU" + (f"  (goal <= {goal} s)" if goal else ""))
+    wall, cpu = timed(cli + ["report", str(run), "--quiet"])
     size = (run / "report.html").stat().st_size / 1e6
-    print(f"report                      {s:6.2f} s  (goal <= 30 s), {size:.1f} MB")
+    print(f"report                      {wall:6.2f} s wall, {cpu:6.2f} s CPU  (goal <= 30 s), {size:.1f} MB")
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
     glb = (run / "export" / "p0.glb").stat().st_size / 1e6
     print(f"p0.glb {glb:.1f} MB, p0.bvh {(run / 'export' / 'p0.bvh').stat().st_size / 1e6:.1f} MB, "
           f"p0.npz {(run / 'export' / 'p0.npz').stat().st_size / 1e6:.1f} MB")

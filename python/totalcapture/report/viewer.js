@@ -21,7 +21,7 @@
   scene.add(sun);
   var camera = new THREE.PerspectiveCamera(40, canvas.clientWidth / canvas.clientHeight, 0.05, 100);
   var controls = new THREE.OrbitControls(camera, canvas);
-  var mixers = [], actions = [], roots = [], loaded = 0;
+  var mixers = [], actions = [], roots = [], scenes = [], loaded = 0;
   var first = data.frames[0];
 
   function decode(b64) {
@@ -44,14 +44,29 @@
   }
 
   function frameCamera() {
-    // Aim at the first person's root joint at the first frame, from 3.5 m in front and a little above.
-    var target = new THREE.Vector3();
-    roots[0].getWorldPosition(target);
+    // Face the first person at the first frame, whatever the capture's world axes are: their
+    // root joint's up (+Y at rest) is the camera's up, the view comes from in front (+Z at rest),
+    // and the grid lies under their feet.
+    var root = roots[0], target = new THREE.Vector3(), turn = new THREE.Quaternion();
+    root.getWorldPosition(target);
+    root.getWorldQuaternion(turn);
+    var up = new THREE.Vector3(0, 1, 0).applyQuaternion(turn);
+    var front = new THREE.Vector3(0, 0, 1).applyQuaternion(turn);
+    var side = new THREE.Vector3().crossVectors(up, front);
+    var floor = Infinity;
+    ["foot_l", "foot_r", "ball_l", "ball_r"].forEach(function (name) {
+      var bone = scenes[0].getObjectByName(name), p = new THREE.Vector3();
+      if (bone) { bone.getWorldPosition(p); floor = Math.min(floor, p.sub(target).dot(up) - 0.03); }
+    });
+    if (!isFinite(floor)) floor = -0.95;
     var grid = new THREE.GridHelper(10, 20, 0x888888, 0xcccccc);
-    grid.position.set(target.x, 0, target.z);
+    grid.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), up);
+    grid.position.copy(target).addScaledVector(up, floor);
     scene.add(grid);
     controls.target.copy(target);
-    camera.position.set(target.x + 0.8, target.y + 0.6, target.z + 3.4);
+    camera.up.copy(up);
+    camera.position.copy(target).addScaledVector(front, 3.4).addScaledVector(up, 0.6).addScaledVector(side, 0.8);
+    camera.lookAt(target);
     controls.update();
   }
 
@@ -69,6 +84,7 @@
     }
     mixers.push(mixer);
     roots.push(gltf.scene.getObjectByName(data.root_joint) || gltf.scene);
+    scenes.push(gltf.scene);
     loaded += 1;
     if (loaded === data.people.length) {
       showFrame(0);                       // pose everyone at the first frame, then aim the camera
