@@ -13,7 +13,7 @@ from run_fixtures import SYNTHETIC_FAILED, needs_p2s, pose2sim_run, synthetic_ru
 from totalcapture.cli import main as cli_main
 from totalcapture.export import RunError, export_run, load_motion
 from totalcapture.export.axes import points_y_up
-from totalcapture.export.glb_skinning import GlbFile
+from totalcapture.export.glb_skinning import GlbFile, glb_rule_problems
 from totalcapture.export.motion import read_motion
 from totalcapture.export.run_reader import open_run
 from totalcapture.export.skeleton import build_skeleton, posed_world
@@ -68,6 +68,7 @@ def test_glb_reproduces_frank_and_validates(frank, synthetic_run, tmp_path):
     for person, path in enumerate(paths):
         g = GlbFile.read(path)
         trimesh_gltf.validate(json.loads(g.gltf.gltf_to_json()))   # the Khronos glTF 2.0 JSON schema
+        assert glb_rule_problems(g) == []
         assert _glb_vs_frank(frank, synthetic_run, path, person) < 1e-3
         prim = g.gltf.meshes[0].primitives[0]
         w = g.accessor(prim.attributes.WEIGHTS_0)
@@ -106,7 +107,7 @@ def test_bvh_round_trips_through_bvhio(frank, synthetic_run, tmp_path):
     joints = {j.Name: j for j, _, _ in root.layout()}
     motion = read_motion(open_run(synthetic_run), frank, 0)
     sk = build_skeleton(frank, motion.identity_params)
-    assert list(joints) == [n for n in joints] and len(joints) == sk.num_joints
+    assert set(joints) == set(sk.names)
     baked = motion.baked(frank)
     for f in (0, 9, 10, 11, 25, 39):
         source = 9 if f in (10, 11) else f                     # held: the last fitted pose

@@ -17,9 +17,11 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from ..io.atomic_file import write_text
 from ..model.frank_model import FrankModel
 from ..model.model_key import model_key
 from ..progress import ProgressBar
+from ..schemas import validate
 from .bvh import held_rows, sidecar, write_bvh
 from .frank_forward import core_model
 from .glb import write_glb
@@ -65,8 +67,6 @@ def _write_bvh(job: _Job, motion: PersonMotion, stage: Path) -> list[Path]:
     job.bar.advance(motion.num_frames)
     path = write_bvh(stage / f"p{motion.person}.bvh", skeleton, rotations, root, 1.0 / motion.frame_rate, job.units)
     side = stage / f"p{motion.person}.bvh.json"
-    from ..io.atomic_file import write_text
-    from ..schemas import validate
     data = sidecar(motion.frames, motion.fitted, motion.frame_rate, job.units,
                    {**job.info(motion), "joints": skeleton.names, "frame_rate_source": motion.frame_rate_source})
     validate(data, "export_bvh_sidecar", f"{side} (being written)")

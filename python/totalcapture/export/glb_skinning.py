@@ -105,3 +105,35 @@ class GlbFile:
         """Each skin joint's world position at key `key` (by node name)."""
         world = self.world_matrices(key)
         return {self.gltf.nodes[j].name: world[j, :3, 3] for j in self.gltf.skins[0].joints}
+
+
+def glb_rule_problems(glb: GlbFile) -> list[str]:
+    """The data rules of the Khronos glTF validator that the JSON schema cannot check and our files
+    rely on: POSITION bounds, joint indices within the skin, weights non-negative summing to 1,
+    one inverse bind matrix per joint, one morph weight per target, increasing key times and
+    outputs as long as their inputs. Empty when all hold."""
+    g, out = glb.gltf, []
+    prim = g.meshes[0].primitives[0]
+    pos_acc = g.accessors[prim.attributes.POSITION]
+    pos = glb.accessor(prim.attributes.POSITION)
+    if not (np.allclose(pos.min(0), pos_acc.min) and np.allclose(pos.max(0), pos_acc.max)):
+        out.append("POSITION: min/max are not the data's")
+    joints, weights = glb.accessor(prim.attributes.JOINTS_0), glb.accessor(prim.attributes.WEIGHTS_0)
+    if joints.max() >= len(g.skins[0].joints) or joints.min() < 0:
+        out.append("JOINTS_0: an index outside the skin's joints")
+    if (weights < 0).any() or not np.allclose(weights.sum(1), 1.0, atol=2e-7 * 4):
+        out.append("WEIGHTS_0: negative, or rows not summing to 1")
+    if g.accessors[g.skins[0].inverseBindMatrices].count != len(g.skins[0].joints):
+        out.append("skin: inverse bind matrices and joints differ in number")
+    if len(g.meshes[0].weights or []) != len(prim.targets or []):
+        out.append("mesh: default weights and morph targets differ in number")
+    for anim in g.animations:
+        for i, s in enumerate(anim.samplers):
+            t = glb.accessor(s.input)[:, 0]
+            if len(t) > 1 and not (np.diff(t) > 0).all():
+                out.append(f"animation sampler {i}: key times not increasing")
+            n_out = g.accessors[s.output].count
+            per_key = len(prim.targets) if n_out != len(t) else 1
+            if n_out != len(t) * per_key:
+                out.append(f"animation sampler {i}: {n_out} outputs for {len(t)} keys")
+    return out

@@ -7,7 +7,6 @@ in a frame and why; without them a frame with no fit file for a person is a gap.
 """
 from __future__ import annotations
 
-import json
 import os
 import re
 from dataclasses import dataclass, field

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -28,6 +27,7 @@ from ..io.frame_file import _atomic_write_text, fit_result_dict, write_fit_resul
 from ..io.mesh_file import write_mesh
 from ..model.frank_model import FrankModel
 from ..model.model_key import model_key
+from ..progress import ProgressBar
 from ..schemas import validate
 from .people_frames import PeopleFrames
 from .reprojection import reprojection_errors, summarize_errors
@@ -44,7 +44,7 @@ class CaptureFitOptions:
     write_meshes: bool = True
     mesh_format: str = "ply"
     resume: bool = True                    # skip frames whose summary already exists
-    progress: bool = True                  # a line per second on stderr
+    progress: bool = True                  # a progress bar with an ETA on stderr
 
     def __post_init__(self) -> None:
         if self.fit is None:
@@ -106,9 +106,9 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     fitted: dict[int, int] = {}                             # person -> frames fitted so far
     frame_ids = people.frame_ids()
     t_start = time.perf_counter()
-    t_last = 0.0
+    bar = ProgressBar(len(frame_ids), "fit", enabled=opts.progress)
     done_count = skipped = 0
-    for i, frame in enumerate(frame_ids):
+    for frame in frame_ids:
         name = frame_name(frame)
         summary_path = out / "frames" / f"{name}.json"
         if opts.resume:
@@ -128,6 +128,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                     warm_there = bool(data.get("capture", {}).get("warm_start"))
                     fitted[p["person"]] = fitted.get(p["person"], 0) + 1 if warm_there else 1
                 skipped += 1
+                bar.advance(note=f"{skipped} already done")
                 continue
         record = {"format": "totalcapture-capture-frame", "format_version": RUN_VERSION,
                   "frame": frame, "people": []}
@@ -186,11 +187,8 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
         if on_frame is not None:
             on_frame(frame, record)
         now = time.perf_counter() - t_start
-        if opts.progress and (now - t_last > 1.0 or i == len(frame_ids) - 1):
-            t_last = now
-            rate = done_count / now if now > 0 else 0.0
-            print(f"  frame {i + 1}/{len(frame_ids)} ({frame}): {rate:.1f} frames/s"
-                  + (f", {skipped} already done" if skipped else ""), file=sys.stderr, flush=True)
+        bar.advance(note=f"frame {frame}, {done_count / now if now > 0 else 0.0:.1f} frames/s"
+                    + (f", {skipped} already done" if skipped else ""))
     summary = summarize_run(out, frame_ids)
     summary["seconds_this_run"] = time.perf_counter() - t_start
     summary["frames_resumed"] = skipped

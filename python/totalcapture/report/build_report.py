@@ -95,8 +95,10 @@ def _summary(run: RunFolder, motions: list[PersonMotion]) -> str:
         rows.append((f"p{m.person}", int(m.fitted.sum()), m.status.count("failed"), m.status.count("absent"),
                      ", ".join(f"{c} {v:.1f}" for c, v in cams.items()) or "-"))
     out = table(rows, ("person", "fitted frames", "failed", "absent", "median reprojection per camera (px)"))
-    keep = {k: s[k] for k in ("frames", "fits", "failed", "fit_seconds_median", "reprojection_median_px",
-                              "fits_with_input_changes", "seconds_total") if k in s}
+    keep = ({k: s[k] for k in ("frames", "fits", "failed", "fit_seconds_median", "reprojection_median_px",
+                               "fits_with_input_changes", "seconds_total") if k in s}
+            if run.finished_file == "summary.json" else
+            {k: v for k, v in s.items() if isinstance(v, (str, int, float)) and not k.startswith("format")})
     tri = s.get("triangulation") or {}
     if tri:
         keep["triangulation reprojection median (px)"] = tri.get("reprojection_median_px")
