@@ -218,3 +218,17 @@ def test_real_capture_exports(frank, pose2sim_run, tmp_path):
     g = GlbFile.read(paths[0])
     assert g.gltf.asset.extras["totalcapture"]["frame_rate"] == pytest.approx(60.0)
     assert np.allclose(np.diff(g.key_times()), 1 / 60, atol=1e-6)
+
+
+def test_a_track_run_exports_from_its_fit_files(frank, synthetic_run, tmp_path):
+    """A run finished by track.json, with no frame summaries: a missing fit file is a gap (absent)."""
+    run = _copy(synthetic_run, tmp_path / "run")
+    (run / "summary.json").rename(run / "track.json")
+    shutil.rmtree(run / "frames")
+    data = json.loads((run / "run.json").read_text())
+    data["format"] = "totalcapture-track-run"
+    (run / "run.json").write_text(json.dumps(data))
+    motion = load_motion(export_run(run, "npz", people=[0])[0])
+    assert motion.metadata["status"][10] == "absent" and motion.metadata["run_format"] == "totalcapture-track-run"
+    side = json.loads(export_run(run, "bvh", people=[0])[1].read_text())
+    assert side["held_frames"] == [10, 11]
