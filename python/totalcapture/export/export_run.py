@@ -46,7 +46,7 @@ class _Job:
 
 def _write_glb(job: _Job, motion: PersonMotion, stage: Path) -> list[Path]:
     rig = build_rig(job.model, motion, job.rig_options)
-    job.bar.advance(motion.num_frames)
+    job.bar.advance(WRITE_COST["glb"] * motion.num_frames)
     dev = identity_deviation_m(job.model, motion)
     extras = {**job.info(motion), "model_key": model_key(job.model), "frame_rate": motion.frame_rate,
               "frame_rate_source": motion.frame_rate_source, "units": "metre", "axes": "+Y up, facing +Z",
@@ -90,6 +90,9 @@ def _write_ply_sequence(job: _Job, motion: PersonMotion, stage: Path) -> list[Pa
     return [folder]
 
 
+# Writing one frame costs about this many times reading it (for the progress bar's ETA).
+WRITE_COST = {"glb": 6, "bvh": 1, "npz": 1, "ply-sequence": 1}
+
 # format -> (writer, file suffix in the output, needs the frame rate)
 FORMATS: dict[str, tuple[Callable, str, bool]] = {
     "glb": (_write_glb, ".glb", True),
@@ -116,7 +119,8 @@ def export_run(run_dir: str | os.PathLike, format: str, out_dir: Optional[str | 
     out = Path(out_dir) if out_dir is not None else run.path / "export"
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: exists and is not a folder")
-    bar = ProgressBar(2 * len(chosen) * len(run.frame_ids), f"export {format}", enabled=progress)
+    bar = ProgressBar((1 + WRITE_COST[format]) * len(chosen) * len(run.frame_ids), f"export {format}",
+                      enabled=progress)
     motions = []
     for person in chosen:
         motions.append(read_motion(run, model, person, frame_rate=rate))
