@@ -11,7 +11,14 @@ case "$mode" in demo|test) ;; *) echo "usage: $0 demo|test" >&2; exit 2;; esac
 cd "$(dirname "$0")/.."
 
 APT_PACKAGES=(build-essential cmake pkg-config git python3 python3-dev python3-venv python3-pip
-              libceres-dev libeigen3-dev libflann-dev nlohmann-json3-dev)
+              libceres-dev libeigen3-dev libflann-dev nlohmann-json3-dev
+              libjs-three)    # three.js, vendored into the run report's 3D viewer (report/viewer.py)
+# The tests also open the report and the exports in real clients.
+if [ "$mode" = test ]; then
+  APT_PACKAGES+=(chromium        # the report in a real browser (Playwright drives it)
+                 blender         # the GLB and BVH exports imported by Blender (about 85 s to install)
+                 python3-numpy)  # Blender's glTF importer needs numpy in the system Python
+fi
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,8 @@ from ..fitting import FitError, FitOptions, fit_frame
 from ..io.frame_file import _atomic_write_text, fit_result_dict, write_fit_result, write_frame
 from ..io.mesh_file import write_mesh
 from ..model.frank_model import FrankModel
+from ..model.model_key import model_key
+from ..progress import ProgressBar
 from ..schemas import validate
 from .people_frames import PeopleFrames
 from .person_tracks import PersonTracks
@@ -44,7 +45,7 @@ class CaptureFitOptions:
     write_meshes: bool = True
     mesh_format: str = "ply"
     resume: bool = True                    # skip frames whose summary already exists
-    progress: bool = True                  # a line per second on stderr
+    progress: bool = True                  # a progress bar with an ETA on stderr
 
     def __post_init__(self) -> None:
         if self.fit is None:
@@ -94,7 +95,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: exists and is not a folder")
     run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
-           "model": str(model.metadata.get("path", "")), "source": people.source,
+           "model": str(model.metadata.get("path", "")), "model_key": model_key(model), "source": people.source,
            "frames": len(people), "fit_options": opts.fit.to_dict(), "identity_frames": opts.identity_frames,
            **(run_info or {})}
     run["fingerprint"] = run_fingerprint(model, run)
@@ -105,9 +106,9 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
     tracks = PersonTracks(identity_frames=opts.identity_frames, warm_start=opts.warm_start)
     frame_ids = people.frame_ids()
     t_start = time.perf_counter()
-    t_last = 0.0
+    bar = ProgressBar(len(frame_ids), "fit", enabled=opts.progress)
     done_count = skipped = 0
-    for i, frame in enumerate(frame_ids):
+    for frame in frame_ids:
         name = frame_name(frame)
         summary_path = out / "frames" / f"{name}.json"
         if opts.resume:
@@ -124,6 +125,7 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                         continue
                     tracks.fitted(p["person"], frame, params, bool(data.get("capture", {}).get("warm_start")))
                 skipped += 1
+                bar.advance(note=f"{skipped} already done")
                 continue
         record = {"format": "totalcapture-capture-frame", "format_version": RUN_VERSION,
                   "frame": frame, "people": []}
@@ -171,11 +173,8 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
         if on_frame is not None:
             on_frame(frame, record)
         now = time.perf_counter() - t_start
-        if opts.progress and (now - t_last > 1.0 or i == len(frame_ids) - 1):
-            t_last = now
-            rate = done_count / now if now > 0 else 0.0
-            print(f"  frame {i + 1}/{len(frame_ids)} ({frame}): {rate:.1f} frames/s"
-                  + (f", {skipped} already done" if skipped else ""), file=sys.stderr, flush=True)
+        bar.advance(note=f"frame {frame}, {done_count / now if now > 0 else 0.0:.1f} frames/s"
+                    + (f", {skipped} already done" if skipped else ""))
     summary = summarize_run(out, frame_ids)
     summary["seconds_this_run"] = time.perf_counter() - t_start
     summary["frames_resumed"] = skipped
