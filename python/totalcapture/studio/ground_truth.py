@@ -15,7 +15,7 @@ The world frame is the studio's: the person stands on the floor z = 0 near the o
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -258,93 +258,171 @@ def skin_colour(pheno, rng: np.random.Generator) -> np.ndarray:
     return np.clip(tone * rng.uniform(0.92, 1.05), 0, 255)
 
 
-def make_person(model: FrankModel, ctx: AssetContext, seed: int,
-                options: PersonOptions = PersonOptions()) -> GroundTruthPerson:
-    o = options
-    rng = np.random.default_rng([seed, 7])
-    # Parameters as synthetic.frames.make_frame draws them: the same seed, the same person.
-    x = sample_params(model, np.random.default_rng(seed), SamplerOptions(pose_spread=o.pose_spread))
-    ident = person_identities(ctx, model.parts, seed)
-    x[model.block("body_identity")] = ident["body"]
-    x[model.block("face_identity")] = ident["face"]
-    x[model.block("hand_identity")] = ident["left_hand"]
-    tsl = model.block("translation")
-    x[tsl] = [rng.uniform(-o.area_m / 2, o.area_m / 2), rng.uniform(-o.area_m / 2, o.area_m / 2), 0.0]
-    if o.upright:
-        x = stand_upright(model, x)
+@dataclass
+class DressedGarment:
+    """A garment ready to pose: its rest vertices (set off the body), skinning weights folded on
+    the body's joints and the gap it keeps from the skin."""
+    name: str
+    label: Label
+    rest: np.ndarray          # (n, 3) rest positions, offset from the raw skin
+    weights: np.ndarray       # (n, J) LBS weights on the body joints
+    faces: np.ndarray         # (f, 3) local triangles
+    colour: tuple[int, int, int]
+    gap_m: float              # pushed at least this far out of the posed skin
 
-    raw, pheno = raw_person(ctx, seed, o.body_local_scale)
-    # The model's rest shape of this identity (no pose, no expression, no translation).
-    rest_params = np.zeros_like(x)
-    for b in model.blocks:
-        if b["name"].endswith("identity"):
-            sl = model.block(b["name"])
-            rest_params[sl] = x[sl]
-    rest = model.forward(rest_params)
-    base_ids = unified_base_ids(model)
-    residual = raw[base_ids] - rest
-    posed = model.forward(x)
-    rot = vertex_rotations(rest, posed, model.faces)
-    skin = posed + np.einsum("nab,nb->na", rot, residual)
 
-    # Garments: MakeHuman's weights of the helper vertices, folded onto the body's joints.
+@dataclass
+class DressedPerson:
+    """What stays fixed about a ground-truth person over a sequence: identity, the off-basis
+    residual, the garments and the albedo. `pose(x)` makes the person of one frame."""
+    model: FrankModel
+    identity: np.ndarray              # (P,) parameters with only the identity blocks set
+    rest: np.ndarray                  # (N_U, 3) the model's rest shape of that identity
+    residual: np.ndarray              # (N_U, 3) raw skin - rest: the shape outside the basis
+    rest_joints: np.ndarray           # (J, 3) body rest joints of the identity
+    garments: list[DressedGarment]
+    faces: np.ndarray                 # (F, 3) skin, then the garments
+    face_labels: np.ndarray           # (F,)
+    face_colours: np.ndarray          # (F, 3) uint8 albedo
+    covered: np.ndarray               # (F,) skin faces under tight clothes (not rendered)
+    rest_surface: np.ndarray          # (V, 3) every vertex at rest: where surface textures live
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def with_params(self, x: np.ndarray) -> np.ndarray:
+        """`x` with this person's identity blocks."""
+        out = np.array(x, dtype=np.float64)
+        for b in self.model.blocks:
+            if b["name"].endswith("identity"):
+                sl = self.model.block(b["name"])
+                out[sl] = self.identity[sl]
+        return out
+
+    def skin(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(true skin, model.forward(x)), both (N_U, 3): the residual rides on the posed model,
+        turned by each vertex's local rotation."""
+        posed = self.model.forward(x)
+        rot = vertex_rotations(self.rest, posed, self.model.faces)
+        return posed + np.einsum("nab,nb->na", rot, self.residual), posed
+
+    def surfaces(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(skin, model vertices, whole person's vertices) at parameters `x`."""
+        skin, posed = self.skin(x)
+        body = self.model.parts["body"]
+        split = self.model.split(x)["body"]
+        frames = body.joint_transforms(split["pose"], split["identity"], split["translation"])
+        nb = body.num_vertices
+        posed_tree = cKDTree(skin[:nb])
+        posed_normals = _vertex_normals(skin, self.model.faces)[:nb]
+        verts = [skin]
+        for g in self.garments:
+            local = np.einsum("jab,njb->nja", frames[:, :3, :3], g.rest[:, None, :] - self.rest_joints[None]) \
+                + frames[None, :, :3, 3]
+            verts.append(push_out_of_skin(np.einsum("nj,nja->na", g.weights, local), skin[:nb], posed_normals,
+                                          posed_tree, g.gap_m))
+        return skin, posed, np.concatenate(verts)
+
+    def pose(self, x: np.ndarray) -> GroundTruthPerson:
+        """The person at parameters `x` (its identity blocks must be this person's)."""
+        skin, posed, vertices = self.surfaces(x)
+        return self._person(np.array(x, dtype=np.float64), skin, posed, vertices)
+
+    def _person(self, x, skin, posed, vertices) -> GroundTruthPerson:
+        regs = keypoint_regressors(self.model)
+        keypoints = {conv: regress(r, skin) for conv, r in regs.items()}
+        gap = np.linalg.norm(skin - posed, axis=1)
+        meta = {**self.meta, "off_basis_mm": {"rms": float(np.sqrt((gap ** 2).mean()) * 1e3),
+                                              "max": float(gap.max() * 1e3)}}
+        return GroundTruthPerson(x, skin, posed, vertices, self.faces, self.face_labels, self.face_colours,
+                                 keypoints, [g.name for g in self.garments], self.covered, meta)
+
+
+def _dense_helper_weights(model: FrankModel, ctx: AssetContext) -> tuple[np.ndarray, np.ndarray]:
+    """(helper vertex ids, (n, J) weights): MakeHuman's weights of the helper vertices, folded onto
+    the body's joints."""
     body = model.parts["body"]
-    split = model.split(x)["body"]
-    frames = body.joint_transforms(split["pose"], split["identity"], split["translation"])
-    rest_joints = body.rest_shape(split["identity"])[1]
     _, to_kept = bone_folding(ctx.rig(BODY.rig), BODY)
     helper_ids = np.unique(np.concatenate([ctx.group_vertices(g) for g in HELPER_GROUPS]))
     sub = ctx.skinning(BODY.rig).subset(helper_ids)
     ip, jj, ww = fold_weights(sub.indptr, sub.joints, sub.weights, to_kept, body.num_joints)
     dense = np.zeros((len(helper_ids), body.num_joints))
     np.add.at(dense, (np.repeat(np.arange(len(helper_ids)), np.diff(ip)), jj), ww)
+    return helper_ids, dense
+
+
+def _dress_garment(g: _Garment, raw: np.ndarray, skin_tree: cKDTree, helper_ids: np.ndarray,
+                   dense: np.ndarray, min_gap_m: float) -> DressedGarment:
+    """Set the garment's rest vertices `offset_m` off the raw skin (outwards) and take its weights."""
+    g_rest = raw[g.vertex_ids]
+    normal = _vertex_normals(g_rest, g.faces)
+    _, near = skin_tree.query(g_rest)
+    outward = np.sign(np.einsum("ij,ij->i", normal, g_rest - raw[near]) + 1e-12)
+    g_rest = g_rest + normal * outward[:, None] * g.offset_m
+    gap = min_gap_m + (g.offset_m if g.label == Label.HAIR else 0.0)
+    return DressedGarment(g.name, g.label, g_rest, dense[np.searchsorted(helper_ids, g.vertex_ids)], g.faces,
+                          g.colour, gap)
+
+
+def dress_person(model: FrankModel, ctx: AssetContext, seed: int, options: PersonOptions = PersonOptions(),
+                 rng: Optional[np.random.Generator] = None) -> DressedPerson:
+    """The person of `seed`: MakeHuman identity (projected into the model's bases, the rest kept
+    as a residual), garments and albedo drawn from `rng` (default: the stream [seed, 7])."""
+    o = options
+    rng = np.random.default_rng([seed, 7]) if rng is None else rng
+    ident = person_identities(ctx, model.parts, seed)
+    identity = model.zero_params()
+    identity[model.block("body_identity")] = ident["body"]
+    identity[model.block("face_identity")] = ident["face"]
+    identity[model.block("hand_identity")] = ident["left_hand"]
+    raw, pheno = raw_person(ctx, seed, o.body_local_scale)
+    rest = model.forward(identity)        # the model's rest shape of this identity
+    base_ids = unified_base_ids(model)
+    residual = raw[base_ids] - rest
+    body = model.parts["body"]
+    rest_joints = body.rest_shape(identity[model.block("body_identity")])[1]
+    helper_ids, dense = _dense_helper_weights(model, ctx)
     face_joint = lambda q: dense[np.searchsorted(helper_ids, q)].sum(axis=1).argmax(axis=1)  # noqa: E731
-    garments = choose_garments(ctx, face_joint, body.joint_names, rng, o)
+    chosen = choose_garments(ctx, face_joint, body.joint_names, rng, o)
 
     nb = body.num_vertices
     skin_tree = cKDTree(raw[:nb])
-    posed_tree = cKDTree(skin[:nb])
-    posed_normals = _vertex_normals(skin, model.faces)[:nb]
-    verts, faces, labels, colours = [skin], [model.faces], [], []
+    garments = [_dress_garment(g, raw, skin_tree, helper_ids, dense, o.min_gap_m) for g in chosen]
     tone = skin_colour(pheno, rng)
     skin_colours = np.tile(tone, (len(model.faces), 1))
     skin_colours[body.faces.shape[0]:] = EYE_COLOUR      # eyeballs, teeth, tongue of the face part
-    labels.append(np.full(len(model.faces), Label.SKIN))
-    colours.append(skin_colours)
-    count = len(skin)
+    faces, labels, colours = [model.faces], [np.full(len(model.faces), Label.SKIN)], [skin_colours]
+    count = model.num_vertices
     for g in garments:
-        g_rest = raw[g.vertex_ids]
-        normal = _vertex_normals(g_rest, g.faces)
-        _, near = skin_tree.query(g_rest)
-        outward = np.sign(np.einsum("ij,ij->i", normal, g_rest - raw[near]) + 1e-12)
-        g_rest = g_rest + normal * outward[:, None] * g.offset_m
-        w = dense[np.searchsorted(helper_ids, g.vertex_ids)]
-        local = np.einsum("jab,njb->nja", frames[:, :3, :3], g_rest[:, None, :] - rest_joints[None]) \
-            + frames[None, :, :3, 3]
-        gap = o.min_gap_m + (g.offset_m if g.label == Label.HAIR else 0.0)
-        g_posed = push_out_of_skin(np.einsum("nj,nja->na", w, local), skin[:nb], posed_normals, posed_tree, gap)
-        verts.append(g_posed)
         faces.append(g.faces + count)
-        count += len(g.vertex_ids)
+        count += len(g.rest)
         labels.append(np.full(len(g.faces), g.label))
         colours.append(np.tile(g.colour, (len(g.faces), 1)))
-    vertices = np.concatenate(verts)
     all_faces = np.concatenate(faces).astype(np.int32)
     covered = np.zeros(len(all_faces), dtype=bool)
-    covered[:len(body.faces)] = covered_skin_faces(ctx, body.faces, garments, nb)
+    covered[:len(body.faces)] = covered_skin_faces(ctx, body.faces, chosen, nb)
+    meta = {"seed": seed, "phenotype": pheno.as_dict(),
+            "garments": {g.name: {"vertices": int(len(g.vertex_ids)), "offset_m": g.offset_m} for g in chosen}}
+    return DressedPerson(model, identity, rest, residual, rest_joints, garments, all_faces,
+                         np.concatenate(labels).astype(np.int32),
+                         np.clip(np.round(np.concatenate(colours)), 0, 255).astype(np.uint8), covered,
+                         np.concatenate([raw[base_ids]] + [g.rest for g in garments]), meta)
+
+
+def make_person(model: FrankModel, ctx: AssetContext, seed: int,
+                options: PersonOptions = PersonOptions()) -> GroundTruthPerson:
+    """One studio frame's person: the pose of synthetic.frames.make_frame (same seed), turned
+    upright, set near the centre and standing on the floor."""
+    o = options
+    rng = np.random.default_rng([seed, 7])
+    # Parameters as synthetic.frames.make_frame draws them: the same seed, the same person.
+    x = sample_params(model, np.random.default_rng(seed), SamplerOptions(pose_spread=o.pose_spread))
+    tsl = model.block("translation")
+    x[tsl] = [rng.uniform(-o.area_m / 2, o.area_m / 2), rng.uniform(-o.area_m / 2, o.area_m / 2), 0.0]
+    person = dress_person(model, ctx, seed, o, rng)
+    x = person.with_params(x)
+    if o.upright:
+        x = stand_upright(model, x)
+    skin, posed, vertices = person.surfaces(x)
     # Stand on the floor: a rigid shift, so it goes into the translation parameters exactly.
     lift = np.array([0.0, 0.0, -vertices[:, 2].min()])
-    vertices += lift
-    skin = skin + lift
-    posed = posed + lift
     x[tsl] += lift
-    regs = keypoint_regressors(model)
-    keypoints = {conv: regress(r, skin) for conv, r in regs.items()}
-    gap = np.linalg.norm(skin - posed, axis=1)
-    meta = {"seed": seed, "phenotype": pheno.as_dict(),
-            "off_basis_mm": {"rms": float(np.sqrt((gap ** 2).mean()) * 1e3), "max": float(gap.max() * 1e3)},
-            "garments": {g.name: {"vertices": int(len(g.vertex_ids)), "offset_m": g.offset_m} for g in garments}}
-    return GroundTruthPerson(x, skin, posed, vertices, all_faces,
-                             np.concatenate(labels).astype(np.int32),
-                             np.clip(np.round(np.concatenate(colours)), 0, 255).astype(np.uint8),
-                             keypoints, [g.name for g in garments], covered, meta)
+    return person._person(x, skin + lift, posed + lift, vertices + lift)
