@@ -31,8 +31,7 @@ from ..model.builder.part_specs import BODY, FACE, LEFT_HAND
 from ..model.builder.person_identity import person_identities
 from ..model.builder.shape_samples import LocalSampler
 from ..model.frank_model import PART_ORDER, FrankModel
-from ..model.rotation import angle_axis_from_matrix, rodrigues
-from ..synthetic.pose_sampler import SamplerOptions, sample_params
+from ..synthetic.pose_sampler import SamplerOptions, sample_params, stand_upright
 from .scene import Label, SceneMesh
 
 BODY_LOCAL_GROUPS = ("torso", "hip", "stomach", "buttocks", "pelvis", "breast", "legs", "arms", "feet")
@@ -217,24 +216,6 @@ def covered_skin_faces(ctx: AssetContext, skin_faces: np.ndarray, garments: list
     return np.all(inside[np.minimum(skin_faces, n_skin - 1)] & (skin_faces < n_skin), axis=1)
 
 
-def stand_upright(model: FrankModel, x: np.ndarray) -> np.ndarray:
-    """Turn the whole body about the pelvis so the neck is straight above the middle of the
-    ankles (a random pose otherwise often leans like a falling person)."""
-    body = model.parts["body"]
-    s = model.split(x)["body"]
-    j = body.joint_positions(s["pose"], s["identity"], s["translation"])
-    names = body.joint_names
-    up = j[names.index("neck_01")] - 0.5 * (j[names.index("foot_l")] + j[names.index("foot_r")])
-    up /= np.linalg.norm(up)
-    axis = np.cross(up, [0.0, 0.0, 1.0])
-    angle = np.arctan2(np.linalg.norm(axis), up[2])
-    fix = rodrigues(axis / max(np.linalg.norm(axis), 1e-12) * angle)
-    out = x.copy()
-    root = model.block("body_pose").start + np.arange(3)
-    out[root] = angle_axis_from_matrix(fix @ rodrigues(x[root]))
-    return out
-
-
 def push_out_of_skin(garment: np.ndarray, skin: np.ndarray, skin_normals: np.ndarray, tree: cKDTree,
                      gap_m: float, rounds: int = 3) -> np.ndarray:
     """Move garment vertices that ended up inside (or closer than gap_m to) the skin out along the
@@ -256,6 +237,22 @@ def skin_colour(pheno, rng: np.random.Generator) -> np.ndarray:
     w = np.array([pheno.african, pheno.asian, pheno.caucasian])
     tone = w @ np.array([SKIN_TONES[k] for k in ("african", "asian", "caucasian")], dtype=np.float64) / w.sum()
     return np.clip(tone * rng.uniform(0.92, 1.05), 0, 255)
+
+
+def true_skin(model: FrankModel, x: np.ndarray, residual: np.ndarray,
+              rest: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """(skin, model.forward(x)), both (N_U, 3): the rest-pose `residual` (shape outside the
+    model's bases) rides on the posed model, turned by each vertex's local rotation from `rest`
+    (the model at x's identity alone; computed when not given)."""
+    if rest is None:
+        ident = model.zero_params()
+        for b in model.blocks:
+            if b["name"].endswith("identity"):
+                ident[model.block(b["name"])] = x[model.block(b["name"])]
+        rest = model.forward(ident)
+    posed = model.forward(x)
+    rot = vertex_rotations(rest, posed, model.faces)
+    return posed + np.einsum("nab,nb->na", rot, residual), posed
 
 
 @dataclass
@@ -298,11 +295,20 @@ class DressedPerson:
         return out
 
     def skin(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(true skin, model.forward(x)), both (N_U, 3): the residual rides on the posed model,
-        turned by each vertex's local rotation."""
-        posed = self.model.forward(x)
-        rot = vertex_rotations(self.rest, posed, self.model.faces)
-        return posed + np.einsum("nab,nb->na", rot, self.residual), posed
+        """(true skin, model.forward(x)), both (N_U, 3)."""
+        return true_skin(self.model, x, self.residual, self.rest)
+
+    def lowest(self, x: np.ndarray, legs_fraction: float = 0.3) -> float:
+        """Height of the skin's lowest point at parameters `x`, over the vertices in the lowest
+        `legs_fraction` of the rest height (the lower legs and feet: a standing person's lowest
+        point), at a fraction of the cost of the whole skin."""
+        z = self.rest[:, 2]
+        low = z < z.min() + legs_fraction * (z.max() - z.min())
+        faces = self.model.faces[low[self.model.faces].all(axis=1)]
+        ids = np.unique(faces)
+        posed = self.model.forward(x)[ids]
+        rot = vertex_rotations(self.rest[ids], posed, np.searchsorted(ids, faces))
+        return float((posed + np.einsum("nab,nb->na", rot, self.residual[ids]))[:, 2].min())
 
     def surfaces(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(skin, model vertices, whole person's vertices) at parameters `x`."""

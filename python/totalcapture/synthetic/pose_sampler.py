@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.frank_model import FrankModel
+from ..model.rotation import angle_axis_from_matrix, rodrigues
 
 
 @dataclass(frozen=True)
@@ -18,11 +19,25 @@ class SamplerOptions:
     area_m: float = 2.0            # translation uniform in a square of this side around 0
 
 
+def limit_angles(frames: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Flat angle-axis θ = L u of every joint from its limit coordinates u (n, 3)."""
+    return np.einsum("jab,jb->ja", frames, u).ravel()
+
+
+def limit_coordinates(frames: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """(n, 3) limit coordinates u = L^T θ of a flat angle-axis block (the box of the limits)."""
+    return np.einsum("jba,jb->ja", frames, np.asarray(theta, dtype=np.float64).reshape(-1, 3))
+
+
+def sample_block_u(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, spread: float) -> np.ndarray:
+    """(n, 3) limit coordinates: u ~ N(mid, (spread * range)^2) clipped to the box [lo, hi]."""
+    mid = np.clip(0.0, lo, hi)                 # start from rest where rest is allowed
+    return np.clip(mid + rng.normal(size=lo.shape) * spread * (hi - lo), lo, hi)
+
+
 def _sample_block_pose(rng, frames, lo, hi, spread) -> np.ndarray:
     """One angle-axis per joint: u ~ N(mid, (spread * range)^2) clipped to the box, θ = L u."""
-    mid = np.clip(0.0, lo, hi)                 # start from rest where rest is allowed
-    u = np.clip(mid + rng.normal(size=lo.shape) * spread * (hi - lo), lo, hi)
-    return np.einsum("jab,jb->ja", frames, u).ravel()
+    return limit_angles(frames, sample_block_u(rng, lo, hi, spread))
 
 
 def sample_params(model: FrankModel, rng: np.random.Generator, opts: SamplerOptions = SamplerOptions()) -> np.ndarray:
@@ -54,6 +69,12 @@ def sample_params(model: FrankModel, rng: np.random.Generator, opts: SamplerOpti
 
 def _sample_hand(rng, frames, lo, hi) -> np.ndarray:
     """Fingers curl together: one curl amount per finger, small spread and abduction noise."""
+    return limit_angles(frames, sample_hand_u(rng, lo, hi))
+
+
+def sample_hand_u(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(n, 3) limit coordinates of a hand whose fingers curl together: one curl amount per finger,
+    small spread and abduction noise, clipped to the box."""
     n = len(lo)
     u = np.zeros((n, 3))
     for f in range(n // 3):
@@ -62,5 +83,22 @@ def _sample_hand(rng, frames, lo, hi) -> np.ndarray:
             j = 3 * f + k
             u[j, 0] = lo[j, 0] + (hi[j, 0] - lo[j, 0]) * np.clip(curl + rng.normal(scale=0.08), 0, 1)
             u[j, 1:] = rng.normal(scale=0.25, size=2) * (hi[j, 1:] - lo[j, 1:]) / 2
-    u = np.clip(u, lo, hi)
-    return np.einsum("jab,jb->ja", frames, u).ravel()
+    return np.clip(u, lo, hi)
+
+
+def stand_upright(model: FrankModel, x: np.ndarray) -> np.ndarray:
+    """Turn the whole body about the pelvis so the neck is straight above the middle of the
+    ankles (a random pose otherwise often leans like a falling person)."""
+    body = model.parts["body"]
+    s = model.split(x)["body"]
+    j = body.joint_positions(s["pose"], s["identity"], s["translation"])
+    names = body.joint_names
+    up = j[names.index("neck_01")] - 0.5 * (j[names.index("foot_l")] + j[names.index("foot_r")])
+    up /= np.linalg.norm(up)
+    axis = np.cross(up, [0.0, 0.0, 1.0])
+    angle = np.arctan2(np.linalg.norm(axis), up[2])
+    fix = rodrigues(axis / max(np.linalg.norm(axis), 1e-12) * angle)
+    out = x.copy()
+    root = model.block("body_pose").start + np.arange(3)
+    out[root] = angle_axis_from_matrix(fix @ rodrigues(x[root]))
+    return out
