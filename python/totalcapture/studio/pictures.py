@@ -18,7 +18,8 @@ from .capture import StudioCapture
 from .scene import Label
 
 LABEL_RGB = {Label.SKIN: (230, 170, 140), Label.CLOTHES: (40, 90, 220), Label.HAIR: (120, 60, 20),
-             Label.FLOOR: (150, 150, 150), Label.CLUTTER: (230, 140, 30), Label.FLYING: (255, 0, 255)}
+             Label.FLOOR: (150, 150, 150), Label.CLUTTER: (230, 140, 30), Label.FLYING: (255, 0, 255),
+             Label.WALL: (200, 195, 180)}
 
 
 def _write(path: Path, image_rgb: np.ndarray) -> None:

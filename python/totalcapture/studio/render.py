@@ -79,6 +79,12 @@ class RayCaster:
     def cast(self, origin: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(t, face) of the first hit along origin + t * directions (float32 (N, 3)); face -1 and
         t inf on a miss. All rays start at one point (a camera centre)."""
+        t, face, _ = self.cast_barycentric(origin, directions)
+        return t, face
+
+    def cast_barycentric(self, origin: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, face, (N, 2) barycentric (u, v)) of the first hits, as `cast`: the hit point is
+        (1 - u - v) A + u B + v C of the face's corners (A, B, C); (0, 0) on a miss."""
         o = np.empty(directions.shape, dtype=np.float32)
         o[:] = (np.asarray(origin, dtype=np.float64) - self.origin).astype(np.float32)
         res = self._scene.run(o, np.ascontiguousarray(directions, dtype=np.float32), output=1)
@@ -86,7 +92,9 @@ class RayCaster:
         face[np.asarray(res["geomID"]) < 0] = -1
         t = np.asarray(res["tfar"]).astype(np.float64)
         t[face < 0] = np.inf
-        return t, face
+        uv = np.stack([np.asarray(res["u"]), np.asarray(res["v"])], axis=1).astype(np.float64)
+        uv[face < 0] = 0.0
+        return t, face, uv
 
     def render(self, camera: Camera, rays: Optional[CameraRays] = None) -> RenderedView:
         """Depth, faces, labels and incidence at every pixel of `camera`. Pass `rays`

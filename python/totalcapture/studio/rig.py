@@ -128,3 +128,49 @@ def dome_rig(options: DomeOptions = DomeOptions()) -> StudioRig:
 
 def _options_dict(o: DomeOptions) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in o.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class RingOptions:
+    """A ring of colour cameras around the capture area, as small studios and labs set them up."""
+    n: int = 4
+    size: tuple[int, int] = (640, 480)
+    focal_per_height: float = 1.05              # f = this x image height (about 51 degrees vertically)
+    radius_m: float = 3.0
+    heights_m: tuple[float, ...] = (1.3, 2.0)   # camera heights, taken in turn round the ring
+    target: tuple[float, float, float] = (0.0, 0.0, 0.9)
+    first_azimuth_deg: Optional[float] = None   # default: half a step off the person's front (-Y)
+    jitter_m: float = 0.05                      # random shift of each camera (no two alike)
+    jitter_deg: float = 4.0                     # random azimuth shift
+    principal_jitter_px: float = 4.0
+    k1_range: tuple[float, float] = (-0.08, -0.02)   # barrel distortion (k1, k2 = -k1 / 4, no p)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.n < 1:
+            raise ValueError(f"ring: n must be >= 1, got {self.n}")
+        if min(self.size) < 16:
+            raise ValueError(f"ring: size must be at least 16x16 pixels, got {self.size}")
+        if not self.heights_m:
+            raise ValueError("ring: heights_m must name at least one height")
+
+
+def ring_rig(options: RingOptions = RingOptions()) -> list[Camera]:
+    """`n` cameras cam01..camNN evenly round a ring, looking at the target, with OpenCV distortion
+    (k1, k2, 0, 0) each its own, and a little seeded jitter of place, turn and principal point."""
+    o = options
+    rng = np.random.default_rng([o.seed, 17])
+    w, h = o.size
+    f = o.focal_per_height * h
+    first = -90.0 + 180.0 / o.n if o.first_azimuth_deg is None else o.first_azimuth_deg
+    cams = []
+    for i in range(o.n):
+        az = np.radians(first + 360.0 * i / o.n + rng.uniform(-o.jitter_deg, o.jitter_deg))
+        pos = np.array([o.radius_m * np.cos(az), o.radius_m * np.sin(az), o.heights_m[i % len(o.heights_m)]])
+        pos += rng.normal(scale=o.jitter_m, size=3)
+        K = intrinsics(o.size, f)
+        K[:2, 2] += rng.uniform(-o.principal_jitter_px, o.principal_jitter_px, size=2)
+        k1 = rng.uniform(*o.k1_range)
+        cams.append(look_at(f"cam{i + 1:02d}", pos, o.target, K, o.size, (k1, -k1 / 4, 0.0, 0.0),
+                            meta={"kind": "colour", "azimuth_deg": float(np.degrees(az))}))
+    return cams

@@ -20,6 +20,7 @@ class Label(IntEnum):
     FLOOR = 4
     CLUTTER = 5
     FLYING = 6          # a depth sensor's mixed pixel at an edge: on no surface at all
+    WALL = 7
 
 
 PERSON_LABELS = (Label.SKIN, Label.CLOTHES, Label.HAIR)
@@ -99,6 +100,30 @@ def clutter_boxes(options: SceneOptions = SceneOptions()) -> list[SceneMesh]:
         colour = BOX_COLOURS[int(rng.integers(len(BOX_COLOURS)))]
         boxes.append(SceneMesh(f"box_{len(boxes)}", v, np.asarray(m.faces), Label.CLUTTER, colour))
     return boxes
+
+
+WALL_COLOUR = (178, 172, 160)
+
+
+def room_walls(half_width_m: float = 4.5, height_m: float = 4.0, cell_m: float = 0.5) -> SceneMesh:
+    """Four walls standing on the floor around the centre (|x|, |y| = half_width), facing inwards,
+    split into cells of about `cell_m` so no triangle is much larger than a floor tile."""
+    n = max(1, int(round(2 * half_width_m / cell_m)))
+    m = max(1, int(round(height_m / cell_m)))
+    s, z = np.meshgrid(np.linspace(-half_width_m, half_width_m, n + 1), np.linspace(0.0, height_m, m + 1),
+                       indexing="ij")
+    i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    a = (i * (m + 1) + j).ravel()
+    quad = np.concatenate([np.stack([a, a + m + 1, a + m + 2], 1), np.stack([a, a + m + 2, a + 1], 1)])
+    verts, faces = [], []
+    for k, (ax, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
+        v = np.zeros((s.size, 3))
+        v[:, ax] = sign * half_width_m
+        v[:, 1 - ax] = s.ravel()
+        v[:, 2] = z.ravel()
+        verts.append(v)
+        faces.append(quad + k * s.size)
+    return SceneMesh("walls", np.concatenate(verts), np.concatenate(faces), Label.WALL, WALL_COLOUR)
 
 
 def static_scene(options: SceneOptions = SceneOptions()) -> list[SceneMesh]:
