@@ -1,6 +1,7 @@
 """OpenPose JSON detections (one file per image, one folder per camera) -> DetectionSequence.
 
     seq = read_openpose_sequence("pose/", layout="BODY_25B", cameras=[c.name for c in cameras])
+    write_openpose_json(openpose_file_path("pose/", "cam01", 7), people, layout="BODY_25")
 
 The body layout is the caller's to name when the array length cannot tell it: 25 points are
 BODY_25 or BODY_25B, which differ in order. 18 points are OpenPose's COCO model, mapped by name
@@ -8,6 +9,7 @@ onto our coco19 through data_schema/mappings/openpose_coco18.json (body_centre s
 """
 from __future__ import annotations
 
+import json
 import os
 import re
 from pathlib import Path
@@ -17,6 +19,7 @@ import numpy as np
 
 from ..cameras.detections import DetectionSequence, Person2D
 from ..schemas import validate
+from .atomic_file import write_text
 from .keypoint_mapping import convention_size, load_keypoint_mapping
 from .text_files import read_json
 
@@ -207,3 +210,44 @@ def read_openpose_sequence(root: str | os.PathLike, layout: Optional[str] = None
             seen[f] = path
             frames.setdefault(f, {})[camera] = read_openpose_json(path, layout)
     return DetectionSequence(cameras=seq_cameras, frames=dict(sorted(frames.items())), source=str(root))
+
+
+OPENPOSE_VERSION = 1.3
+
+
+def openpose_file_path(root: str | os.PathLike, camera: str, frame: int) -> Path:
+    """Where OpenPose puts a camera's frame: root/<camera>_json/<camera>_<12 digits>_keypoints.json."""
+    return Path(root) / f"{camera}{FOLDER_SUFFIX}" / f"{camera}_{frame:012d}_keypoints.json"
+
+
+def _flat(a: np.ndarray) -> list[float]:
+    """(N, 3) x, y, confidence with NaN rows -> OpenPose's flat list, undetected as (0, 0, 0)."""
+    a = np.where(np.isfinite(a).all(axis=1, keepdims=True), a, 0.0)
+    return [round(float(v), 4) for v in a.ravel()]
+
+
+def openpose_dict(people: Sequence[Person2D], layout: str = "BODY_25") -> dict:
+    """OpenPose JSON of one image. The body is written in `layout` (BODY_25 or BODY_25B, whose
+    order is our convention's); hands and face when the person has them, else empty arrays.
+    person_id is the person's id, or -1 (OpenPose without tracking)."""
+    name = normalise_layout(layout)
+    conv, mapping = BODY_LAYOUTS[name]
+    if mapping is not None:
+        raise ValueError(f"layout: {name} is read through a mapping and is not written; use BODY_25 or BODY_25B")
+    out = []
+    for p in people:
+        entry: dict = {"person_id": [-1 if p.id is None else int(p.id)]}
+        entry["pose_keypoints_2d"] = _flat(p.keypoints[conv]) if conv in p.keypoints else []
+        for field, part in PART_FIELDS.items():
+            entry[field] = _flat(p.keypoints[part]) if part in p.keypoints else []
+        for field in ("pose_keypoints_3d", "face_keypoints_3d", "hand_left_keypoints_3d", "hand_right_keypoints_3d"):
+            entry[field] = []
+        out.append(entry)
+    return {"version": OPENPOSE_VERSION, "people": out}
+
+
+def write_openpose_json(path: str | os.PathLike, people: Sequence[Person2D], layout: str = "BODY_25") -> None:
+    """Write one image's people as OpenPose JSON (validated, whole or not at all)."""
+    data = openpose_dict(people, layout)
+    validate(data, SCHEMA, f"{path} (being written)")
+    write_text(path, json.dumps(data, separators=(",", ":")))
