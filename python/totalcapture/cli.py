@@ -28,6 +28,8 @@ examples:
                                            the same, then ICP against a point cloud
   totalcapture fit --calibration Calib.toml --detections pose/ --layout body25b --out fit_out/
                                            triangulate and fit a multi-camera capture
+  totalcapture studio sequence --out seq/ --frames 300 --cameras 4 --seed 0
+                                           render a synthetic capture with ground truth for tracking
   totalcapture demo --out demo_output      pose the parts, fit synthetic frames and a synthetic
                                            studio capture (with and without ICP), render pictures
 """
@@ -153,6 +155,56 @@ def _fit_capture(args: argparse.Namespace) -> int:
     return 0
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise argparse.ArgumentTypeError(f"expected at least 16x16 pixels, got {text!r}")
+    return w, h
+
+
+def _sequence(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+    from .studio.sequence import SequenceOptions, render_sequence
+    from .studio.sequence_detections import DetectionOptions
+    checks = {"--frames": args.frames >= 1, "--cameras": args.cameras >= 1, "--fps": args.fps > 0,
+              "--noise-px": args.noise_px >= 0, "--missing": 0 <= args.missing < 1,
+              "--supersample": args.supersample >= 1, "--image-noise": args.image_noise >= 0}
+    bad = [flag for flag, ok in checks.items() if not ok]
+    if bad:
+        raise ValueError(f"{bad[0]}: out of range (see --help)")
+    body = "body25b" if args.layout.lower().replace("_", "") == "body25b" else "body25"
+    d = DetectionOptions()
+    det = replace(d, noise_px=args.noise_px, missing=args.missing, occluded=args.occluded,
+                  conventions=(body,) + tuple(c for c in d.conventions if not c.startswith("body")))
+    opts = SequenceOptions(detections=det, body_layout=args.layout, image_noise=args.image_noise,
+                           supersample=args.supersample, clothes=not args.no_clothes, off_basis=not args.on_basis,
+                           videos=not args.no_videos, keep_images=args.keep_images)
+    model, _ = _load_frank(args)
+    ctx = None
+    if args.assets:
+        from .assets.source import open_assets
+        from .model.builder.asset_context import AssetContext
+        ctx = AssetContext(open_assets(args.assets))
+    r = render_sequence(model, args.out, frames=args.frames, cameras=args.cameras, seed=args.seed, size=args.size,
+                        fps=args.fps, options=opts, ctx=ctx, progress=not args.quiet, restart=args.restart)
+    m = r.manifest
+    if r.frames_rendered:
+        t = r.timings
+        print(f"rendered {r.frames_rendered} frames x {args.cameras} cameras: {t['render_s_per_camera_frame']:.2f} s "
+              f"per camera-frame to render, {t['pose_s_per_frame']:.2f} s per frame to pose the person")
+    else:
+        print(f"{args.out}: already holds this sequence")
+    print(f"sequence: {m['frames']} frames at {m['fps']:g} fps, cameras {', '.join(m['cameras'])}, "
+          f"garments {', '.join(m['person']['garments']) or 'none'}; {args.out}/{'sequence.json'}")
+    print(f"  fit it: totalcapture fit --calibration {args.out}/calibration.json --detections {args.out}/pose "
+          f"--layout {m['detections']['layout'].lower().replace('_', '')}"
+          + (f" --videos {args.out}/videos" if m["files"]["videos"] else "") + " --out FIT_DIR")
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
     run_demo(out_dir=args.out, assets=args.assets, progress=True)
@@ -221,6 +273,45 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
     fit.set_defaults(func=_fit)
 
+    studio = sub.add_parser("studio", help="render synthetic captures with ground truth",
+                            description="The synthetic capture studio: captures rendered with ground truth.")
+    ssub = studio.add_subparsers(dest="studio_command", metavar="ACTION")
+    seq = ssub.add_parser("sequence", help="render a sequence: a person moving, videos, detections, ground truth",
+                          formatter_class=argparse.RawDescriptionHelpFormatter,
+                          description="Render a synthetic multi-camera sequence for tracking: one studio person "
+                                      "(identity and shape outside the model's bases, clothes) moving smoothly "
+                                      "within the joint limits in a textured room, filmed by a ring of cameras "
+                                      "(textured renders that optical flow can follow), with OpenPose JSON "
+                                      "detections (pixel noise, dropouts, occlusion) and the true parameters "
+                                      "per frame. --out gets sequence.json (data_schema/sequence.schema.json), "
+                                      "calibration.json, pose/<camera>_json/, videos/<camera>.mp4 and "
+                                      "ground_truth.npz; `totalcapture fit` reads it like a real capture. "
+                                      "An interrupted render started again with the same arguments goes on "
+                                      "from the frames it has.",
+                          epilog="example:\n  totalcapture studio sequence --out seq/ --frames 300 --cameras 8 --seed 3")
+    seq.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    seq.add_argument("--frames", type=int, default=300, help="frames (default 300)")
+    seq.add_argument("--cameras", type=int, default=4, help="cameras on the ring (default 4; 8 for the larger preset)")
+    seq.add_argument("--seed", type=int, default=0, help="person, motion, cameras, noise (default 0)")
+    seq.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="image size (default 640x480)")
+    seq.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
+    seq.add_argument("--noise-px", type=float, default=3.0, metavar="PX", help="detection noise sd in pixels (default 3)")
+    seq.add_argument("--missing", type=float, default=0.1, metavar="P", help="fraction of keypoints missing at random (default 0.1)")
+    seq.add_argument("--occluded", choices=("keep", "drop"), default="keep",
+                     help="occluded keypoints: detected anyway, noisier and less confident (default), or left out")
+    seq.add_argument("--layout", choices=("body25", "body25b"), default="body25", help="OpenPose body layout written (default body25)")
+    seq.add_argument("--supersample", type=int, default=1, metavar="N", help="N x N rays per pixel (default 1)")
+    seq.add_argument("--image-noise", type=float, default=1.5, metavar="SD", help="sensor noise sd, grey levels (default 1.5)")
+    seq.add_argument("--no-clothes", action="store_true", help="skin only (no garments, no hair)")
+    seq.add_argument("--on-basis", action="store_true", help="no shape outside the model's bases (the model can fit the skin exactly)")
+    seq.add_argument("--no-videos", action="store_true", help="image folders instead of videos")
+    seq.add_argument("--keep-images", action="store_true", help="keep the image folders besides the videos")
+    seq.add_argument("--restart", action="store_true", help="replace another sequence found in --out")
+    seq.add_argument("--quiet", action="store_true", help="no progress bar")
+    seq.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
+    seq.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder")
+    seq.set_defaults(func=_sequence)
+
     demo = sub.add_parser("demo", help="build the models, pose them, fit synthetic data, write meshes and pictures",
                           description="Build (or reuse) the part models, pose them with a few plausible poses "
                                       "and expressions, fit synthetic keypoint frames and a small synthetic studio "
@@ -236,8 +327,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
-        if args.command == "model":
-            parser.parse_args(["model", "--help"])   # prints the sub-command help and exits
+        if args.command in ("model", "studio"):
+            parser.parse_args([args.command, "--help"])   # prints the sub-command help and exits
         parser.print_help()
         return 2
     try:

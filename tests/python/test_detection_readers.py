@@ -177,6 +177,28 @@ def _holistic_folder() -> Path:
     return real("caliscope_4cam", "recordings", "recording_1", "HOLISTIC")
 
 
+def test_openpose_json_written_reads_back(tmp_path):
+    from totalcapture.cameras.detections import Person2D
+    from totalcapture.io.detections_openpose import openpose_file_path, write_openpose_json
+    rng = np.random.default_rng(0)
+    body = np.concatenate([rng.uniform(10, 600, size=(25, 2)), rng.uniform(0.1, 1, size=(25, 1))], axis=1)
+    body[[3, 17]] = np.nan                                     # undetected points
+    hand = np.concatenate([rng.uniform(10, 600, size=(21, 2)), np.full((21, 1), 0.5)], axis=1)
+    for layout, conv in (("BODY_25", "body25"), ("BODY_25B", "body25b")):
+        path = openpose_file_path(tmp_path / layout, "cam01", 42)
+        write_openpose_json(path, [Person2D({conv: body, "hand21_right": hand}), Person2D({conv: body}, id=3)], layout)
+        assert path.name == "cam01_000000000042_keypoints.json" and path.parent.name == "cam01_json"
+        people = read_openpose_json(path, layout)
+        assert [p.id for p in people] == [None, 3]
+        np.testing.assert_allclose(people[0].keypoints[conv], body, atol=5e-5)     # NaN rows where NaN
+        np.testing.assert_allclose(people[0].keypoints["hand21_right"], hand, atol=5e-5)
+        assert set(people[1].keypoints) == {conv}
+        seq = read_openpose_sequence(tmp_path / layout, layout=layout, cameras=["cam01"])
+        assert seq.frame_ids() == [42]
+    with pytest.raises(ValueError, match="mapping"):
+        write_openpose_json(tmp_path / "x.json", [Person2D({"coco19": body[:19]})], "COCO")
+
+
 def test_caliscope_holistic_xy_csv():
     path = _holistic_folder() / "xy_HOLISTIC.csv"
     start = time.perf_counter()

@@ -78,7 +78,7 @@ class SequenceOptions:
     ring: RingOptions = RingOptions()     # n, size and seed are render_sequence's
 
     def __post_init__(self) -> None:
-        normalise_layout(self.body_layout)
+        object.__setattr__(self, "body_layout", normalise_layout(self.body_layout))   # body25 = BODY_25
         if self.supersample < 1:
             raise ValueError(f"supersample: must be >= 1, got {self.supersample}")
         if self.image_noise < 0:
@@ -190,8 +190,19 @@ def _prepare_folder(out: Path, fingerprint: str, restart: bool) -> bool:
             shutil.rmtree(out / sub, ignore_errors=True)
         for f in (MANIFEST, CALIBRATION, GROUND_TRUTH):
             (out / f).unlink(missing_ok=True)
+    _remove_temporaries(out)
     (out / WORK).mkdir(parents=True, exist_ok=True)
     return False
+
+
+def _remove_temporaries(out: Path) -> None:
+    """Temporary files a killed render left (io.atomic_file names them <name>.<random>.tmp<suffix>):
+    readers that take every *.json or *.mp4 of a folder would trip over them."""
+    if not out.is_dir():
+        return
+    for p in out.rglob("*.tmp*"):
+        if p.is_file() and ".tmp" in p.name and p.name.count(".") >= 2:
+            p.unlink()
 
 
 def _setup(model: FrankModel, ctx, frames: int, cameras: int, seed: int, size: tuple[int, int],
