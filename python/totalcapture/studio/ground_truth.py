@@ -124,8 +124,9 @@ def vertex_rotations(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> 
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     e = np.concatenate([e, e[:, ::-1]])
     a, b = rest[e[:, 1]] - rest[e[:, 0]], posed[e[:, 1]] - posed[e[:, 0]]
-    h = np.zeros((len(rest), 3, 3))
-    np.add.at(h, e[:, 0], a[:, :, None] * b[:, None, :])
+    outer = (a[:, :, None] * b[:, None, :]).reshape(-1, 9)
+    h = np.stack([np.bincount(e[:, 0], weights=outer[:, k], minlength=len(rest)) for k in range(9)],
+                 axis=1).reshape(-1, 3, 3)
     u, s, vt = np.linalg.svd(h)
     d = np.sign(np.linalg.det(np.einsum("nji,nkj->nik", vt, u)))
     fix = np.ones((len(rest), 3))
@@ -138,9 +139,9 @@ def vertex_rotations(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> 
 def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     tri = vertices[faces]
     fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    vn = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(vn, faces[:, k], fn)
+    ids = faces.ravel()
+    vn = np.stack([np.bincount(ids, weights=np.repeat(fn[:, a], 3), minlength=len(vertices)) for a in range(3)],
+                  axis=1)
     return vn / np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
 
 
