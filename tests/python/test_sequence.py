@@ -9,7 +9,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from scipy.ndimage import binary_erosion, map_coordinates
 
 from totalcapture.io.calibration import read_calibration
 from totalcapture.io.detections_openpose import read_openpose_sequence
@@ -169,73 +168,39 @@ def test_fit_runs_on_the_sequence_with_a_sensible_reprojection(sequence, frank, 
 
 # ---- the texture: does optical flow follow the surface? ------------------------------------
 
-def _video_frames(path: Path) -> list[np.ndarray]:
-    cap = cv2.VideoCapture(str(path))
-    frames = []
-    while True:
-        ok, image = cap.read()
-        if not ok:
-            break
-        frames.append(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
-    cap.release()
-    return frames
-
-
-def _flow_errors(cam, depth, person_face, v0, v1, a, b) -> tuple[np.ndarray, np.ndarray]:
-    """(|DIS flow - true motion|, |true motion|) in pixels at the vertices seen at frame a: in
-    front (their depth is the rendered depth) and off the silhouette's rim."""
-    w, h = cam.size
-    uv0, uv1 = cam.project(v0), cam.project(v1)
-    ok = np.isfinite(uv0).all(axis=1) & np.isfinite(uv1).all(axis=1)
-    px = np.clip(np.round(np.nan_to_num(uv0)).astype(int), 0, [w - 1, h - 1])
-    inner = binary_erosion(person_face >= 0, iterations=2)
-    seen = ok & inner[px[:, 1], px[:, 0]] & (np.abs(depth[px[:, 1], px[:, 0]] - cam.to_camera(v0)[:, 2]) < 0.01)
-    flow = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM).calc(a, b, None)
-    p = uv0[seen]
-    measured = np.stack([map_coordinates(flow[:, :, k], [p[:, 1], p[:, 0]], order=1) for k in (0, 1)], axis=1)
-    motion = (uv1 - uv0)[seen]
-    return np.linalg.norm(measured - motion, axis=1), np.linalg.norm(motion, axis=1)
-
-
 def test_optical_flow_follows_the_textured_surface(sequence, frank, ctx):
-    from totalcapture.studio.ground_truth import dress_person
+    from totalcapture.evaluation.sequence_flow import flow_errors, sequence_flow_check, sequence_person
     from totalcapture.studio.sequence_scene import PersonLook
+    # DIS on the videos (what a tracker reads) against the true motion of the vertices seen.
+    r = sequence_flow_check(sequence, frank, ctx, pairs=[(0, 1), (1, 2), (2, 3)], methods=("dis", "lk"))
+    print(f"flow vs truth on the videos, {r['points']} vertex motions: true motion median "
+          f"{r['true_motion_median_px']:.2f} px; DIS median {r['dis']['median_px']:.2f} px, p90 "
+          f"{r['dis']['p90_px']:.2f} px; LK median {r['lk']['median_px']:.2f} px, p90 {r['lk']['p90_px']:.2f} px")
+    assert r["points"] > 10000 and r["true_motion_median_px"] > 1.0        # the person moves
+    assert r["dis"]["median_px"] < 0.6 and r["dis"]["p90_px"] < 2.0
+    assert r["dis"]["median_px"] < 0.4 * r["true_motion_median_px"]        # far better than no motion
+    assert r["lk"]["median_px"] < 0.6 and r["lk"]["lost"] < 0.02 * r["points"]
+    # It is the pattern that flow follows: clean renders over two frames, with and without it.
     truth = read_sequence(sequence)
     cams = read_calibration(sequence / "calibration.json")
-    person = dress_person(frank, ctx, SEED)            # the sequence's person (same seed)
-    look = PersonLook(person, SEED)
-    flat = PersonLook(person, SEED)
+    person = sequence_person(frank, ctx, truth.manifest)
+    look, flat = PersonLook(person, SEED), PersonLook(person, SEED)
     flat.patterns = [replace(p, contrast=0.0) for p in flat.patterns]
-    videos = {c.name: _video_frames(sequence / "videos" / f"{c.name}.mp4") for c in cams}
-    verts = [person.surfaces(truth.params[i])[2] for i in range(FRAMES)]
-    errors, motion, textured_gap, flat_gap = [], [], [], []
-    for t in (1, 2):
-        scene = look.scene(verts[t])
+    v0, v2 = (person.surfaces(truth.params[i])[2] for i in (1, 3))
+    medians = {}
+    for name, lk in (("textured", look), ("flat", flat)):
+        errors = []
         for cam in cams:
-            rays = CameraRays.of(cam)
             w, h = cam.size
+            rays = CameraRays.of(cam)
             empty = CompositeView(np.full((h, w, 3), 60.0), np.full((h, w), np.inf), np.full((h, w), -1, np.int32),
                                   np.zeros((h, w), np.int32))
-            view = composite(empty, scene, cam, rays, verts[t])
-            e, m = _flow_errors(cam, view.depth, view.person_face, verts[t], verts[t + 1],
-                                videos[cam.name][t], videos[cam.name][t + 1])
-            errors.append(e)
-            motion.append(m)
-            # The same over two frames, on clean renders with and without the pattern.
-            for lk, out in ((look, textured_gap), (flat, flat_gap)):
-                before, after = (composite(empty, lk.scene(verts[k]), cam, rays, verts[k]) for k in (t - 1, t + 1))
-                grey = [cv2.cvtColor(np.clip(v.rgb + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_RGB2GRAY)
-                        for v in (before, after)]
-                out.append(_flow_errors(cam, before.depth, before.person_face, verts[t - 1], verts[t + 1], *grey)[0])
-    e, m = np.concatenate(errors), np.concatenate(motion)
-    assert len(e) > 5000
-    print(f"flow vs truth on the videos: median {np.median(e):.2f} px, p90 {np.percentile(e, 90):.2f} px, "
-          f"true motion median {np.median(m):.2f} px; over two frames textured "
-          f"{np.median(np.concatenate(textured_gap)):.2f} px, flat {np.median(np.concatenate(flat_gap)):.2f} px")
-    assert np.median(m) > 1.0                          # the person moves between the frames
-    assert np.median(e) < 0.6 and np.percentile(e, 90) < 2.0
-    assert np.median(e) < 0.5 * np.median(m)            # far better than assuming no motion
-    assert np.median(np.concatenate(textured_gap)) < 0.85 * np.median(np.concatenate(flat_gap))
+            views = [composite(empty, lk.scene(v), cam, rays, v) for v in (v0, v2)]
+            grey = [cv2.cvtColor(np.clip(v.rgb + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_RGB2GRAY) for v in views]
+            errors.append(flow_errors(cam, views[0], v0, v2, *grey)[0])
+        medians[name] = float(np.median(np.concatenate(errors)))
+    print(f"over two frames, DIS median: textured {medians['textured']:.2f} px, flat {medians['flat']:.2f} px")
+    assert medians["textured"] < 0.85 * medians["flat"]
 
 
 # ---- determinism and resuming -------------------------------------------------------------

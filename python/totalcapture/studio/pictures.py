@@ -10,6 +10,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Optional
 
 import cv2
 import numpy as np
@@ -142,6 +143,74 @@ def write_pictures(cap: StudioCapture, out: Path, depth_ids=(0, 5), colour_ids=(
                       title=f"ground truth: {', '.join(cap.person.garments)}")
         written.append(p)
     return written
+
+
+def _sequence_image(truth, camera: str, index: int) -> np.ndarray:
+    """BGR frame `index` of a camera of a rendered sequence, from its video or its kept images."""
+    if truth.manifest["files"]["videos"]:
+        path = truth.path("videos") / f"{camera}.mp4"
+        cap = cv2.VideoCapture(str(path))
+        cap.set(cv2.CAP_PROP_POS_FRAMES, index)
+        ok, bgr = cap.read()
+        cap.release()
+        if not ok:
+            raise ValueError(f"{path}: no frame {index}")
+        return bgr
+    return cv2.imread(str(truth.path("images") / camera / f"{int(truth.frames[index]):06d}.png"))
+
+
+def _draw_detections(bgr: np.ndarray, people, body_only: bool) -> None:
+    for p in people:
+        for conv, a in p.keypoints.items():
+            if body_only and not conv.startswith("body"):
+                continue
+            for u, v, _ in a[np.isfinite(a[:, 0])]:
+                cv2.circle(bgr, (int(round(u)), int(round(v))), 3 if conv.startswith("body") else 1, (40, 230, 40), -1,
+                           cv2.LINE_AA)
+
+
+def sequence_sheet(folder: str | Path, path: str | Path, frames: int = 4, cameras: int = 4, width: int = 320,
+                   keypoints: Optional[str] = "all", crop: bool = False) -> Path:
+    """A contact sheet of a rendered sequence: `frames` evenly spaced frames (rows) x the first
+    `cameras` cameras (columns), each `width` pixels wide, with the detections as green dots
+    (`keypoints` "all", "body" or None). `crop`: each camera's column cut to the box around the
+    person's true keypoints over the frames shown. Read from the videos (or the kept images)."""
+    from ..io.calibration import read_calibration
+    from ..io.detections_openpose import openpose_file_path, read_openpose_json
+    from ..io.sequence_file import read_sequence
+    truth = read_sequence(folder)
+    n = len(truth.frames)
+    picks = sorted({int(round(v)) for v in np.linspace(0, n - 1, min(frames, n))})
+    cams = read_calibration(truth.path("calibration"))[:cameras]
+    layout = truth.manifest["detections"]["layout"]
+    columns = []
+    for cam in cams:
+        box = (0, 0, cam.size[0], cam.size[1])
+        if crop:
+            uv = np.concatenate([cam.project(k[picks].reshape(-1, 3)) for k in truth.keypoints.values()])
+            uv = uv[np.isfinite(uv).all(axis=1)]
+            pad = 0.12 * (uv[:, 1].max() - uv[:, 1].min())
+            box = (max(0, int(uv[:, 0].min() - pad)), max(0, int(uv[:, 1].min() - pad)),
+                   min(cam.size[0], int(uv[:, 0].max() + pad)), min(cam.size[1], int(uv[:, 1].max() + pad)))
+        tiles = []
+        for i in picks:
+            bgr = _sequence_image(truth, cam.name, i)
+            if keypoints:
+                people = read_openpose_json(openpose_file_path(truth.path("detections"), cam.name, int(truth.frames[i])),
+                                            layout)
+                _draw_detections(bgr, people, keypoints == "body")
+            bgr = bgr[box[1]:box[3], box[0]:box[2]]
+            tile = cv2.resize(bgr, (width, int(round(bgr.shape[0] * width / bgr.shape[1]))), interpolation=cv2.INTER_AREA)
+            cv2.putText(tile, f"{cam.name} frame {int(truth.frames[i])}", (5, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                        (255, 255, 255), 1, cv2.LINE_AA)
+            tiles.append(tile)
+        columns.append(tiles)
+    height = max(t.shape[0] for col in columns for t in col)
+    rows = [np.concatenate([cv2.copyMakeBorder(col[r], 0, height - col[r].shape[0], 0, 0, cv2.BORDER_CONSTANT)
+                            for col in columns], axis=1) for r in range(len(picks))]
+    path = Path(path)
+    _write(path, np.concatenate(rows, axis=0)[..., ::-1])
+    return path
 
 
 def main(argv=None) -> int:

@@ -105,7 +105,7 @@ def clutter_boxes(options: SceneOptions = SceneOptions()) -> list[SceneMesh]:
 WALL_COLOUR = (178, 172, 160)
 
 
-def room_walls(half_width_m: float = 4.5, height_m: float = 4.0, cell_m: float = 0.5) -> SceneMesh:
+def room_walls(half_width_m: float = 4.5, height_m: float = 5.0, cell_m: float = 0.5) -> SceneMesh:
     """Four walls standing on the floor around the centre (|x|, |y| = half_width), facing inwards,
     split into cells of about `cell_m` so no triangle is much larger than a floor tile."""
     n = max(1, int(round(2 * half_width_m / cell_m)))

@@ -35,6 +35,7 @@ class SequenceLook:
     wall_wavelength_m: float = 0.6
     box_wavelength_m: float = 0.25
     walls_half_width_m: float = 4.5
+    walls_height_m: float = 5.0        # no camera of the ring sees over them
 
 
 def person_patterns(person: DressedPerson, seed: int, look: SequenceLook) -> tuple[list[SurfacePattern], np.ndarray,
@@ -82,7 +83,7 @@ def room_scene(scene: SceneOptions, look: SequenceLook = SequenceLook()) -> Text
     s = scene.seed
     meshes = [static_textured(floor_mesh(scene.floor_size_m, scene.tile_m),
                               SurfacePattern(seed=s * 7 + 101, wavelength_m=look.floor_wavelength_m, dark=0.6)),
-              static_textured(room_walls(look.walls_half_width_m),
+              static_textured(room_walls(look.walls_half_width_m, look.walls_height_m),
                               SurfacePattern(seed=s * 7 + 102, wavelength_m=look.wall_wavelength_m, dark=0.7))]
     for i, box in enumerate(clutter_boxes(scene)):
         meshes.append(static_textured(box, SurfacePattern(seed=s * 7 + 103 + i, wavelength_m=look.box_wavelength_m,
