@@ -83,6 +83,53 @@ def test_motion_is_smooth_upright_and_on_the_floor(frank):
     assert np.abs(lowest).max() < 0.02                 # feet on the floor within the smoothing
 
 
+# ---- occlusion ------------------------------------------------------------------------------
+
+def test_a_body_joint_is_hidden_by_other_parts_and_the_room_not_by_its_own_limb(frank):
+    import trimesh
+    from totalcapture.studio.render import RayCaster
+    from totalcapture.studio.rig import intrinsics, look_at
+    from totalcapture.studio.scene import Label, SceneMesh
+    from totalcapture.studio.sequence_detections import DetectionOptions, Occluders, occlusion_rule, unoccluded
+    body = frank.parts["body"]
+    names = body.joint_names
+    rule = occlusion_rule("body25", names, body.parents, DetectionOptions())
+    elbow = 6                                           # body25 left_elbow: joint lowerarm_l
+    cam = look_at("c", (0.0, -3.0, 1.0), (0.0, 0.0, 1.0), intrinsics((64, 48), 50.0), (64, 48))
+    joint = np.array([[0.0, 0.0, 1.0]])
+
+    def ball(centre, radius):
+        b = trimesh.creation.icosphere(subdivisions=3, radius=radius)
+        return np.asarray(b.vertices) + centre, np.asarray(b.faces)
+
+    def seen(parts, room=()):
+        verts, faces, joints, off = [], [], [], 0
+        for centre, radius, j in parts:
+            v, f = ball(np.asarray(centre, float), radius)
+            verts.append(v)
+            faces.append(f + off)
+            joints.append(np.full(len(f), names.index(j)))
+            off += len(v)
+        person = RayCaster([SceneMesh("p", np.concatenate(verts), np.concatenate(faces), Label.SKIN, (1, 1, 1))])
+        walls = RayCaster([SceneMesh("r", *ball(np.asarray(c, float), r), Label.CLUTTER, (1, 1, 1)) for c, r in room]) \
+            if room else None
+        points = np.repeat(joint, 25, axis=0)           # only row `elbow` matters here
+        return unoccluded(Occluders(person, np.concatenate(joints), walls), cam, points, rule)[elbow]
+
+    arm = ((0.0, 0.0, 1.0), 0.05, "lowerarm_l")          # the joint inside its own limb: 5 cm of skin
+    assert seen([arm])
+    assert seen([arm, ((0.0, -0.12, 1.0), 0.04, "upperarm_l")])     # its upper arm in front: near
+    assert not seen([arm, ((0.0, -0.25, 1.0), 0.08, "spine_03")])   # the trunk in front (3 bones)
+    assert not seen([arm, ((0.0, -0.25, 1.0), 0.05, "lowerarm_r")]) # the other arm in front
+    assert not seen([arm], room=[((0.0, -1.0, 1.0), 0.1)])          # a box in front
+    assert seen([arm], room=[((0.0, 1.0, 1.0), 0.1)])               # a box behind
+    # A surface keypoint (the nose) has only its small tolerance: 5 cm of skin in front hides it.
+    head = ball(np.array([0.0, 0.0, 1.0]), 0.05)
+    occluders = Occluders(RayCaster([SceneMesh("p", *head, Label.SKIN, (1, 1, 1))]),
+                          np.full(len(head[1]), names.index("head")))
+    assert not unoccluded(occluders, cam, np.repeat(joint, 25, axis=0), rule)[0]
+
+
 # ---- the written capture ------------------------------------------------------------------
 
 def test_the_capture_reads_back_with_the_project_readers(sequence, frank):

@@ -284,6 +284,7 @@ class DressedPerson:
     face_colours: np.ndarray          # (F, 3) uint8 albedo
     covered: np.ndarray               # (F,) skin faces under tight clothes (not rendered)
     rest_surface: np.ndarray          # (V, 3) every vertex at rest: where surface textures live
+    face_joints: np.ndarray           # (F,) the body joint that most drives each face (its body part)
     meta: dict[str, Any] = field(default_factory=dict)
 
     def with_params(self, x: np.ndarray) -> np.ndarray:
@@ -343,17 +344,27 @@ class DressedPerson:
                                  keypoints, [g.name for g in self.garments], self.covered, meta)
 
 
-def _dense_helper_weights(model: FrankModel, ctx: AssetContext) -> tuple[np.ndarray, np.ndarray]:
-    """(helper vertex ids, (n, J) weights): MakeHuman's weights of the helper vertices, folded onto
-    the body's joints."""
+def folded_body_weights(model: FrankModel, ctx: AssetContext, base_ids: np.ndarray) -> np.ndarray:
+    """(n, J) MakeHuman's skinning weights of base-mesh vertices `base_ids`, folded onto the
+    body's joints."""
     body = model.parts["body"]
     _, to_kept = bone_folding(ctx.rig(BODY.rig), BODY)
-    helper_ids = np.unique(np.concatenate([ctx.group_vertices(g) for g in HELPER_GROUPS]))
-    sub = ctx.skinning(BODY.rig).subset(helper_ids)
+    sub = ctx.skinning(BODY.rig).subset(base_ids)
     ip, jj, ww = fold_weights(sub.indptr, sub.joints, sub.weights, to_kept, body.num_joints)
-    dense = np.zeros((len(helper_ids), body.num_joints))
-    np.add.at(dense, (np.repeat(np.arange(len(helper_ids)), np.diff(ip)), jj), ww)
-    return helper_ids, dense
+    dense = np.zeros((len(base_ids), body.num_joints))
+    np.add.at(dense, (np.repeat(np.arange(len(base_ids)), np.diff(ip)), jj), ww)
+    return dense
+
+
+def _dense_helper_weights(model: FrankModel, ctx: AssetContext) -> tuple[np.ndarray, np.ndarray]:
+    """(helper vertex ids, (n, J) weights): the helper vertices' weights on the body's joints."""
+    helper_ids = np.unique(np.concatenate([ctx.group_vertices(g) for g in HELPER_GROUPS]))
+    return helper_ids, folded_body_weights(model, ctx, helper_ids)
+
+
+def face_body_joints(faces: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(F,) the body joint that most drives each face (its corners' weights summed)."""
+    return weights[faces].sum(axis=1).argmax(axis=1).astype(np.int32)
 
 
 def _dress_garment(g: _Garment, raw: np.ndarray, skin_tree: cKDTree, helper_ids: np.ndarray,
@@ -406,12 +417,16 @@ def dress_person(model: FrankModel, ctx: AssetContext, seed: int, options: Perso
     all_faces = np.concatenate(faces).astype(np.int32)
     covered = np.zeros(len(all_faces), dtype=bool)
     covered[:len(body.faces)] = covered_skin_faces(ctx, body.faces, chosen, nb)
+    unique_ids, where = np.unique(base_ids, return_inverse=True)
+    skin_weights = folded_body_weights(model, ctx, unique_ids)[where]
+    face_joints = np.concatenate([face_body_joints(model.faces, skin_weights)]
+                                 + [face_body_joints(g.faces, g.weights) for g in garments])
     meta = {"seed": seed, "phenotype": pheno.as_dict(),
             "garments": {g.name: {"vertices": int(len(g.vertex_ids)), "offset_m": g.offset_m} for g in chosen}}
     return DressedPerson(model, identity, rest, residual, rest_joints, garments, all_faces,
                          np.concatenate(labels).astype(np.int32),
                          np.clip(np.round(np.concatenate(colours)), 0, 255).astype(np.uint8), covered,
-                         np.concatenate([raw[base_ids]] + [g.rest for g in garments]), meta)
+                         np.concatenate([raw[base_ids]] + [g.rest for g in garments]), face_joints, meta)
 
 
 def make_person(model: FrankModel, ctx: AssetContext, seed: int,

@@ -47,7 +47,7 @@ from .ground_truth import DressedPerson, PersonOptions, dress_person
 from .render import CameraRays
 from .rig import RingOptions, ring_rig, scale_camera
 from .scene import SceneOptions
-from .sequence_detections import DetectionOptions, detect_frame, occlusion_tolerances
+from .sequence_detections import DetectionOptions, Occluders, OcclusionRule, detect_frame, occlusion_rule
 from .sequence_scene import PersonLook, SequenceLook, no_garments, on_basis, room_scene
 from .textured_render import CompositeView, Lighting, background_view, composite
 
@@ -123,7 +123,7 @@ class _Setup:
     look: PersonLook
     room: Any
     regressors: dict
-    tolerances: dict[str, np.ndarray]
+    rules: dict[str, OcclusionRule]
     timings: dict[str, float] = field(default_factory=dict)
 
 
@@ -222,9 +222,10 @@ def _setup(model: FrankModel, ctx, frames: int, cameras: int, seed: int, size: t
     room = room_scene(replace(o.scene, seed=seed), o.look)
     backgrounds = [background_view(room, c, r) for c, r in zip(render_cams, rays)]
     t3 = time.perf_counter()
-    tolerances = {c: occlusion_tolerances(c, o.detections) for c in o.detections.conventions}
+    body = model.parts["body"]
+    rules = {c: occlusion_rule(c, body.joint_names, body.parents, o.detections) for c in o.detections.conventions}
     return _Setup(model, person, motion, cams, render_cams, rays, backgrounds, PersonLook(person, seed, o.look), room,
-                  keypoint_regressors(model), tolerances,
+                  keypoint_regressors(model), rules,
                   {"person_s": t1 - t0, "motion_s": t2 - t1, "background_s": t3 - t2})
 
 
@@ -272,8 +273,8 @@ def render_frame(s: _Setup, index: int, seed: int, o: SequenceOptions) -> tuple[
         view = composite(bg, scene, rcam, rays, vertices)
         images.append(_finish_image(view, cam.size, o.image_noise, np.random.default_rng([seed, 61, index, k])))
     t2 = time.perf_counter()
-    det = detect_frame(s.cameras, keypoints, [scene.caster, s.room.caster], np.random.default_rng([seed, 60, index]),
-                       o.detections, s.tolerances)
+    occluders = Occluders(scene.caster, s.look.face_joints, s.room.caster)
+    det = detect_frame(s.cameras, keypoints, occluders, s.rules, np.random.default_rng([seed, 60, index]), o.detections)
     t3 = time.perf_counter()
     for key, dt in (("pose_s", t1 - t0), ("render_s", t2 - t1), ("detections_s", t3 - t2)):
         s.timings[key] = s.timings.get(key, 0.0) + dt

@@ -3,13 +3,17 @@ projected through each camera (with its distortion), Gaussian pixel noise, point
 random, confidences, and what the cameras could not see (outside the image, or occluded).
 
 Occlusion is a ray cast from the camera to the keypoint through the frame's scene (person and
-room): the keypoint is seen when the first surface on the way lies beyond it or within a
-tolerance of it. Joint keypoints sit inside a limb, so their tolerance is about a limb's radius
-(the limb's own skin is always in front of them); surface keypoints (nose, eyes, face contour,
-fingertips) get a small one.
+room). A keypoint is seen when the first surface on the way lies beyond it or within a small
+tolerance of it (surface keypoints: nose, eyes, ears, toes, the face contour, fingertips; and
+the hands' joints, a finger's radius inside). A body joint sits deep inside a limb or the
+trunk, so its own skin is always in front of it: it is seen when that first surface belongs to
+its own body part or one near it in the skeleton (at most `body_joint_reach` bones away, each
+face's part being the joint that drives it most) and lies within `body_joint_radius_m`; another
+limb, the other side's, or a box in front hides it.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Mapping, Optional, Sequence
 
@@ -20,7 +24,6 @@ from ..cameras.detections import Person2D
 from ..keypoints.regressors import load_convention
 from .render import RayCaster
 
-JOINT_DEFINITIONS = ("joint", "mean_of_joints")
 DETECTED_CONVENTIONS = ("body25", "hand21_left", "hand21_right", "face70")
 GROUP_OF = {"body25": "body", "body25b": "body", "hand21_left": "hands", "hand21_right": "hands", "face70": "face"}
 
@@ -33,8 +36,10 @@ class DetectionOptions:
     occluded_noise_factor: float = 2.0     # their noise sd is this x noise_px
     confidence: tuple[float, float] = (0.8, 0.08)   # mean, sd of a seen keypoint's confidence
     occluded_confidence_factor: float = 0.5
-    joint_tolerance_m: tuple[float, float] = (0.12, 0.02)     # body, hands: a joint's limb radius
-    surface_tolerance_m: tuple[float, float] = (0.03, 0.012)  # body, hands/face: surface points
+    body_joint_reach: int = 2              # a body joint is seen through parts this many bones away
+    body_joint_radius_m: float = 0.2       # ... when that surface is this close to it
+    hand_joint_tolerance_m: float = 0.02   # a hand joint: the first surface this close to it
+    surface_tolerance_m: tuple[float, float] = (0.03, 0.012)  # body, hands/face: surface keypoints
     conventions: tuple[str, ...] = DETECTED_CONVENTIONS
 
     def __post_init__(self) -> None:
@@ -49,14 +54,65 @@ class DetectionOptions:
                              f"(choose from {', '.join(GROUP_OF)})")
 
 
-def occlusion_tolerances(convention: str, options: DetectionOptions) -> np.ndarray:
-    """(K,) metres: how far the first surface on the way may lie from each keypoint."""
-    hands = GROUP_OF[convention] != "body"
-    tol = []
-    for k in load_convention(convention)["keypoints"]:
-        joint = any(d in k["definition"] for d in JOINT_DEFINITIONS)
-        tol.append((options.joint_tolerance_m if joint else options.surface_tolerance_m)[int(hands)])
-    return np.array(tol)
+@dataclass
+class Occluders:
+    """What can hide a keypoint in a frame: the person (and the body joint driving each of their
+    faces) and the static room."""
+    person: RayCaster
+    person_face_joints: np.ndarray     # (F,) body joint index of each of the caster's faces
+    room: Optional[RayCaster] = None
+
+
+@dataclass
+class OcclusionRule:
+    """Per keypoint of a convention: the tolerance of the first surface, and for body joints the
+    body joints whose surface may lie in front (None: tolerance only)."""
+    tolerance: np.ndarray              # (K,) metres
+    near: Optional[np.ndarray]         # (K, J) bool
+    radius_m: float
+
+
+def tree_distances(parents: np.ndarray) -> np.ndarray:
+    """(J, J) bones between every two joints of a skeleton."""
+    n = len(parents)
+    adj = [[] for _ in range(n)]
+    for j, p in enumerate(parents):
+        if p >= 0:
+            adj[j].append(int(p))
+            adj[int(p)].append(j)
+    out = np.full((n, n), n, dtype=np.int64)
+    for s in range(n):
+        out[s, s] = 0
+        todo = deque([s])
+        while todo:
+            a = todo.popleft()
+            for b in adj[a]:
+                if out[s, b] > out[s, a] + 1:
+                    out[s, b] = out[s, a] + 1
+                    todo.append(b)
+    return out
+
+
+def occlusion_rule(convention: str, joint_names: Sequence[str], parents: np.ndarray,
+                   options: DetectionOptions) -> OcclusionRule:
+    """The rule of each keypoint of `convention` (its definition in data_schema/conventions)."""
+    group = GROUP_OF[convention]
+    keypoints = load_convention(convention)["keypoints"]
+    dist = tree_distances(parents)
+    tol = np.empty(len(keypoints))
+    near = np.zeros((len(keypoints), len(joint_names)), dtype=bool)
+    for i, k in enumerate(keypoints):
+        d = k["definition"]
+        names = [d["joint"]] if "joint" in d else list(d.get("mean_of_joints", []))
+        own = [joint_names.index(n) for n in names if n in joint_names]
+        if group == "body" and own and len(own) == len(names):
+            tol[i] = options.surface_tolerance_m[0]
+            near[i] = (dist[own] <= options.body_joint_reach).any(axis=0)
+        elif names:
+            tol[i] = options.hand_joint_tolerance_m if group == "hands" else options.surface_tolerance_m[0]
+        else:
+            tol[i] = options.surface_tolerance_m[0 if group == "body" else 1]
+    return OcclusionRule(tol, near if near.any() else None, options.body_joint_radius_m)
 
 
 def in_image(camera: Camera, points: np.ndarray, uv: np.ndarray, margin: float = 0.25) -> np.ndarray:
@@ -73,16 +129,26 @@ def in_image(camera: Camera, points: np.ndarray, uv: np.ndarray, margin: float =
     return front & near & inside
 
 
-def unoccluded(casters: Sequence[RayCaster], camera: Camera, points: np.ndarray, tolerance: np.ndarray) -> np.ndarray:
-    """(K,) the first surface from the camera towards each point lies beyond it or within
-    `tolerance` of it."""
+def unoccluded(occluders: Occluders, camera: Camera, points: np.ndarray, rule: OcclusionRule) -> np.ndarray:
+    """(K,) whether the first surface from the camera towards each point leaves it seen (see the
+    module doc)."""
     c = camera.centre
     d = (points - c).astype(np.float32)
-    t = np.full(len(points), np.inf)
-    for caster in casters:
-        t = np.minimum(t, caster.cast(c, d)[0])
+    t, face = occluders.person.cast(c, d)
+    joint = np.where(face >= 0, occluders.person_face_joints[np.maximum(face, 0)], -1)
+    if occluders.room is not None:
+        t_room = occluders.room.cast(c, d)[0]
+        joint = np.where(t_room < t, -1, joint)
+        t = np.minimum(t, t_room)
     hit = c + np.where(np.isfinite(t), t, 0.0)[:, None] * d.astype(np.float64)
-    return (t >= 1.0) | (np.linalg.norm(hit - points, axis=1) <= tolerance)
+    gap = np.linalg.norm(hit - points, axis=1)
+    seen = (t >= 1.0) | (gap <= rule.tolerance)
+    if rule.near is not None:
+        own = np.zeros(len(points), dtype=bool)
+        on_person = joint >= 0
+        own[on_person] = rule.near[np.flatnonzero(on_person), joint[on_person]]
+        seen |= own & (gap <= rule.radius_m)
+    return seen
 
 
 @dataclass
@@ -92,12 +158,12 @@ class FrameDetections:
     detected: dict[str, np.ndarray]          # convention -> (C, K) written as a detection
 
 
-def detect_frame(cameras: Sequence[Camera], keypoints: Mapping[str, np.ndarray], casters: Sequence[RayCaster],
-                 rng: np.random.Generator, options: DetectionOptions = DetectionOptions(),
-                 tolerances: Optional[Mapping[str, np.ndarray]] = None) -> FrameDetections:
-    """Detections of one frame's true keypoints {convention: (K, 3)} in every camera."""
+def detect_frame(cameras: Sequence[Camera], keypoints: Mapping[str, np.ndarray], occluders: Occluders,
+                 rules: Mapping[str, OcclusionRule], rng: np.random.Generator,
+                 options: DetectionOptions = DetectionOptions()) -> FrameDetections:
+    """Detections of one frame's true keypoints {convention: (K, 3)} in every camera; `rules`
+    per convention from occlusion_rule."""
     o = options
-    tolerances = tolerances or {c: occlusion_tolerances(c, o) for c in o.conventions}
     people: dict[str, list[Person2D]] = {}
     visible = {c: np.zeros((len(cameras), len(keypoints[c])), dtype=bool) for c in o.conventions}
     detected = {c: np.zeros_like(v) for c, v in visible.items()}
@@ -107,7 +173,7 @@ def detect_frame(cameras: Sequence[Camera], keypoints: Mapping[str, np.ndarray],
             X = np.asarray(keypoints[conv], dtype=np.float64)
             uv = cam.project(X)
             inside = in_image(cam, X, uv)
-            seen = inside & unoccluded(casters, cam, X, tolerances[conv])
+            seen = inside & unoccluded(occluders, cam, X, rules[conv])
             n = len(X)
             sd = np.where(seen, o.noise_px, o.noise_px * o.occluded_noise_factor)
             noisy = uv + rng.normal(size=(n, 2)) * sd[:, None]

@@ -70,6 +70,7 @@ class PersonLook:
         keep = ~person.covered
         self.face_pattern = face_pattern[keep]
         self.second = second[keep]
+        self.face_joints = person.face_joints[keep]      # the body part of each face shown
 
     def scene(self, vertices: np.ndarray) -> TexturedScene:
         p = self.person
@@ -96,7 +97,7 @@ def no_garments(person: DressedPerson) -> DressedPerson:
     n = len(person.model.faces)
     return replace(person, garments=[], faces=person.faces[:n], face_labels=person.face_labels[:n],
                    face_colours=person.face_colours[:n], covered=np.zeros(n, dtype=bool),
-                   rest_surface=person.rest_surface[:person.model.num_vertices],
+                   rest_surface=person.rest_surface[:person.model.num_vertices], face_joints=person.face_joints[:n],
                    meta={**person.meta, "garments": {}})
 
 
