@@ -67,8 +67,9 @@ def main(argv: Optional[list[str]] = None) -> None:
     t = r.timings
     print(f"{args.frames} frames x {args.cameras} cameras at {w}x{h}: {total:.0f} s in all "
           f"(person {t['person_s']:.1f} s, motion {t['motion_s']:.1f} s, room {t['background_s']:.1f} s once)")
-    print(f"per frame: pose {t['pose_s_per_frame']:.3f} s, detections {t['detections_s_per_frame']:.3f} s; "
-          f"per camera-frame: render {t['render_s_per_camera_frame']:.3f} s")
+    print(f"per frame: pose {t['pose_s_per_frame']:.3f} s (CPU {t['pose_cpu_s_per_frame']:.3f}), detections "
+          f"{t['detections_s_per_frame']:.3f} s; per camera-frame: render {t['render_s_per_camera_frame']:.3f} s "
+          f"(CPU {t['render_cpu_s_per_camera_frame']:.3f})")
     print("MB for 300 frames: " + ", ".join(f"{k} {v:.1f}" for k, v in report["megabytes_for_300_frames"].items()))
     print(f"flow on the videos, {flow['points']} vertex motions over {flow['pairs']} pairs x {len(flow['cameras'])} "
           f"cameras, true motion median {flow['true_motion_median_px']:.2f} px (p90 {flow['true_motion_p90_px']:.2f}):")

@@ -262,21 +262,22 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
 
 def render_frame(s: _Setup, index: int, seed: int, o: SequenceOptions) -> tuple[list[np.ndarray], Any, dict]:
     """(images per camera, detections, truth arrays) of frame index `index`."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     x = s.motion.params[index]
     skin, _, vertices = s.person.surfaces(x)
     keypoints = {c: regress(s.regressors[c], skin) for c in o.detections.conventions}
     scene = s.look.scene(vertices)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     images = []
     for k, (cam, rcam, rays, bg) in enumerate(zip(s.cameras, s.render_cameras, s.rays, s.backgrounds)):
         view = composite(bg, scene, rcam, rays, vertices)
         images.append(_finish_image(view, cam.size, o.image_noise, np.random.default_rng([seed, 61, index, k])))
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     occluders = Occluders(scene.caster, s.look.face_joints, s.room.caster)
     det = detect_frame(s.cameras, keypoints, occluders, s.rules, np.random.default_rng([seed, 60, index]), o.detections)
-    t3 = time.perf_counter()
-    for key, dt in (("pose_s", t1 - t0), ("render_s", t2 - t1), ("detections_s", t3 - t2)):
+    t3, c3 = time.perf_counter(), time.process_time()
+    for key, dt in (("pose_s", t1 - t0), ("render_s", t2 - t1), ("detections_s", t3 - t2),
+                    ("pose_cpu_s", c1 - c0), ("render_cpu_s", c2 - c1), ("detections_cpu_s", c3 - c2)):
         s.timings[key] = s.timings.get(key, 0.0) + dt
     truth = {f"keypoints_{c}": keypoints[c] for c in o.detections.conventions}
     truth.update({f"visible_{c}": det.visible[c] for c in o.detections.conventions})
@@ -392,10 +393,11 @@ def render_sequence(model: FrankModel, out_dir: str | Path, frames: int = 300, c
         write_videos(out, s.cameras, frames, s.motion.fps, o.codec)
     timings = dict(s.timings)
     timings["frames_rendered_this_run"] = rendered
-    if rendered:
-        for k in ("pose_s", "render_s", "detections_s"):
-            timings[k.replace("_s", "_s_per_frame")] = timings.pop(k) / rendered
+    if rendered:      # wall time, and CPU time (the machine may be shared)
+        for k in ("pose_s", "render_s", "detections_s", "pose_cpu_s", "render_cpu_s", "detections_cpu_s"):
+            timings[k[:-2] + "_s_per_frame"] = timings.pop(k) / rendered
         timings["render_s_per_camera_frame"] = timings["render_s_per_frame"] / cameras
+        timings["render_cpu_s_per_camera_frame"] = timings["render_cpu_s_per_frame"] / cameras
     timings["finish_s"] = time.perf_counter() - t0
     write_manifest(out, _manifest(s, what, o, fingerprint))
     if o.videos and not o.keep_images:
