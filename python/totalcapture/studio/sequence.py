@@ -49,7 +49,7 @@ from .rig import RingOptions, ring_rig, scale_camera
 from .scene import SceneOptions
 from .sequence_detections import DetectionOptions, Occluders, OcclusionRule, detect_frame, occlusion_rule
 from .sequence_scene import PersonLook, SequenceLook, no_garments, on_basis, room_scene
-from .textured_render import CompositeView, Lighting, background_view, composite
+from .textured_render import CompositeView, Lighting, TexturedScene, background_view, composite
 
 WORK = ".partial"                 # per-frame truth and the run's fingerprint, until the end
 CALIBRATION = "calibration.json"
@@ -121,7 +121,7 @@ class _Setup:
     rays: list[CameraRays]
     backgrounds: list[CompositeView]
     look: PersonLook
-    room: Any
+    room: TexturedScene
     regressors: dict
     rules: dict[str, OcclusionRule]
     timings: dict[str, float] = field(default_factory=dict)
