@@ -9,7 +9,7 @@ namespace tc {
 
 SeamErrorFunction::SeamErrorFunction(std::shared_ptr<const SkinnedPoints> model,
                                      std::vector<SeamPair> pairs, double weight)
-    : SkinnedErrorFunction(std::move(model)), pairs_(std::move(pairs)) {
+    : SkinnedErrorFunction(std::move(model)), pairs_(std::move(pairs)), weight_(weight) {
   if (!(weight >= 0.0) || !std::isfinite(weight)) {
     throw std::invalid_argument("weight: must be finite and >= 0");
   }

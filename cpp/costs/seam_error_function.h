@@ -24,6 +24,7 @@ class SeamErrorFunction final : public SkinnedErrorFunction {
                     double weight = 1.0);
 
   const std::vector<SeamPair>& pairs() const { return pairs_; }
+  double weight() const { return weight_; }
   /// |p_a - p_b| per pair, metres, at the full parameter vector.
   std::vector<double> gaps(const double* params) const;
 
@@ -34,6 +35,7 @@ class SeamErrorFunction final : public SkinnedErrorFunction {
   std::vector<SeamPair> pairs_;
   std::vector<int> local_a_, local_b_;
   std::vector<double> sqrt_weight_;
+  double weight_;
 };
 
 }  // namespace tc

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "small_frank.h"
+#include "costs/seam_error_function.h"
 #include "solver/frank_fit.h"
 #include "test_harness.h"
 
@@ -289,13 +290,17 @@ TC_TEST(thinned_seams_keep_their_stiffness) {
     tc::FrankFitOptions o;
     o.seam_pair_step = step;
     const tc::FrankProblem problem = tc::build_frank_problem(small_frank(), sets, o);
-    TC_REQUIRE(problem.terms.seams.size() == 3);  // face, left hand, right hand
-    for (const tc::SeamTerm& seam : problem.terms.seams) {
+    std::vector<const tc::SeamErrorFunction*> seams;
+    for (const tc::SkinnedTerm& t : problem.terms.skinned) {
+      if (const auto* seam = dynamic_cast<const tc::SeamErrorFunction*>(t.cost.get())) seams.push_back(seam);
+    }
+    TC_REQUIRE(seams.size() == 3);  // face, left hand, right hand
+    for (const tc::SeamErrorFunction* seam : seams) {
       double sum = 0.0;
-      for (const tc::SeamPair& p : seam.pairs) sum += p.weight;
-      TC_CHECK(static_cast<int>(seam.pairs.size()) == (8 + step - 1) / step);
+      for (const tc::SeamPair& p : seam->pairs()) sum += p.weight;
+      TC_CHECK(static_cast<int>(seam->pairs().size()) == (8 + step - 1) / step);
       TC_CHECK_NEAR(sum, 8.0, 1e-12);  // 8 pairs per ring
-      TC_CHECK_NEAR(seam.weight, 1.0 / (o.seam_sigma_m * o.seam_sigma_m), 1e-6);
+      TC_CHECK_NEAR(seam->weight(), 1.0 / (o.seam_sigma_m * o.seam_sigma_m), 1e-6);
     }
   }
 }
