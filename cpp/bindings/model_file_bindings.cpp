@@ -5,6 +5,7 @@
 #include <string>
 
 #include "bindings/bindings.h"
+#include "bindings/numpy_input.h"
 #include "io/model_file.h"
 
 namespace tc::bindings {
@@ -12,9 +13,6 @@ namespace py = pybind11;
 
 namespace {
 
-std::string path_string(py::handle path) {
-  return py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
-}
 
 py::array stored_array_to_numpy(const StoredArray& array) {
   std::vector<py::ssize_t> shape(array.shape.begin(), array.shape.end());
@@ -37,7 +35,7 @@ void bind_model_file(py::module_& m) {
   m.def(
       "load_model_file",
       [](py::object path) {
-        const std::string file = path_string(path);
+        const std::string file = to_path(path, "path");
         ModelContainer container;
         {
           py::gil_scoped_release release;
@@ -61,7 +59,7 @@ the manifest JSON text. Raises ModelFileError (a ValueError) whose message is
   m.def(
       "load_model",
       [](py::object path) {
-        const std::string file = path_string(path);
+        const std::string file = to_path(path, "path");
         py::gil_scoped_release release;
         return load_model_file(file).model;
       },

@@ -1,5 +1,6 @@
 #include "bindings/numpy_input.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -22,6 +23,14 @@ py::array as_numpy(py::handle value, const std::string& name) {
 
 std::string dtype_text(const py::array& array) {
   return py::str(array.dtype()).cast<std::string>();
+}
+
+std::string type_name(py::handle value) {
+  return py::str(py::type::of(value).attr("__name__")).cast<std::string>();
+}
+
+[[noreturn]] void type_error(const std::string& name, const std::string& expected, py::handle value) {
+  throw py::type_error(name + ": expected " + expected + ", got " + type_name(value));
 }
 
 }  // namespace
@@ -99,6 +108,107 @@ void require_finite(const Float64Array& array, const std::string& name) {
       value_error(name, msg.str());
     }
   }
+}
+
+void require_finite_or_nan(const Float64Array& array, const std::string& name, double limit) {
+  const double* data = array.data();
+  for (py::ssize_t i = 0; i < array.size(); ++i) {
+    if (std::isnan(data[i])) continue;
+    if (!(std::abs(data[i]) <= limit)) {
+      std::ostringstream msg;
+      msg << data[i] << " at flat index " << i << " is " << (std::isfinite(data[i]) ? "beyond +-" : "not finite (limit +-")
+          << limit << (std::isfinite(data[i]) ? "" : ")");
+      value_error(name, msg.str());
+    }
+  }
+}
+
+void require_within(const Float64Array& array, double lo, double hi, bool nan_ok, const std::string& name) {
+  const double* data = array.data();
+  for (py::ssize_t i = 0; i < array.size(); ++i) {
+    if (nan_ok && std::isnan(data[i])) continue;
+    if (!(data[i] >= lo && data[i] <= hi)) {
+      std::ostringstream msg;
+      msg << "expected values in [" << lo << ", " << hi << "]" << (nan_ok ? " or NaN" : "") << ", got " << data[i]
+          << " at flat index " << i;
+      value_error(name, msg.str());
+    }
+  }
+}
+
+void require_indices(const Int32Array& array, std::int64_t lo, std::int64_t hi, const std::string& name) {
+  const std::int32_t* data = array.data();
+  for (py::ssize_t i = 0; i < array.size(); ++i) {
+    if (data[i] < lo || data[i] >= hi) {
+      value_error(name, "index " + std::to_string(data[i]) + " at position " + std::to_string(i) + " is outside [" +
+                            std::to_string(lo) + ", " + std::to_string(hi) + ")");
+    }
+  }
+}
+
+int to_int(py::handle value, const std::string& name) {
+  if (PyBool_Check(value.ptr()) || !PyIndex_Check(value.ptr())) type_error(name, "an integer", value);
+  const py::int_ i = py::reinterpret_steal<py::int_>(PyNumber_Index(value.ptr()));
+  if (!i) throw py::error_already_set();
+  int overflow = 0;
+  const long long v = PyLong_AsLongLongAndOverflow(i.ptr(), &overflow);
+  if (overflow != 0 || v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) {
+    value_error(name, py::repr(value).cast<std::string>() + " is out of range for a 32-bit integer");
+  }
+  return static_cast<int>(v);
+}
+
+std::string utf8_text(py::handle value, const std::string& name) {
+  const py::object text = py::isinstance<py::str>(value) ? py::reinterpret_borrow<py::object>(value) : py::str(value);
+  Py_ssize_t size = 0;
+  const char* data = PyUnicode_AsUTF8AndSize(text.ptr(), &size);
+  if (data == nullptr) {
+    PyErr_Clear();
+    value_error(name, "text that is not valid Unicode: " + py::repr(value).cast<std::string>());
+  }
+  return std::string(data, static_cast<std::size_t>(size));
+}
+
+std::string to_string(py::handle value, const std::string& name) {
+  if (!py::isinstance<py::str>(value)) type_error(name, "a string", value);
+  return utf8_text(value, name);
+}
+
+py::dict to_dict(py::handle value, const std::string& name) {
+  if (!py::isinstance<py::dict>(value)) type_error(name, "a dict", value);
+  return py::reinterpret_borrow<py::dict>(value);
+}
+
+py::sequence to_sequence(py::handle value, const std::string& name) {
+  if (!py::isinstance<py::list>(value) && !py::isinstance<py::tuple>(value)) type_error(name, "a list", value);
+  return py::reinterpret_borrow<py::sequence>(value);
+}
+
+py::object required_key(const py::dict& d, const char* key, const std::string& where) {
+  if (!d.contains(key)) value_error(where, std::string("missing key '") + key + "'");
+  return d[key];
+}
+
+void refuse_unknown_keys(const py::dict& d, const std::vector<std::string>& known, const std::string& where) {
+  for (auto item : d) {
+    const std::string key = utf8_text(item.first, where);
+    if (!py::isinstance<py::str>(item.first) || std::find(known.begin(), known.end(), key) == known.end()) {
+      std::string list;
+      for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+      value_error(where, "unknown key " + py::repr(item.first).cast<std::string>() + " (known: " + list + ")");
+    }
+  }
+}
+
+std::string to_path(py::handle value, const std::string& name) {
+  const bool path_like = py::isinstance<py::str>(value) || py::hasattr(value, "__fspath__");
+  if (!path_like) type_error(name, "a file path (str or os.PathLike)", value);
+  const py::object text = py::module_::import("os").attr("fspath")(value);
+  if (!py::isinstance<py::str>(text)) type_error(name, "a file path as text (str or os.PathLike of str)", text);
+  std::string path = utf8_text(text, name);
+  if (path.find('\0') != std::string::npos) value_error(name, "the path contains a NUL character");
+  if (path.empty()) value_error(name, "the path is empty");
+  return path;
 }
 
 }  // namespace tc::bindings

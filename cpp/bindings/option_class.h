@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "bindings/numpy_input.h"
+
 namespace tc::bindings {
 
 namespace py = pybind11;
@@ -101,18 +103,23 @@ class OptionClass {
     return *this;
   }
 
-  /// Defines the constructor, replace, to_dict, repr, ==, copy, pickle and the class doc.
-  void finish() {
+  /// Defines the constructor, replace, to_dict, repr, ==, copy, pickle and the class doc. `check`
+  /// (std::invalid_argument naming the option and its range -> ValueError) runs on what the
+  /// constructor and replace() make; a fit checks its options again, attribute assignments too.
+  void finish(void (*check)(const Options&) = nullptr) {
     class_name() = name_;
+    checker() = check;
     cls_.def(py::init([](const py::kwargs& kw) {
                Options o;
                apply(o, kw);
+               run_check(o);
                return o;
              }),
-             "Options with the defaults, changed by keyword (an unknown name is an error).");
+             "Options with the defaults, changed by keyword (an unknown name or a value out of range is an error).");
     cls_.def("replace", [](const Options& o, const py::kwargs& kw) {
       Options copy = o;
       apply(copy, kw);
+      run_check(copy);
       return copy;
     }, "A copy with the given options changed.");
     cls_.def("to_dict", &OptionClass::to_dict, "Every option by name, as plain Python values.");
@@ -161,7 +168,7 @@ class OptionClass {
   /// Sets the options named in `kw`; TypeError for a name that is no option.
   static void apply(Options& o, const py::dict& kw) {
     for (auto item : kw) {
-      const std::string key = py::str(item.first);
+      const std::string key = utf8_text(item.first, class_name());
       const Entry* e = find(key);
       if (e == nullptr) throw py::type_error(class_name() + ": unknown option '" + key + "'" + suggestion(key));
       e->set(o, item.second);
@@ -186,6 +193,15 @@ class OptionClass {
   }
 
  private:
+  using Check = void (*)(const Options&);
+  static Check& checker() {
+    static Check check = nullptr;
+    return check;
+  }
+  static void run_check(const Options& o) {
+    if (checker() != nullptr) checker()(o);
+  }
+
   static std::vector<Entry>& entries() {
     static std::vector<Entry> list;
     return list;

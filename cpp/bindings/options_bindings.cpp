@@ -30,9 +30,9 @@ struct OptionValue<RobustLoss> {
   static RobustLoss from_python(py::handle h, const std::string& where) {
     if (!py::isinstance<py::str>(h)) throw py::type_error(where + ": expected none, huber or cauchy, got " + python_repr(h));
     try {
-      return robust_loss_from_name(h.cast<std::string>());
+      return robust_loss_from_name(utf8_text(h, where));
     } catch (const std::invalid_argument&) {
-      throw py::value_error(where + ": expected none, huber or cauchy, got \"" + h.cast<std::string>() + "\"");
+      throw py::value_error(where + ": expected none, huber or cauchy, got " + python_repr(h));
     }
   }
 };
@@ -43,7 +43,7 @@ struct OptionValue<ceres::LinearSolverType> {
   static ceres::LinearSolverType from_python(py::handle h, const std::string& where) {
     if (!py::isinstance<py::str>(h)) throw py::type_error(where + ": expected dense, sparse or dense_schur, got " + python_repr(h));
     try {
-      return linear_solver_from_name(h.cast<std::string>());
+      return linear_solver_from_name(utf8_text(h, where));
     } catch (const std::invalid_argument& e) {
       throw py::value_error(where + ": " + e.what());
     }
@@ -85,9 +85,13 @@ struct OptionValue<PoseBlockLimits> {
     }
     PoseBlockLimits limits;
     for (py::handle item : h.cast<py::sequence>()) {
-      const py::tuple t = py::tuple(py::reinterpret_borrow<py::object>(item));
+      if (!py::isinstance<py::tuple>(item) && !py::isinstance<py::list>(item)) {
+        throw py::type_error(where + ": each entry is (block, frames, lower, upper), got " + python_repr(item));
+      }
+      const py::sequence t = py::reinterpret_borrow<py::sequence>(item);
       if (t.size() != 4) throw py::value_error(where + ": each entry is (block, frames, lower, upper)");
-      const std::string block = t[0].cast<std::string>();
+      if (!py::isinstance<py::str>(t[0])) throw py::type_error(where + ": a block name first, got " + python_repr(t[0]));
+      const std::string block = utf8_text(t[0], where);
       const std::string at = where + "[" + block + "]";
       const Float64Array frames = to_float64(t[1], at + ".frames");
       const Float64Array lo = to_float64(t[2], at + ".lower");
@@ -121,7 +125,7 @@ void bind_options(py::module_& m) {
         .group("matching") TC_ICP_MATCHING_OPTIONS(TC_BIND_OPTION)
         .group("weights") TC_ICP_WEIGHT_OPTIONS(TC_BIND_OPTION)
         .group("cloud") TC_ICP_CLOUD_OPTIONS(TC_BIND_OPTION)
-        .finish();
+        .finish(&check_icp_options);
   }
   {
     using Options = FrankFitOptions;
@@ -136,7 +140,7 @@ void bind_options(py::module_& m) {
         .group("warm start") TC_FIT_WARM_START_OPTIONS(TC_BIND_OPTION)
         .group("linear solver") TC_FIT_SOLVER_OPTIONS(TC_BIND_OPTION)
         .group("icp") TC_FIT_ICP_OPTIONS(TC_BIND_NESTED)
-        .finish();
+        .finish(&check_fit_options);
 #undef TC_BIND_NESTED
   }
 }

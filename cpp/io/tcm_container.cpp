@@ -7,6 +7,7 @@
 #include <iterator>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 
 #include "io/crc32.h"
@@ -289,11 +290,24 @@ ModelContainer read_model_container(const std::string& path) {
   const std::size_t last = manifest_text.find_last_not_of(' ');
   manifest_text.erase(last == std::string::npos ? 0 : last + 1);
   Json manifest;
+  std::vector<std::set<std::string>> keys;  // per open object, the keys seen (JSON keeps the last of two)
+  std::string duplicate;
+  const Json::parser_callback_t refuse_duplicates = [&](int, Json::parse_event_t event, Json& parsed) {
+    if (event == Json::parse_event_t::object_start) {
+      keys.emplace_back();
+    } else if (event == Json::parse_event_t::object_end && !keys.empty()) {
+      keys.pop_back();
+    } else if (event == Json::parse_event_t::key && !keys.empty() && parsed.is_string()) {
+      if (!keys.back().insert(parsed.get<std::string>()).second && duplicate.empty()) duplicate = parsed.get<std::string>();
+    }
+    return true;
+  };
   try {
-    manifest = Json::parse(manifest_text);
+    manifest = Json::parse(manifest_text, refuse_duplicates);
   } catch (const Json::exception& e) {
     fail(path, "manifest", std::string("invalid JSON: ") + e.what());
   }
+  if (!duplicate.empty()) fail(path, "manifest", "key \"" + duplicate + "\" appears twice in one object");
   if (!manifest.is_object()) fail(path, "manifest", "expected a JSON object");
   check_format(manifest, path);
 

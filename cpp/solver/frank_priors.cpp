@@ -30,9 +30,33 @@ LinearPriorErrorFunction::Row axis_row(int joint, const Eigen::Vector3d& axis, d
 
 bool is_hand_block(const std::string& block) { return block == "left_hand_pose" || block == "right_hand_pose"; }
 
+/// FitOptions.limits against the model: each entry a pose block of the model, one limit per joint,
+/// finite frames, lower <= upper (infinite bounds are no limit).
+void check_given_limits(const FrankModel& model, const PoseBlockLimits& limits) {
+  for (const auto& [block, joints] : limits) {
+    const std::string at = "FitOptions.limits[" + block + "]";
+    const auto b = std::find_if(model.blocks().begin(), model.blocks().end(),
+                                [&](const ParameterBlock& p) { return p.name == block; });
+    if (b == model.blocks().end() || block.size() < 5 || block.compare(block.size() - 5, 5, "_pose") != 0) {
+      throw std::invalid_argument(at + ": not a pose block of the model");
+    }
+    if (3 * static_cast<int>(joints.size()) != b->size) {
+      throw std::invalid_argument(at + ": expected " + std::to_string(b->size / 3) + " joints, got " +
+                                  std::to_string(joints.size()));
+    }
+    for (const JointLimit& l : joints) {
+      if (!l.frame.allFinite()) throw std::invalid_argument(at + ".frames: not finite");
+      if (l.lower.hasNaN() || l.upper.hasNaN() || (l.lower.array() > l.upper.array()).any()) {
+        throw std::invalid_argument(at + ": expected lower <= upper (no NaN)");
+      }
+    }
+  }
+}
+
 /// The model's own joint limits (from its file) unless the options give others.
 PoseBlockLimits joint_limits(const FrankModel& model, const FrankFitOptions& o) {
   PoseBlockLimits limits = o.limits;
+  check_given_limits(model, limits);
   if (!limits.empty()) return limits;
   for (const FrankModel::BlockLimits& bl : model.limits) {
     std::vector<JointLimit> joints(bl.lower.size() / 3);

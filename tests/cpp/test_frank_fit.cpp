@@ -257,8 +257,8 @@ TC_TEST(bad_options_are_refused_by_name) {
   auto refused = [&](const std::function<void(tc::FrankFitOptions&)>& edit, const std::string& name) {
     tc::FrankFitOptions o;
     edit(o);
-    TC_CHECK_THROWS(tc::build_frank_problem(small_frank(), sets, o), std::invalid_argument, "options." + name);
-    TC_CHECK_THROWS(tc::fit_frank(small_frank(), sets, zeros(), o), std::invalid_argument, "options." + name);
+    TC_CHECK_THROWS(tc::build_frank_problem(small_frank(), sets, o), std::invalid_argument, "FitOptions." + name);
+    TC_CHECK_THROWS(tc::fit_frank(small_frank(), sets, zeros(), o), std::invalid_argument, "FitOptions." + name);
   };
   refused([](tc::FrankFitOptions& o) { o.trust_region_radius = 0.0; }, "trust_region_radius");
   refused([](tc::FrankFitOptions& o) { o.warm_trust_region_radius = std::nan(""); }, "warm_trust_region_radius");
