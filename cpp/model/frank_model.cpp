@@ -7,6 +7,7 @@
 #include <string>
 
 #include "model/forward_kinematics.h"
+#include "model/keypoint_bones.h"
 #include "model/skinning.h"
 
 namespace tc {
@@ -33,6 +34,34 @@ int target_size(const LbsModel& m, PartTarget t) {
 }
 
 }  // namespace
+
+void FrankModel::check_conventions() const {
+  for (const KeypointConvention& c : keypoint_conventions) {
+    const std::string at = "keypoints." + c.name + ".";
+    const int k = static_cast<int>(c.indptr.size()) - 1;
+    if (k < 0 || c.indptr[0] != 0 || c.indptr.back() != static_cast<std::int32_t>(c.ids.size()) ||
+        c.weights.size() != c.ids.size()) {
+      throw std::invalid_argument(at + "indptr: not a CSR row pointer over ids and weights");
+    }
+    for (int r = 0; r < k; ++r) {
+      if (c.indptr[r + 1] <= c.indptr[r]) throw std::invalid_argument(at + "indptr: keypoint " + std::to_string(r) + " has no points");
+    }
+    for (std::size_t e = 0; e < c.ids.size(); ++e) {
+      if (c.ids[e] < 0 || c.ids[e] >= num_points()) throw std::invalid_argument(at + "ids: point id out of range");
+      if (!std::isfinite(c.weights[e])) throw std::invalid_argument(at + "weights: not finite");
+    }
+    if (!c.joints.empty() && static_cast<int>(c.joints.size()) != k) {
+      throw std::invalid_argument(at + "joints: " + std::to_string(c.joints.size()) + " names for " + std::to_string(k) +
+                                  " keypoints");
+    }
+    for (int t : c.torso) {
+      if (t < 0 || t >= k) throw std::invalid_argument(at + "torso: keypoint " + std::to_string(t) + " out of range");
+    }
+    if (c.group != "body" && c.group != "hands" && c.group != "face") {
+      throw std::invalid_argument(at + "group: expected body, hands or face, got \"" + c.group + "\"");
+    }
+  }
+}
 
 void FrankModel::finalize() {
   instance_ = InstanceId{};  // the parts may have changed: nothing cached for the old ones applies
@@ -115,6 +144,7 @@ void FrankModel::finalize() {
       if (!(std::abs(sum - 1.0) < 1e-9)) throw std::invalid_argument(field + "weights: a row does not sum to 1");
     }
   }
+  check_conventions();
   // Seam rings that ride on the body exactly as the body's ring is skinned.
   for (int p = 1; p < kNumParts; ++p) {
     const PartAttachment& att = attachments[p];
@@ -132,6 +162,7 @@ void FrankModel::finalize() {
     }
     seam_rides_with_body_[p] = same;
   }
+  measure_convention_bones(this);
 }
 
 std::vector<int> FrankModel::blocks_moving(const std::vector<std::int32_t>& point_ids) const {

@@ -80,6 +80,11 @@ class FrankModel : public SkinnedPoints {
     std::vector<int> torso;
     double extent_lo = 0.0, extent_hi = 1e9;  // plausible spread (m): outside means wrong units
     std::vector<std::string> joints;          // per keypoint: rig joint, "tip:<finger>" or ""
+    // Filled by finalize() (model/keypoint_bones.h): keypoint pairs no pose changes the distance
+    // of, their length at the mean identity and its spread over identities (m), the rest keypoints.
+    std::vector<std::pair<int, int>> bones;
+    std::vector<double> bone_length, bone_spread;
+    std::vector<Eigen::Vector3d> rest;
   };
   std::vector<KeypointConvention> keypoint_conventions;
   // Joint limits per pose block: frames (n,3,3) row-major, lower/upper (n,3), radians.
@@ -103,7 +108,7 @@ class FrankModel : public SkinnedPoints {
   std::vector<ParameterMap> maps;
 
   /// Call after filling the fields: checks them (std::invalid_argument naming
-  /// the field) and precomputes the index tables.
+  /// the field) and precomputes the index tables and the conventions' bones.
   void finalize();
 
   int num_params() const override { return num_params_; }
@@ -124,6 +129,8 @@ class FrankModel : public SkinnedPoints {
   const ParameterBlock& block(const std::string& name) const;
 
  private:
+  /// Each keypoint convention's regressor, joints, torso and group against the model.
+  void check_conventions() const;
   /// Forward kinematics of one part, reused while the part's pose, identity and translation stay
   /// the same on this thread: within one solver evaluation every residual block poses the model
   /// at the same parameters (FrameSolver evaluates them on the one parameter vector).

@@ -169,6 +169,10 @@ struct FrameResult {
   bool rigid_init_applied = false;
   /// What the fit changed about its input before solving (hands given on the wrong side).
   std::vector<std::string> input_changes;
+  /// What the caller should know about this result (e.g. a warm start that fell back to cold).
+  std::vector<std::string> warnings;
+  /// The plausibility checks' measures by name (solver/result_check.h) and "check_seconds".
+  std::map<std::string, double> checks;
 };
 
 class FrameSolver {

@@ -1,14 +1,23 @@
 #include "solver/frank_fit.h"
 
+#include <chrono>
+#include <cmath>
 #include <stdexcept>
 
 #include "costs/seam_error_function.h"
 #include "solver/closed_form_start.h"
 #include "solver/frank_priors.h"
+#include "solver/fit_error.h"
 #include "solver/hand_sides.h"
+#include "solver/keypoint_plausibility.h"
+#include "solver/result_check.h"
+#include "solver/start_check.h"
 
 namespace tc {
 namespace {
+
+using CheckClock = std::chrono::steady_clock;
+double seconds_since(CheckClock::time_point t) { return std::chrono::duration<double>(CheckClock::now() - t).count(); }
 
 /// The terms that stages treat apart, by name.
 struct TermRoles {
@@ -272,22 +281,37 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
 }
 
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
-                      const Eigen::VectorXd& initial, const FrankFitOptions& o) {
+                      const Eigen::VectorXd& given_initial, const FrankFitOptions& given_options) {
+  const CheckClock::time_point t_in = CheckClock::now();
   std::vector<FrankKeypointSet> sets = given;
+  const FitStart checked = checked_start(*model, sets, given_initial, given_options);
+  const FrankFitOptions& o = checked.options;
+  const Eigen::VectorXd& initial = checked.initial;
+  std::vector<std::string> warnings = checked.warnings;
+  for (const std::string& w : check_keypoint_sets(*model, &sets)) warnings.push_back(w);
+  const double input_seconds = seconds_since(t_in);
   HandSideChanges changes;
   if (o.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
   const FrankProblem problem = build_frank_problem(model, sets, o);
-  if (initial.size() != model->num_params()) {
-    throw std::invalid_argument("initial: expected " + std::to_string(model->num_params()) + " parameters, got " +
-                                std::to_string(initial.size()));
-  }
-  if (!initial.allFinite()) throw std::invalid_argument("initial: non-finite parameter");
   const Eigen::VectorXd start = o.warm_start ? initial : cold_start(*model, sets, problem, o, initial);
   FrameTerms terms = problem.terms;
   if (o.warm_start) add_temporal_priors(*model, initial, o, &terms);
   FrameResult result = FrameSolver(model).solve(terms, start, problem.solver);
+  const CheckClock::time_point t_out = CheckClock::now();
+  require_finite_result(result);
   report_as_given(changes, &result);
+  result.warnings = warnings;
+  check_result(*model, sets, o, &result);
+  result.checks["check_seconds"] = input_seconds + seconds_since(t_out);
   return result;
+}
+
+void require_finite_result(const FrameResult& result) {
+  for (Eigen::Index i = 0; i < result.params.size(); ++i) {
+    if (!std::isfinite(result.params[i])) {
+      throw FitError("the fit diverged: parameter " + std::to_string(i) + " is not finite (no result)");
+    }
+  }
 }
 
 }  // namespace tc

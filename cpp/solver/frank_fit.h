@@ -38,7 +38,12 @@ struct FrankProblem {
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
                                  const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options);
 
+/// A warm start from implausible parameters becomes a cold start (solver/start_check.h, a
+/// result warning); a fit that diverges to non-finite parameters is a FitError, never a result.
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                       const Eigen::VectorXd& initial, const FrankFitOptions& options);
+
+/// FitError when any parameter of `result` is not finite.
+void require_finite_result(const FrameResult& result);
 
 }  // namespace tc

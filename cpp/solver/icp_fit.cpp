@@ -11,6 +11,9 @@
 
 #include "pointcloud/kd_tree.h"
 #include "solver/hand_sides.h"
+#include "solver/keypoint_plausibility.h"
+#include "solver/result_check.h"
+#include "solver/start_check.h"
 
 namespace tc {
 namespace {
@@ -332,7 +335,7 @@ FrameResult keypoint_fit(const std::shared_ptr<const FrankModel>& model, std::ve
 }  // namespace
 
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
-                          const Eigen::VectorXd& initial, const FrankFitOptions& given_options,
+                          const Eigen::VectorXd& given_initial, const FrankFitOptions& given_options,
                           const PointCloud& input_cloud, IcpReport* report) {
   const IcpOptions& icp = given_options.icp;
   check_icp_options(icp);
@@ -341,9 +344,14 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   IcpReport& rep = report != nullptr ? *report : local_report;
   rep = IcpReport{};
   std::vector<FrankKeypointSet> sets = given;
-  FrankFitOptions options = given_options;
+  const FitStart start = checked_start(*model, given, given_initial, given_options);
+  const Eigen::VectorXd& initial = start.initial;
+  FrankFitOptions options = start.options;
+  std::vector<std::string> warnings = start.warnings;
+  for (const std::string& w : check_keypoint_sets(*model, &sets)) warnings.push_back(w);
   HandSideChanges changes;
   FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes);
+  result.warnings.insert(result.warnings.begin(), warnings.begin(), warnings.end());
   const PreparedCloud prepared = prepare_cloud(input_cloud, usable_keypoints(sets), icp.preparation());
   rep.warnings = prepared.warnings;
   rep.points_in = prepared.points_in;
@@ -388,6 +396,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     }
     const Clock::time_point t_s = Clock::now();
     FrameResult r = solver.solve(terms, params, problem.solver);
+    require_finite_result(r);
     rep.solve_seconds += since(t_s);
     const double moved = (r.params - params).cwiseAbs().maxCoeff();
     params = r.params;
@@ -411,6 +420,9 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     rep.skipped_reason = "no model vertex found a cloud point within the distance thresholds";
   }
   result.stages = stages;
+  result.warnings = warnings;
+  result.checks.clear();
+  check_result(*model, sets, options, &result);
   report_as_given(changes, &result);
   return result;
 }
