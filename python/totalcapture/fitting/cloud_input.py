@@ -20,7 +20,11 @@ def cloud_arrays(cloud: Union[PointCloud, np.ndarray]) -> tuple[Optional[dict], 
     (cpp/pointcloud/cloud_preparation), shared with the fit_frame binary."""
     warnings: list[str] = []
     if not isinstance(cloud, PointCloud):
-        cloud = PointCloud(points=np.asarray(cloud, dtype=np.float64).reshape(-1, 3), source="array")
+        points = np.asarray(cloud)
+        if points.dtype.kind not in "fiu" or points.ndim != 2 or points.shape[1] != 3:
+            raise ValueError(f"cloud: expected an (N, 3) array of x, y, z numbers (metres) or a PointCloud, got "
+                             f"shape {points.shape}, dtype {points.dtype}")
+        cloud = PointCloud(points=points.astype(np.float64), source="array")
     where = f"cloud ({cloud.source})" if cloud.source else "cloud"
     pts = cloud.points
     keep = np.isfinite(pts).all(axis=1)

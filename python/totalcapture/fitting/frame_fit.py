@@ -16,11 +16,9 @@ import numpy as np
 from ..model.frank_model import FrankModel
 from .._core import FitOptions
 from .cloud_input import cloud_arrays
+from .fit_error import FitError
+from .input_check import check_keypoints
 from ..model.keypoint_regressors import keypoint_regressors, regress
-
-
-class FitError(ValueError):
-    """The frame cannot be fitted (too few keypoints, wrong units, unknown convention)."""
 
 
 class _MeshPoser:
@@ -51,8 +49,9 @@ class FitResult:
     seconds: float
     stages: list = field(default_factory=list)
     icp: Optional[dict] = None              # what ICP did (searches, pairs, timings), with a cloud
-    warnings: list = field(default_factory=list)   # input_changes, then e.g. a cloud that could not be used
+    warnings: list = field(default_factory=list)   # input_changes, then the checks' (docs/reliability.md) and e.g. a cloud that could not be used
     input_changes: list = field(default_factory=list)   # what the fit changed about the keypoints: hands given on the wrong side
+    checks: dict = field(default_factory=dict)   # the plausibility checks' measures (cpp/solver/result_check.h)
     _pose: Optional[Callable[[np.ndarray], np.ndarray]] = field(default=None, repr=False, compare=False)
     _vertices: Optional[np.ndarray] = field(default=None, init=False, repr=False, compare=False)
 
@@ -77,37 +76,6 @@ class FitResult:
 
     def block(self, model: FrankModel, name: str) -> np.ndarray:
         return self.params[model.block(name)]
-
-
-def _check_keypoints(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Conventions, sizes and plausible extents come from the model file (its keypoint tables)."""
-    regs = keypoint_regressors(model)
-    known = sorted(regs)
-    out = {}
-    if not keypoints:
-        raise FitError("keypoints: no convention given")
-    for name, value in keypoints.items():
-        if name not in regs:
-            raise FitError(f"keypoints: unknown convention {name!r}; known: {', '.join(known)}")
-        a = np.asarray(value, dtype=np.float64)
-        n = len(regs[name][0]) - 1
-        if a.shape != (n, 4):
-            raise FitError(f"keypoints[{name}]: expected shape ({n}, 4) (x, y, z, confidence), got {a.shape}")
-        a = a.copy()
-        bad = ~np.isfinite(a).all(axis=1) | ~(a[:, 3] > 0)
-        a[bad] = np.nan                         # NaN, inf and confidence <= 0 are missing
-        good = a[~bad, :3]
-        if len(good) >= 2:
-            extent = float(np.linalg.norm(good.max(0) - good.min(0)))
-            lo, hi = model.keypoint_info[name]["extent_m"]
-            if extent > 20 * hi:
-                raise FitError(f"keypoints[{name}]: spread over {extent:.1f} units; keypoints must be in "
-                               f"metres (these look like centimetres or millimetres: divide by 100 or 1000)")
-            if extent < lo / 20:
-                raise FitError(f"keypoints[{name}]: spread over only {extent:.4f} units; keypoints must be in "
-                               f"metres (these look like they were divided by 100 too many times)")
-        out[name] = a
-    return out
 
 
 def _core_of(model: FrankModel):
@@ -141,7 +109,7 @@ def start_pose(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> Option
     turn about the forearm given to the forearm), the legs and fingers by their bone directions;
     the rest at rest. None when fewer than 3 of the shoulders and hips are seen. A cold fit also
     settles the hands' sides first and holds unseen hands relaxed; this is the start alone."""
-    kp = _check_keypoints(model, keypoints)
+    kp = check_keypoints(model, keypoints)
     x = _core_of(model).closed_form_start(_core_sets(model, kp))
     return None if x is None else np.asarray(x)
 
@@ -154,20 +122,22 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
     a cloud that cannot be used leaves the keypoint fit, with a warning in result.warnings."""
     from .. import _core
     opts = options or FitOptions()
-    kp = _check_keypoints(model, keypoints)
+    kp = check_keypoints(model, keypoints)
     core = _core_of(model)
     sets = _core_sets(model, kp)
-    x0 = model.zero_params() if initial is None else np.asarray(initial, dtype=np.float64)
-    t0 = time.perf_counter()
     warnings: list[str] = []
+    x0 = model.zero_params() if initial is None else initial      # the core checks it, by name
+    t0 = time.perf_counter()
     core_cloud = None
     if cloud is not None:
-        core_cloud, warnings = cloud_arrays(cloud)
+        core_cloud, cloud_warnings = cloud_arrays(cloud)
+        warnings += cloud_warnings
     try:
         r = core.fit(sets, x0, opts, cloud=core_cloud)
     except _core.FitError as e:
-        raise FitError(f"keypoints: {e}") from None
+        raise FitError(str(e) if str(e).startswith("keypoints") else f"keypoints: {e}") from None
     params = np.asarray(r["params"])
+    warnings += list(r["warnings"])
     icp = None
     if "icp" in r:
         icp = dict(r["icp"])
@@ -186,7 +156,7 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
                      seconds=time.perf_counter() - t0, stages=list(r["stages"]),
-                     icp=icp, warnings=changes + warnings, input_changes=changes)
+                     icp=icp, warnings=changes + warnings, input_changes=changes, checks=dict(r["checks"]))
 
 
 def model_keypoints(model: FrankModel, params: np.ndarray, conventions=None) -> dict[str, np.ndarray]:

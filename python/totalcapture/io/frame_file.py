@@ -112,6 +112,8 @@ def fit_result_dict(result, model, model_path: str, frame: Optional[str] = None)
         "iterations": {k: int(v) for k, v in result.iterations.items()},
         "seconds": float(result.seconds),
         "input_changes": [str(w) for w in result.input_changes],
+        "warnings": [str(w) for w in result.warnings if w not in result.input_changes],
+        "checks": {k: float(v) for k, v in getattr(result, "checks", {}).items() if math.isfinite(v)},
     }
     if frame is not None:
         data["frame"] = frame
