@@ -4,10 +4,31 @@ temporary file is removed when writing fails."""
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
+
+
+# What atomic_path names its temporary files: <name>.<8 random characters>.tmp<suffix>.
+_TEMPORARY = re.compile(r"\.[A-Za-z0-9_]{8}\.tmp(\.[^./]+)?$")
+
+
+def is_temporary(path: str | os.PathLike) -> bool:
+    """A temporary file of atomic_path (a killed writer leaves one behind)."""
+    return _TEMPORARY.search(Path(path).name) is not None
+
+
+def remove_temporaries(folder: str | os.PathLike) -> list[Path]:
+    """Deletes the temporary files of atomic_path under `folder` (call it holding the folder's
+    run lock, so that no live writer owns them); returns what was removed."""
+    removed = []
+    for p in sorted(Path(folder).rglob("*.tmp*")):
+        if p.is_file() and is_temporary(p):
+            p.unlink(missing_ok=True)
+            removed.append(p)
+    return removed
 
 
 @contextmanager

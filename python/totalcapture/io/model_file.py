@@ -18,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..schemas import validate
+from .text_files import DuplicateKeyError, unique_keys
 
 MAGIC = b"TCMODEL\0"
 FORMAT_VERSION = (1, 0)
@@ -97,8 +98,12 @@ def read_model_file(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
         raise ModelFileError(path, "length", f"header says {_HEADER.size + mlen + blen} bytes, file has "
                              f"{len(data)} (truncated or trailing data)")
     try:
-        manifest = json.loads(data[_HEADER.size:_HEADER.size + mlen].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        manifest = json.loads(data[_HEADER.size:_HEADER.size + mlen].decode("utf-8"), object_pairs_hook=unique_keys)
+    except UnicodeDecodeError as e:
+        raise ModelFileError(path, "manifest", f"not UTF-8 text (byte {e.object[e.start]:#04x} at {e.start})") from None
+    except DuplicateKeyError as e:
+        raise ModelFileError(path, "manifest", str(e)) from None
+    except json.JSONDecodeError as e:
         raise ModelFileError(path, "manifest", f"not valid JSON: {e}") from e
     if not isinstance(manifest, dict):
         raise ModelFileError(path, "manifest", "not a JSON object")

@@ -18,11 +18,33 @@ def read_text(path: str | os.PathLike) -> str:
         raise ValueError(f"{path}: not UTF-8 text: {e}") from None
 
 
-def read_json(path: str | os.PathLike) -> Any:
+class DuplicateKeyError(ValueError):
+    """A JSON object naming one key twice (json would keep the last without a word)."""
+
+
+def unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """object_pairs_hook refusing a key given twice in one object."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            others = ", ".join(k for k in out if k != key)[:80]
+            raise DuplicateKeyError(f"key {key!r} appears twice in one object (its other keys: {others or 'none'})")
+        out[key] = value
+    return out
+
+
+def parse_json(text: str, where: str) -> Any:
+    """JSON text, refusing duplicate keys; errors open with `where` (the file)."""
     try:
-        return json.loads(read_text(path))
+        return json.loads(text, object_pairs_hook=unique_keys)
+    except DuplicateKeyError as e:
+        raise ValueError(f"{where}: {e}") from None
     except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON: {e}") from None
+        raise ValueError(f"{where}: not valid JSON: {e}") from None
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    return parse_json(read_text(path), str(path))
 
 
 def read_versioned_json(path: str | os.PathLike, schema: str, newest: tuple[int, int]) -> dict[str, Any]:

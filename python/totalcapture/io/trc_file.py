@@ -23,6 +23,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from .frame_file import _atomic_write_text
+from .input_warnings import warn_input
 from .keypoint_mapping import load_keypoint_mapping
 from ..schemas import validate
 from .text_files import read_text
@@ -96,7 +97,7 @@ def read_trc(path: str | os.PathLike) -> TrcData:
     if len(markers) != num_markers:
         raise ValueError(f"{path}: NumMarkers: {num_markers:g}, but line 4 names {len(markers)} markers")
     width = 2 + 3 * len(markers)
-    rows = []
+    rows, short = [], []
     for k, line in enumerate(lines[5:], start=6):
         if not line.strip():
             continue
@@ -104,13 +105,20 @@ def read_trc(path: str | os.PathLike) -> TrcData:
         if len(f) > width and any(f[width:]):
             raise ValueError(f"{path}: line {k}: {len(f)} fields, expected {width} (Frame#, Time, 3 x "
                              f"{len(markers)} markers)")
-        f = (f + [""] * width)[:width]   # trailing empty coordinates may be cut off
+        if len(f) < width:
+            short.append((k, len(f)))
+        f = (f + [""] * width)[:width]   # a cut-off row's last markers read as missing (and named below)
         if not f[0] or not f[1]:
             raise ValueError(f"{path}: line {k}: Frame# and Time are required")
         rows.append([_number(v, f"{path}: line {k}: column {j + 1}") if v else np.nan
                      for j, v in enumerate(f)])
     if len(rows) != num_frames:
         raise ValueError(f"{path}: NumFrames: {num_frames:g}, but the file has {len(rows)} frame lines")
+    if short:
+        k, n = short[0]
+        first = markers[max(0, n - 2) // 3] if n >= 2 else "Frame#"
+        warn_input(f"{path}: {len(short)} frame line{'s' if len(short) > 1 else ''} shorter than the header's "
+                   f"{width} fields (first: line {k}, {n} fields): their markers from {first} on read as missing")
     data = np.array(rows, dtype=np.float64).reshape(len(rows), width)
     if (data[:, 0] != np.round(data[:, 0])).any():
         raise ValueError(f"{path}: Frame#: expected whole numbers")
