@@ -85,6 +85,10 @@ def _fit(args: argparse.Namespace) -> int:
         return _fit_capture(args)
     from .fitting import FitOptions, fit_frame
     from .io.frame_file import fit_result_dict, read_frame, write_fit_result
+    from .io.output_paths import check_output_file
+    out = check_output_file(args.out or args.frame.with_suffix(".fit.json"))   # before any work
+    if args.mesh:
+        check_output_file(args.mesh, (".obj", ".ply", ".glb"))
     model, model_path = _load_frank(args)
     keypoints = read_frame(args.frame)
     cloud = None
@@ -105,7 +109,6 @@ def _fit(args: argparse.Namespace) -> int:
             last = icp["searches"][-1]
             print(f"  ICP: {len(icp['searches'])} searches, {last['pairs']} pairs, mean point-to-plane "
                   f"{last['mean_distance_m'] * 1e3:.1f} mm")
-    out = args.out or args.frame.with_suffix(".fit.json")
     write_fit_result(out, data)
     print(f"{args.frame}: fitted in {result.seconds * 1e3:.0f} ms; result {out}")
     for conv, r in result.residuals_m.items():
@@ -141,8 +144,12 @@ def _fit_capture(args: argparse.Namespace) -> int:
                     keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
                     options=opts, exclude_cameras=args.exclude_camera)
     tri = s.get("triangulation")
+    cams = s.get("cameras", {})
+    for problem in cams.get("problems", []) + s.get("input_warnings", []):
+        print(f"warning: {flag_names(problem, args)}", file=sys.stderr)
     if tri:
-        excl = ", ".join(f"{e['camera']} ({e['reason']})" for e in tri["excluded_cameras"]) or "none"
+        excl = ", ".join([f"{c} (no detections)" for c in cams.get("left_out", [])]
+                         + [f"{e['camera']} ({e['reason']})" for e in tri["excluded_cameras"]]) or "none"
         med = tri["reprojection_median_px"]
         print(f"triangulation: {tri['people_frames']} people-frames, median reprojection "
               + (f"{med:.1f} px" if med is not None else "- (nothing triangulated)") + f"; cameras left out: {excl}")
@@ -152,6 +159,11 @@ def _fit_capture(args: argparse.Namespace) -> int:
           + (f"; median reprojection of the fitted keypoints {rep:.1f} px" if rep is not None else ""))
     for cam, v in s.get("reprojection_per_camera_median_px", {}).items():
         print(f"  {cam}: {v:.1f} px")
+    if s.get("fits_with_warnings"):
+        first = s["warnings"][0]
+        print(f"warnings: {s['fits_with_warnings']} fits carry one (summary.json warnings, docs/reliability.md); "
+              f"first, frame {first['frame']} person {first['person']}: {flag_names(first['warning'], args)}",
+              file=sys.stderr)
     if s.get("fits_with_input_changes"):
         first = s["input_changes"][0]
         print(f"hands given on the wrong side: {s['fits_with_input_changes']} fits changed (summary.json "
@@ -392,6 +404,8 @@ def build_parser() -> argparse.ArgumentParser:
 ARGUMENT_FLAGS = {"calibration": "--calibration", "detections": "--detections", "keypoints3d": "--keypoints3d",
                   "layout": "--layout", "frames": "--frames", "videos": "--videos", "out_dir": "--out",
                   "exclude_cameras": "--exclude-camera", "resume=False": "--restart", "force=True": "--force"}
+# Options the command line sets from a flag: an error about one names the flag.
+OPTION_FLAGS = {"FitOptions.num_threads": "--threads"}
 PATH_FLAGS = ("--calibration", "--detections", "--keypoints3d", "--videos", "--frame", "--cloud", "--model",
               "--mesh", "--out", "--assets")
 
@@ -400,6 +414,8 @@ def flag_names(message: str, args: argparse.Namespace) -> str:
     """A library error in the command line's words: `argument` -> its flag, and a message about a
     path given by a flag opens with that flag."""
     message = re.sub(r"`([^`]+)`", lambda m: ARGUMENT_FLAGS.get(m.group(1), m.group(0)), message)
+    for option, flag in OPTION_FLAGS.items():
+        message = message.replace(option, flag)
     given = [(flag, str(Path(value))) for flag in PATH_FLAGS
              if (value := getattr(args, flag[2:].replace("-", "_"), None)) not in (None, "")]
     opening = [(len(path), flag) for flag, path in given

@@ -24,6 +24,8 @@ class DetectionSequence:
     cameras: list[str]                                       # camera names, matching the calibration's
     frames: dict[int, dict[str, list[Person2D]]] = field(default_factory=dict)   # frame -> camera -> people
     source: str = ""                                         # where it was read from (for messages)
+    frame_files: bool = False                                # one file per camera and frame: a frame without
+    #                                                          an entry is a missing file (OpenPose), not nobody seen
 
     def frame_ids(self) -> list[int]:
         return sorted(self.frames)

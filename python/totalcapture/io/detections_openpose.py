@@ -216,7 +216,8 @@ def read_openpose_sequence(root: str | os.PathLike, layout: Optional[str] = None
                 raise ValueError(f"{path}: frame {f} again (also {seen[f].name})")
             seen[f] = path
             frames.setdefault(f, {})[camera] = read_openpose_json(path, layout)
-    return DetectionSequence(cameras=seq_cameras, frames=dict(sorted(frames.items())), source=str(root))
+    return DetectionSequence(cameras=seq_cameras, frames=dict(sorted(frames.items())), source=str(root),
+                             frame_files=True)
 
 
 OPENPOSE_VERSION = 1.3

@@ -15,6 +15,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..cameras import Camera, DetectionSequence
+from ..io.input_warnings import collect_input_warnings
 from ..io.keypoints3d import read_keypoints3d
 from .people_frames import PeopleFrames, PersonFrame
 
@@ -107,6 +108,7 @@ def people_from_keypoints3d(path: str | os.PathLike, frames: Optional[str] = Non
     """3D keypoints of any format io.keypoints3d reads (a TRC, a Panoptic sequence, a caliscope xyz
     CSV, frame files); `options` go to the format's reader (e.g. first_frame= for a TRC)."""
     pick = (lambda have: frame_range(have, frames)) if frames else None
-    people = read_keypoints3d(path, frames=pick, **options)
+    with collect_input_warnings() as warnings:
+        people = read_keypoints3d(path, frames=pick, **options)
     out = {f: [PersonFrame(person=pid, keypoints=kp) for pid, kp in sorted(ps.items())] for f, ps in people.items()}
-    return PeopleFrames(frames=out, source=str(Path(path)))
+    return PeopleFrames(frames=out, source=str(Path(path)), warnings=warnings)

@@ -23,15 +23,18 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..fitting import FitError, FitOptions, fit_frame
+from ..io.atomic_file import remove_temporaries
 from ..io.frame_file import _atomic_write_text, fit_result_dict, write_fit_result, write_frame
 from ..io.mesh_file import write_mesh
+from ..io.output_paths import check_output_folder
+from ..io.run_lock import run_lock
 from ..model.frank_model import FrankModel
 from ..model.model_key import model_key
 from ..progress import ProgressBar
 from ..schemas import validate
 from .people_frames import PeopleFrames
 from .person_tracks import PersonTracks
-from .reprojection import reprojection_errors, summarize_errors
+from .reprojection import reprojection_errors, reprojection_warning, summarize_errors
 
 RUN_VERSION = [1, 0]
 
@@ -89,11 +92,17 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                 options: Optional[CaptureFitOptions] = None,
                 run_info: Optional[dict] = None,
                 on_frame: Optional[Callable[[int, dict], None]] = None) -> dict:
-    """Fit all frames; returns the summary (also written to out_dir/summary.json)."""
-    opts = options or CaptureFitOptions()
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{out}: exists and is not a folder")
+    """Fit all frames; returns the summary (also written to out_dir/summary.json). The folder is
+    locked while the run writes (io/run_lock.py), and temporary files a killed run left are
+    removed first."""
+    out = check_output_folder(out_dir)
+    with run_lock(out):
+        remove_temporaries(out)
+        return _fit_capture(model, people, out, options or CaptureFitOptions(), run_info, on_frame)
+
+
+def _fit_capture(model: FrankModel, people: PeopleFrames, out: Path, opts: CaptureFitOptions,
+                 run_info: Optional[dict], on_frame: Optional[Callable[[int, dict], None]]) -> dict:
     run = {"format": "totalcapture-capture-run", "format_version": RUN_VERSION,
            "model": str(model.metadata.get("path", "")), "model_key": model_key(model), "source": people.source,
            "frames": len(people), "fit_options": opts.fit.to_dict(), "identity_frames": opts.identity_frames,
@@ -155,6 +164,10 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
             per_cam = summarize_errors(errs)
             all_errs = np.concatenate(list(errs.values())) if errs else np.zeros(0)
             data["capture"] = {"person": pf.person, "warm_start": warm, "reprojection": per_cam}
+            median_px = float(np.median(all_errs)) if all_errs.size else None
+            warning = reprojection_warning(median_px, pf.triangulation) if pf.triangulation else None
+            if warning:
+                data["warnings"].append(warning)
             write_fit_result(out / "fits" / f"{fit_name}.json", data)
             if opts.write_meshes:
                 write_mesh(out / "meshes" / f"{fit_name}.{opts.mesh_format}", result.vertices, model.faces)
@@ -162,10 +175,11 @@ def fit_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path,
                          iterations=int(sum(result.iterations.values())),
                          term_costs={k: float(v) for k, v in result.term_costs.items()},
                          keypoint_residual_mm={c: _nanmean_mm(r) for c, r in result.residuals_m.items()},
-                         reprojection=per_cam,
-                         reprojection_median_px=float(np.median(all_errs)) if all_errs.size else None)
+                         reprojection=per_cam, reprojection_median_px=median_px)
             if result.input_changes:
                 entry["input_changes"] = list(result.input_changes)
+            if data["warnings"]:
+                entry["warnings"] = list(data["warnings"])
             record["people"].append(entry)
             tracks.fitted(pf.person, frame, result.params, warm)
         write_json(summary_path, record, "capture_frame")
@@ -267,6 +281,7 @@ def summarize_run(out: Path, frame_ids: list[int]) -> dict:
     """Aggregate the per-frame summaries on disk (so a resumed run reports every frame)."""
     per_cam: dict[str, list[float]] = {}
     medians, seconds, fitted, failed, failures, changes, changed = [], [], 0, 0, [], [], 0
+    warnings, warned = [], 0
     for frame in frame_ids:
         path = out / "frames" / f"{frame_name(frame)}.json"
         try:
@@ -283,6 +298,9 @@ def summarize_run(out: Path, frame_ids: list[int]) -> dict:
             if p.get("input_changes"):
                 changed += 1
                 changes += [{"frame": frame, "person": p["person"], "change": c} for c in p["input_changes"]]
+            if p.get("warnings"):
+                warned += 1
+                warnings += [{"frame": frame, "person": p["person"], "warning": w} for w in p["warnings"]]
             if p.get("reprojection_median_px") is not None:
                 medians.append(p["reprojection_median_px"])
             for cam, s in p.get("reprojection", {}).items():
@@ -290,6 +308,7 @@ def summarize_run(out: Path, frame_ids: list[int]) -> dict:
     return {
         "format": "totalcapture-capture-summary", "format_version": RUN_VERSION,
         "frames": len(frame_ids), "fits": fitted, "failed": failed, "failures": failures[:50],
+        "fits_with_warnings": warned, "warnings": warnings[:50],
         "fits_with_input_changes": changed, "input_changes": changes[:50],
         "fit_seconds_median": float(np.median(seconds)) if seconds else None,
         "fit_seconds_total": float(np.sum(seconds)) if seconds else 0.0,

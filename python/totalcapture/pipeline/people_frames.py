@@ -23,6 +23,7 @@ class PeopleFrames:
     frames: dict[int, list[PersonFrame]]
     source: str = ""
     cameras: Optional[list] = None                        # list[Camera] when known
+    warnings: list[str] = field(default_factory=list)     # what the reader found (short TRC rows, ...)
 
     def frame_ids(self) -> list[int]:
         return sorted(self.frames)

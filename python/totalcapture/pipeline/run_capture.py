@@ -13,6 +13,10 @@ import numpy as np
 from ..cameras import DetectionSequence
 from ..model.frank_model import FrankModel
 from ..io.detections import read_detections
+from ..io.output_paths import check_output_folder
+from ..io.run_lock import run_lock
+from .camera_report import CameraReport, add_time_offsets, detection_report, video_problems
+from .input_plausibility import check_capture_keypoints
 from .capture_input import people_from_detections, people_from_keypoints3d, triangulation_summary
 from .fit_capture import CaptureFitOptions, fit_capture, frame_name, params_from_fit, read_fit, write_json
 from .people_frames import PeopleFrames
@@ -44,11 +48,16 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
                 videos: Optional[str] = None, overlays: int = 4,
                 options: Optional[CaptureFitOptions] = None, triangulation_options=None,
                 exclude_cameras: Sequence[str] = ()) -> dict:
-    """The whole job; returns the summary (out_dir/summary.json)."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{out}: exists and is not a folder")
-    opts = options or CaptureFitOptions()
+    """The whole job; returns the summary (out_dir/summary.json). The output folder is checked
+    before anything is read and locked while the run writes (io/run_lock.py)."""
+    out = check_output_folder(out_dir)
+    with run_lock(out):
+        return _run_capture(model, out, calibration, detections, layout, keypoints3d, frames, videos, overlays,
+                            options or CaptureFitOptions(), triangulation_options, exclude_cameras)
+
+
+def _run_capture(model: FrankModel, out: Path, calibration, detections, layout, keypoints3d, frames, videos,
+                 overlays: int, opts: CaptureFitOptions, triangulation_options, exclude_cameras) -> dict:
     t0 = time.perf_counter()
     inputs = {"calibration": calibration, "detections": detections, "layout": layout,
               "keypoints3d": keypoints3d, "frames": frames, "videos": videos,
@@ -67,10 +76,13 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
     elif exclude_cameras:
         raise ValueError("`exclude_cameras` needs `calibration`")
     video_files = None
+    report = CameraReport()
     if videos:
         if cameras is None:
             raise ValueError("`videos` needs `calibration` (overlays project the fit into the cameras)")
         video_files = match_videos(videos, [c.name for c in cameras])   # checked before any fitting
+        report.problems += video_problems([c.name for c in cameras if c.name not in exclude_cameras], video_files,
+                                          str(videos))
     if detections is not None:
         if cameras is None:
             raise ValueError("`detections` needs `calibration` (the cameras the detections come from)")
@@ -81,12 +93,22 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
             det = DetectionSequence(cameras=[c for c in det.cameras if c not in dropped],
                                     frames={f: {c: v for c, v in views.items() if c not in dropped}
                                             for f, views in det.frames.items()}, source=det.source)
-        used = [c for c in cameras if c.name not in dropped]
+        found = detection_report([c.name for c in cameras if c.name not in dropped], det)
+        report.problems = found.problems + report.problems
+        report.left_out, report.frames_missing = found.left_out, found.frames_missing
+        used = [c for c in cameras if c.name not in dropped and c.name not in found.left_out]
+        if len(used) < 2:
+            raise ValueError(f"{detections}: detections for {len(used)} camera(s) of the calibration; triangulation "
+                             f"needs two or more ({'; '.join(found.problems) or 'none left'})")
+        _say(report.problems, opts.progress)
         if opts.progress:
             print(f"read {len(det)} frames of detections from {len(det.cameras)} cameras; triangulating",
                   file=sys.stderr, flush=True)
         t_tri = time.perf_counter()
         people, tri = people_from_detections(used, det, triangulation_options, frames)
+        before = len(report.problems)
+        add_time_offsets(report, [c for c in used if c.name not in tri.excluded_cameras], det, tri, BODY_CONVENTIONS)
+        _say(report.problems[before:], opts.progress)
         tri_options = asdict(tri.options) if is_dataclass(tri.options) else None
         tri_summary = triangulation_summary(tri)
         if opts.progress:
@@ -102,9 +124,15 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
         raise ValueError("give `detections` (with `calibration`) or `keypoints3d`")
     if not len(people):
         raise ValueError("the input has no frames to fit")
+    check_capture_keypoints(model, people, "triangulated from these detections: check `layout`" if detections else "")
+    _say(people.warnings, opts.progress)
     summary = fit_capture(model, people, out, opts,
                           run_info={"inputs": inputs, "triangulation_options": tri_options,
                                     "frame_rate": _frame_rate(inputs)})
+    if cameras is not None:
+        summary["cameras"] = report.as_dict()
+    if people.warnings:
+        summary["input_warnings"] = list(people.warnings)
     if tri_summary is not None:
         write_json(out / "triangulation.json", tri_summary, "capture_triangulation")
         summary["triangulation"] = tri_summary
@@ -113,6 +141,16 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
         summary["overlays"] = draw_overlays(model, people, out, video_files, overlays)
     write_json(out / "summary.json", summary, "capture_summary")
     return summary
+
+
+# The body conventions whose points a camera's time offset is judged by (the first a person has).
+BODY_CONVENTIONS = ("body25", "body25b", "coco19", "mediapipe33")
+
+
+def _say(lines: Sequence[str], progress: bool) -> None:
+    if progress:
+        for line in lines:
+            print(f"warning: {line}", file=sys.stderr, flush=True)
 
 
 def _frame_rate(inputs: dict) -> Optional[dict]:

@@ -1,0 +1,68 @@
+"""A capture's keypoints judged as a whole before any fitting (cpp/solver/keypoint_plausibility
+on a sample of its frames): when most sampled frames agree on a verdict, the capture is refused
+naming its source, instead of every frame failing or carrying the same warning:
+
+  * a wrong unit (each frame's fit would be refused), or a set refused outright (confidences
+    beyond [0, 1], a shape that is no convention's);
+  * another reading of the points (BODY_25 read as BODY_25B, a hand in reverse order) whose
+    bones agree far better than as given;
+  * bones that disagree with each other in most frames (the median dispersion beyond the
+    core's kMaxDispersion): points in no layout the model knows. One noisy frame says nothing
+    (webcam hands scatter to 1.0); a capture's median does (real captures: 0.07-0.21).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..fitting.fit_error import FitError
+from ..fitting.frame_fit import _core_of, _core_sets
+from ..fitting.input_check import check_keypoints
+from ..model.frank_model import FrankModel
+from .people_frames import PeopleFrames
+
+SAMPLE_FRAMES = 24            # evenly spread frames judged
+MIN_AGREEING = 3              # a verdict given by at least this many of them, and by half
+
+
+def _sample(people: PeopleFrames) -> list[dict]:
+    ids = people.frame_ids()
+    picks = sorted({ids[int(i)] for i in np.linspace(0, len(ids) - 1, min(SAMPLE_FRAMES, len(ids))).round()})
+    return [pf.keypoints for f in picks for pf in people.frames[f]]
+
+
+def _verdicts(model: FrankModel, core, keypoints: dict) -> dict[str, dict]:
+    """convention -> {"judged", "problem", "layout", "scatter"} for one person-frame ("*": refused)."""
+    kp = {c: a for c, a in keypoints.items() if c in model.keypoint_info}
+    if not kp:
+        return {}
+    try:
+        checked = check_keypoints(model, kp)
+    except FitError as e:
+        return {"*": {"judged": True, "problem": str(e), "layout": "", "scatter": ""}}
+    out = {}
+    for name, p in core.keypoint_plausibility(_core_sets(model, checked)).items():
+        out[name] = {"judged": bool(p["bones"]) or bool(np.isfinite(p["spread_scale"])), "problem": p["problem"],
+                     "layout": p["layout_warning"], "scatter": p["layout_problem"]}
+    return out
+
+
+def check_capture_keypoints(model: FrankModel, people: PeopleFrames, hint: str = "") -> None:
+    """ValueError naming `people.source` when most sampled frames share a verdict; `hint` is added
+    to the message (what to check in the reader's arguments)."""
+    if not people.frame_ids():
+        return
+    core = _core_of(model)
+    judged: dict[str, int] = {}
+    found: dict[tuple[str, str], list[str]] = {}
+    for keypoints in _sample(people):
+        for name, v in _verdicts(model, core, keypoints).items():
+            judged[name] = judged.get(name, 0) + v["judged"]
+            for kind in ("problem", "layout", "scatter"):
+                if v[kind]:
+                    found.setdefault((name, kind), []).append(v[kind])
+    for (name, kind), messages in sorted(found.items(), key=lambda kv: ("problem", "layout", "scatter").index(kv[0][1])):
+        n = judged.get(name, 0)
+        if len(messages) >= MIN_AGREEING and 2 * len(messages) >= n:
+            example = sorted(messages)[len(messages) // 2] if kind == "scatter" else messages[0]
+            raise ValueError(f"{people.source}: {len(messages)} of {n} frames sampled say: {example}"
+                             + (f" ({hint})" if hint else ""))
