@@ -17,15 +17,9 @@
 
 #include "costs/robust_loss.h"
 #include "costs/skinned_error_function.h"
+#include "render/pinhole_camera.h"
 
 namespace tc {
-
-/// A camera of the flow term: world -> camera x = R p + t (metres), pinhole intrinsics in pixels.
-struct PinholeCamera {
-  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  double fx = 1.0, fy = 1.0, cx = 0.0, cy = 0.0, skew = 0.0;
-};
 
 struct FlowPair {
   std::int32_t point = 0;        // model point id
