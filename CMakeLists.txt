@@ -53,6 +53,7 @@ file(GLOB TC_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/io/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/costs/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/pointcloud/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/render/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/solver/*.cpp)
 add_library(tc_core STATIC ${TC_CORE_SOURCES})
 target_include_directories(tc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
