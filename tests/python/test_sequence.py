@@ -155,7 +155,7 @@ def test_the_capture_reads_back_with_the_project_readers(sequence, frank):
         cap.release()
     assert not (sequence / "images").exists() and not (sequence / ".partial").exists()
     # The truth recomputes: the stored keypoints are those of the skin made from the parameters.
-    from totalcapture.fitting.model_keypoints import keypoint_regressors, regress
+    from totalcapture.model.keypoint_regressors import keypoint_regressors, regress
     regs = keypoint_regressors(frank)
     for i in (0, FRAMES - 1):
         skin = truth.skin(frank, i)

@@ -35,7 +35,7 @@ import cv2
 import numpy as np
 
 from ..cameras.camera import Camera
-from ..fitting.model_keypoints import keypoint_regressors, regress
+from ..model.keypoint_regressors import keypoint_regressors, regress
 from ..io.atomic_file import atomic_path
 from ..io.calibration import write_calibration_json
 from ..io.detections_openpose import BODY_LAYOUTS, normalise_layout, openpose_file_path, write_openpose_json

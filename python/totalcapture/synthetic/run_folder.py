@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..fitting.model_keypoints import keypoint_regressors, regress
+from ..model.keypoint_regressors import keypoint_regressors, regress
 from ..io.atomic_file import write_text
 from ..model.frank_model import FrankModel
 from ..model.model_key import model_key
