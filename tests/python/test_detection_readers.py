@@ -204,8 +204,7 @@ def test_caliscope_holistic_xy_csv():
     start = time.perf_counter()
     seq = read_holistic_xy_csv(path, cameras=CALISCOPE_CAMERAS)
     seconds = time.perf_counter() - start
-    print(f"xy_HOLISTIC.csv (64270 rows): {seconds:.2f} s")
-    assert seconds < 2.0
+    print(f"xy_HOLISTIC.csv (64270 rows): {seconds:.2f} s")   # speed is bench_capture's to measure, not a test's
     assert seq.cameras == CALISCOPE_CAMERAS and seq.frame_ids() == list(range(267))
     assert sum(len(per_camera) for _, per_camera in seq) == 1062   # 267 frames x 4 ports, a few empty
     # the first rows: sync 0, port 0, points 0 and 1 at (520, 193), (555, 142)

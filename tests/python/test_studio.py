@@ -299,8 +299,9 @@ def test_capture_labels_floor_clutter_and_person(person_setup):
     assert all(s.any() for s in cap.silhouettes) and cap.colour[0].shape == (*cap.silhouettes[0].shape, 3)
 
 
-def test_full_resolution_frame_timing(person_setup):
-    """10 depth sensors at 640x576 and 30 silhouettes + colour images at 480x270."""
+def test_full_resolution_frame(person_setup):
+    """10 depth sensors at 640x576 and 30 silhouettes + colour images at 480x270 (the time is printed;
+    speed is measured by benchmarks, not asserted in tests)."""
     _, _, p = person_setup
     studio = Studio.default()
     studio.capture(p, seed=0)                        # rays of every camera are made once
@@ -310,4 +311,3 @@ def test_full_resolution_frame_timing(person_setup):
     print(f"\nstudio frame: {total:.2f} s", {k: round(v, 2) for k, v in cap.timings.items()},
           f"{len(cap.merged)} points")
     assert cap.depth[0].shape == (576, 640) and cap.silhouettes[0].shape == (270, 480)
-    assert total < 30.0                              # a few seconds on an idle machine; loose for CI
