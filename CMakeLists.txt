@@ -76,7 +76,8 @@ if(TC_PYTHON_MODULE)
     cpp/bindings/model_file_bindings.cpp
     cpp/bindings/frank_model_bindings.cpp
     cpp/bindings/option_class.cpp
-    cpp/bindings/options_bindings.cpp)
+    cpp/bindings/options_bindings.cpp
+    cpp/bindings/track_bindings.cpp)
   target_link_libraries(_core PRIVATE tc_core tc_compile_options)
   install(TARGETS _core LIBRARY DESTINATION totalcapture)
   # The schemas are the one source of truth for file formats; ship them in the package.

@@ -10,6 +10,7 @@
 #include <pybind11/stl.h>
 
 #include "bindings/bindings.h"
+#include "bindings/frank_conversions.h"
 #include "bindings/numpy_input.h"
 #include "model/frank_model.h"
 #include "solver/closed_form_start.h"
@@ -33,6 +34,8 @@ std::vector<std::int32_t> point_list(const FrankModel& model, py::object ids) {
   out.assign(a.data(), a.data() + a.size());
   return out;
 }
+
+}  // namespace
 
 Float64Array param_vector(const FrankModel& model, py::handle params) {
   Float64Array p = to_float64(params, "params");
@@ -169,8 +172,6 @@ py::dict result_dict(const FrameResult& r) {
   out["rigid_init_applied"] = r.rigid_init_applied;
   return out;
 }
-
-}  // namespace
 
 void bind_frank_model(py::module_& m) {
   py::register_exception<FitError>(m, "FitError", PyExc_ValueError);

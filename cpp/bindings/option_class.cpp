@@ -44,6 +44,11 @@ bool OptionValue<bool>::from_python(py::handle h, const std::string& where) {
   return PyObject_IsTrue(h.ptr()) == 1;
 }
 
+std::string OptionValue<std::string>::from_python(py::handle h, const std::string& where) {
+  if (!py::isinstance<py::str>(h)) throw py::type_error(where + ": expected a string, got " + python_repr(h));
+  return h.cast<std::string>();
+}
+
 std::size_t edit_distance(const std::string& a, const std::string& b) {
   std::vector<std::size_t> row(b.size() + 1);
   for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;

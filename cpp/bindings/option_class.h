@@ -37,6 +37,11 @@ struct OptionValue<bool> {
   static py::object to_python(bool v) { return py::bool_(v); }
   static bool from_python(py::handle h, const std::string& where);
 };
+template <>
+struct OptionValue<std::string> {
+  static py::object to_python(const std::string& v) { return py::str(v); }
+  static std::string from_python(py::handle h, const std::string& where);
+};
 
 /// The options classes bound so far, by C++ type: nested options (FitOptions.icp) use the inner
 /// class's to_dict, equality and keyword application.

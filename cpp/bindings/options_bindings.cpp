@@ -1,6 +1,6 @@
-// _core.FitOptions and _core.IcpOptions: the C++ options structs, bound from their X-lists
-// (solver/fit_options.h, solver/icp_options.h), so that every option's name, default and doc
-// live in C++ alone. totalcapture exports both.
+// _core.FitOptions, IcpOptions and TrackOptions: the C++ options structs, bound from their
+// X-lists (solver/fit_options.h, icp_options.h, track_options.h), so that every option's name,
+// default and doc live in C++ alone. totalcapture exports them.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
@@ -12,6 +12,7 @@
 #include "bindings/option_class.h"
 #include "solver/fit_options.h"
 #include "solver/icp_options.h"
+#include "solver/track_options.h"
 
 namespace tc {
 
@@ -138,6 +139,18 @@ void bind_options(py::module_& m) {
         .group("icp") TC_FIT_ICP_OPTIONS(TC_BIND_NESTED)
         .finish();
 #undef TC_BIND_NESTED
+  }
+  {
+    using Options = TrackOptions;
+    OptionClass<Options>(m, "TrackOptions",
+                         "Options of tracking a sequence (docs/tracking.md): the flow term, visibility, temporal "
+                         "smoothness, identity, and the offline refinement. Rates are per second.")
+        .group("flow") TC_TRACK_FLOW_OPTIONS(TC_BIND_OPTION)
+        .group("visibility") TC_TRACK_VISIBILITY_OPTIONS(TC_BIND_OPTION)
+        .group("temporal") TC_TRACK_TEMPORAL_OPTIONS(TC_BIND_OPTION)
+        .group("identity") TC_TRACK_IDENTITY_OPTIONS(TC_BIND_OPTION)
+        .group("refine") TC_TRACK_REFINE_OPTIONS(TC_BIND_OPTION)
+        .finish();
   }
 }
 

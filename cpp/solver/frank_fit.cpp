@@ -271,8 +271,14 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   return problem;
 }
 
+void append_terms(const FrameTerms& from, FrameTerms* to) {
+  if (!from.keypoints.empty()) throw std::invalid_argument("extra terms: keypoint terms are Frank's own");
+  to->skinned.insert(to->skinned.end(), from.skinned.begin(), from.skinned.end());
+  to->priors.insert(to->priors.end(), from.priors.begin(), from.priors.end());
+}
+
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
-                      const Eigen::VectorXd& initial, const FrankFitOptions& o) {
+                      const Eigen::VectorXd& initial, const FrankFitOptions& o, const FrameTerms& extra) {
   std::vector<FrankKeypointSet> sets = given;
   HandSideChanges changes;
   if (o.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
@@ -285,6 +291,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   const Eigen::VectorXd start = o.warm_start ? initial : cold_start(*model, sets, problem, o, initial);
   FrameTerms terms = problem.terms;
   if (o.warm_start) add_temporal_priors(*model, initial, o, &terms);
+  append_terms(extra, &terms);
   FrameResult result = FrameSolver(model).solve(terms, start, problem.solver);
   report_as_given(changes, &result);
   return result;

@@ -38,7 +38,11 @@ struct FrankProblem {
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
                                  const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options);
 
+/// `extra`: more terms on top of Frank's own (tracking's flow and acceleration priors).
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
-                      const Eigen::VectorXd& initial, const FrankFitOptions& options);
+                      const Eigen::VectorXd& initial, const FrankFitOptions& options, const FrameTerms& extra = {});
+
+/// `to` gets `from`'s skinned terms and priors appended (its keypoint terms are Frank's own).
+void append_terms(const FrameTerms& from, FrameTerms* to);
 
 }  // namespace tc

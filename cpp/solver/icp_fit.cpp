@@ -11,6 +11,7 @@
 
 #include "pointcloud/kd_tree.h"
 #include "solver/hand_sides.h"
+#include "solver/vertex_signatures.h"
 
 namespace tc {
 namespace {
@@ -91,60 +92,6 @@ RowMatrixX3d usable_keypoints(const std::vector<FrankKeypointSet>& sets) {
     }
   }
   return Eigen::Map<const RowMatrixX3d>(kp.data(), static_cast<Eigen::Index>(kp.size() / 3), 3);
-}
-
-/// The part bits (1 << part) a unified vertex blends.
-int blended_parts(const FrankModel& m, int vertex) {
-  int parts = 0;
-  for (int k = m.blend_indptr[vertex]; k < m.blend_indptr[vertex + 1]; ++k) {
-    int p = 0;
-    while (p + 1 < FrankModel::kNumParts && m.blend_sources[k] >= m.source_offset(p + 1)) ++p;
-    parts |= 1 << p;
-  }
-  return parts;
-}
-
-/// The body joint that skins a unified vertex's main body source most (-1: none).
-int strongest_body_joint(const FrankModel& m, int vertex) {
-  int body_vertex = -1;
-  double best = 0.0;
-  for (int k = m.blend_indptr[vertex]; k < m.blend_indptr[vertex + 1]; ++k) {
-    const int src = m.blend_sources[k];
-    if (src < m.source_offset(1) && m.blend_weights[k] > best) {
-      best = m.blend_weights[k];
-      body_vertex = src - m.source_offset(FrankModel::kBody);
-    }
-  }
-  if (body_vertex < 0) return -1;
-  const LbsModel& body = m.parts[FrankModel::kBody];
-  int joint = -1;
-  double w = 0.0;
-  for (int e = body.skin_indptr[body_vertex]; e < body.skin_indptr[body_vertex + 1]; ++e) {
-    if (body.skin_weights[e] > w) {
-      w = body.skin_weights[e];
-      joint = body.skin_joints[e];
-    }
-  }
-  return joint;
-}
-
-/// Per skin vertex: the blocks that move it (a bit set; it follows from the parts it blends) and
-/// the body joint that moves it most. ICP terms group their pairs by it, so that a term spans one
-/// limb's chain of joints, not the whole body, and the problem stays block sparse.
-std::vector<std::uint64_t> vertex_signatures(const FrankModel& model, int skin) {
-  std::vector<std::uint64_t> signature(skin, 0);
-  std::map<int, std::uint32_t> of_parts;
-  for (int i = 0; i < skin; ++i) {
-    const int parts = blended_parts(model, i);
-    auto it = of_parts.find(parts);
-    if (it == of_parts.end()) {
-      std::uint32_t bits = 0;
-      for (int b : model.blocks_moving({i})) bits |= 1u << b;
-      it = of_parts.emplace(parts, bits).first;
-    }
-    signature[i] = static_cast<std::uint64_t>(it->second) | (static_cast<std::uint64_t>(strongest_body_joint(model, i) + 1) << 32);
-  }
-  return signature;
 }
 
 /// ICP's problem: the keypoint fit's cold final stage (every block the keypoints free, the
@@ -323,17 +270,18 @@ std::vector<std::shared_ptr<PointToPlaneErrorFunction>> plane_terms(const std::s
 /// The keypoint fit the searches start from; `sets` get their hands' sides settled once, for the
 /// keypoint fit and the ICP stages alike.
 FrameResult keypoint_fit(const std::shared_ptr<const FrankModel>& model, std::vector<FrankKeypointSet>* sets,
-                         const Eigen::VectorXd& initial, FrankFitOptions* options, HandSideChanges* changes) {
+                         const Eigen::VectorXd& initial, FrankFitOptions* options, HandSideChanges* changes,
+                         const FrameTerms& extra) {
   if (options->fix_hand_sides) *changes = fix_hand_sides(*model, sets);
   options->fix_hand_sides = false;
-  return fit_frank(model, *sets, initial, *options);
+  return fit_frank(model, *sets, initial, *options, extra);
 }
 
 }  // namespace
 
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
                           const Eigen::VectorXd& initial, const FrankFitOptions& given_options,
-                          const PointCloud& input_cloud, IcpReport* report) {
+                          const PointCloud& input_cloud, IcpReport* report, const FrameTerms& extra) {
   const IcpOptions& icp = given_options.icp;
   check_icp_options(icp);
   input_cloud.check();
@@ -343,7 +291,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   std::vector<FrankKeypointSet> sets = given;
   FrankFitOptions options = given_options;
   HandSideChanges changes;
-  FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes);
+  FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes, extra);
   const PreparedCloud prepared = prepare_cloud(input_cloud, usable_keypoints(sets), icp.preparation());
   rep.warnings = prepared.warnings;
   rep.points_in = prepared.points_in;
@@ -362,7 +310,8 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   IcpScene scene{*model, icp, cloud, tree, cloud_normals, cloud.has_normals() || !cloud.sensor_centres.empty(),
                  skin, options.num_threads, std::cos(icp.max_normal_angle_deg * M_PI / 180.0),
                  dominant_part(*model), vertex_signatures(*model, skin), {}};
-  const FrankProblem problem = icp_problem(model, sets, initial, options);
+  FrankProblem problem = icp_problem(model, sets, initial, options);
+  append_terms(extra, &problem.terms);
   FrameSolver solver(model);
   Eigen::VectorXd params = result.params;
   std::vector<StageReport> stages = result.stages;

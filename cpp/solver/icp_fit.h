@@ -40,10 +40,11 @@ struct IcpReport {
 
 /// The keypoint fit, then ICP against `cloud` with options.icp (prepared by prepare_cloud: a
 /// cloud that cannot be used leaves the keypoint fit, with a warning).
+/// `extra`: more terms on top of Frank's own, in the keypoint fit and the ICP stages alike.
 /// Throws std::invalid_argument (bad options, non-finite points) and
 /// FitError (the keypoint fit's).
 FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
                           const Eigen::VectorXd& initial, const FrankFitOptions& options,
-                          const PointCloud& cloud, IcpReport* report);
+                          const PointCloud& cloud, IcpReport* report, const FrameTerms& extra = {});
 
 }  // namespace tc

@@ -14,7 +14,7 @@ from typing import Callable, Mapping, Optional
 import numpy as np
 
 from ..model.frank_model import FrankModel
-from .._core import FitOptions
+from .._core import FitOptions, TrackOptions
 from .cloud_input import cloud_arrays
 from ..model.keypoint_regressors import keypoint_regressors, regress
 
@@ -53,6 +53,7 @@ class FitResult:
     icp: Optional[dict] = None              # what ICP did (searches, pairs, timings), with a cloud
     warnings: list = field(default_factory=list)   # input_changes, then e.g. a cloud that could not be used
     input_changes: list = field(default_factory=list)   # what the fit changed about the keypoints: hands given on the wrong side
+    flow: Optional[dict] = None             # tracking: per view, the flow targets used and their mean distance (px) before and after
     _pose: Optional[Callable[[np.ndarray], np.ndarray]] = field(default=None, repr=False, compare=False)
     _vertices: Optional[np.ndarray] = field(default=None, init=False, repr=False, compare=False)
 
@@ -167,11 +168,16 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
         r = core.fit(sets, x0, opts, cloud=core_cloud)
     except _core.FitError as e:
         raise FitError(f"keypoints: {e}") from None
+    return _fit_result(r, kp, core, warnings, t0)
+
+
+def _fit_result(r: dict, kp: Mapping[str, np.ndarray], core, warnings: list[str], t0: float) -> FitResult:
+    """The core's result as a FitResult; `warnings` so far (the cloud's)."""
     params = np.asarray(r["params"])
     icp = None
     if "icp" in r:
         icp = dict(r["icp"])
-        warnings += list(icp["warnings"])
+        warnings = warnings + list(icp["warnings"])
         if not icp["applied"]:              # the keypoint fit stands; say why
             if icp["skipped_reason"] and icp["skipped_reason"] not in warnings:
                 warnings.append(f"cloud: ICP not applied: {icp['skipped_reason']}")
@@ -186,7 +192,34 @@ def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: O
                      term_costs=dict(r["term_costs"]),
                      iterations={s["name"]: s["iterations"] for s in r["stages"]},
                      seconds=time.perf_counter() - t0, stages=list(r["stages"]),
-                     icp=icp, warnings=changes + warnings, input_changes=changes)
+                     icp=icp, warnings=changes + warnings, input_changes=changes, flow=r.get("flow"))
+
+
+def track_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], previous: np.ndarray, *,
+                before_previous: Optional[np.ndarray] = None, seconds_since_previous: float = 1 / 30,
+                seconds_before_previous: float = 1 / 30, hold_identity: bool = True, flow: Optional[dict] = None,
+                options: Optional[FitOptions] = None, track: Optional[TrackOptions] = None,
+                cloud=None) -> FitResult:
+    """Track one frame of a sequence (METHOD.md 5): the fit warm-started from `previous` (this
+    person's last fit), pulled towards the constant-velocity prediction from `before_previous`,
+    with the flow targets of every view (`flow`: {cameras, vertices, camera, targets}, see
+    tracking/flow_targets.py) and, with `cloud`, ICP. result.flow reports each view's targets."""
+    from .. import _core
+    kp = _check_keypoints(model, keypoints)
+    core = _core_of(model)
+    t0 = time.perf_counter()
+    warnings: list[str] = []
+    core_cloud = None
+    if cloud is not None:
+        core_cloud, warnings = cloud_arrays(cloud)
+    try:
+        r = _core.track_frame(core, _core_sets(model, kp), np.asarray(previous, dtype=np.float64),
+                              None if before_previous is None else np.asarray(before_previous, dtype=np.float64),
+                              seconds_since_previous, seconds_before_previous, hold_identity, flow,
+                              options or FitOptions(), track or TrackOptions(), core_cloud)
+    except _core.FitError as e:
+        raise FitError(f"keypoints: {e}") from None
+    return _fit_result(r, kp, core, warnings, t0)
 
 
 def model_keypoints(model: FrankModel, params: np.ndarray, conventions=None) -> dict[str, np.ndarray]:
