@@ -1,7 +1,9 @@
-"""How a capture run carries each person from frame to frame (METHOD.md 5): a warm start from
-their previous fit when it is at most `max_gap` frames back, the identity refined over their
-first `identity_frames` fitted frames and then held, and the temporal pull's spreads (which are
-per frame) widened by the gap. A cold start learns the identity afresh."""
+"""What a sequence fit carries for each person from frame to frame (METHOD.md 5): their last two
+fits, how many frames their identity has been refined over since their last cold start, and the
+posed mesh of the last fit. A person seen again within `max_gap_frames` is carried on (the fit's
+warm start, the tracker's flow and constant-velocity pull); after a longer gap, or a failed fit,
+they start cold and learn the identity afresh. The identity is refined over the first
+`identity_frames` fitted frames, then held (TrackOptions)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -9,38 +11,66 @@ from typing import Optional
 
 import numpy as np
 
-from .._core import FitOptions
+from .._core import FitOptions, TrackOptions
+
+
+@dataclass
+class PersonState:
+    frame: int                              # the frame of `params`
+    params: np.ndarray
+    fitted: int = 1                         # frames fitted since this person's last cold start
+    before: Optional[tuple[int, np.ndarray]] = None   # (frame, params) of the fit before
+    vertices: Optional[np.ndarray] = None   # the mesh of `params`, when posed
 
 
 @dataclass
 class PersonTracks:
-    identity_frames: int = 10
-    warm_start: bool = True
-    max_gap: int = 2
-    _previous: dict[int, tuple[int, np.ndarray]] = field(default_factory=dict)   # person -> (frame, params)
-    _fitted: dict[int, int] = field(default_factory=dict)                        # person -> frames fitted
+    track: TrackOptions = field(default_factory=TrackOptions)
+    warm_start: bool = True                 # False: every frame a cold start
+    keep_vertices: bool = False             # keep each person's last posed mesh (the tracker's flow starts from it)
+    people: dict[int, PersonState] = field(default_factory=dict)
 
-    def start(self, person: int, frame: int, base: FitOptions) -> tuple[FitOptions, Optional[np.ndarray]]:
-        """The options and the initial parameters (None: a cold start) of `person`'s fit at `frame`."""
-        prev = self._previous.get(person)
-        warm = self.warm_start and prev is not None and frame - prev[0] <= self.max_gap
-        opts = base.replace(warm_start=warm)
-        if not warm:
-            self._fitted[person] = 0
+    def previous(self, person: int, frame: int) -> Optional[PersonState]:
+        """The person's state if their last fit is recent enough to carry on from, else None."""
+        s = self.people.get(person)
+        if not self.warm_start or s is None or not 0 < frame - s.frame <= self.track.max_gap_frames:
+            return None
+        return s
+
+    def hold_identity(self, state: PersonState) -> bool:
+        return state.fitted >= self.track.identity_frames
+
+    def before_previous(self, state: PersonState) -> Optional[tuple[int, np.ndarray]]:
+        """The fit before the previous one, if recent enough for a velocity estimate."""
+        if state.before is None or not 0 < state.frame - state.before[0] <= self.track.max_gap_frames:
+            return None
+        return state.before
+
+    def fit_start(self, person: int, frame: int, base: FitOptions) -> tuple[FitOptions, Optional[np.ndarray]]:
+        """The options and initial parameters (None: a cold start) of a per-frame fit's warm start:
+        the previous frame's fit, the identity still learned or held, the temporal pull's spreads
+        (per frame) widened by the gap."""
+        prev = self.previous(person, frame)
+        opts = base.replace(warm_start=prev is not None)
+        if prev is None:
             return opts, None
-        if self._fitted.get(person, 0) < self.identity_frames:
+        if not self.hold_identity(prev):
             opts = opts.replace(warm_start_hold_identity=False)   # still learning who this is
-        gap = frame - prev[0]
+        gap = frame - prev.frame
         if gap > 1:
             opts = opts.replace(temporal_pose_sigma_rad=opts.temporal_pose_sigma_rad * gap,
                                 temporal_expression_sigma=opts.temporal_expression_sigma * gap)
-        return opts, prev[1]
+        return opts, prev.params
 
-    def fitted(self, person: int, frame: int, params: np.ndarray, warm: bool) -> None:
-        """`person` was fitted at `frame` (warm: from their previous fit; a cold fit counts as the first)."""
-        self._previous[person] = (frame, params)
-        self._fitted[person] = self._fitted.get(person, 0) + 1 if warm else 1
+    def fitted(self, person: int, frame: int, params: np.ndarray, carried: bool,
+               vertices: Optional[np.ndarray] = None) -> None:
+        """`person` fitted at `frame`, carried on from their previous fit or from a cold start (the first)."""
+        old = self.people.get(person)
+        if carried and old is not None:
+            self.people[person] = PersonState(frame, params, old.fitted + 1, (old.frame, old.params), vertices)
+        else:
+            self.people[person] = PersonState(frame, params, 1, None, vertices)
 
     def failed(self, person: int) -> None:
         """No fit of `person` here: their next frame starts cold."""
-        self._previous.pop(person, None)
+        self.people.pop(person, None)

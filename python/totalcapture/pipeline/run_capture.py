@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import sys
 import time
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -38,23 +38,26 @@ def match_videos(folder: str | os.PathLike, cameras: Sequence[str]) -> dict[str,
     return {cam: files[stem] for stem, cam in mapping.items()}
 
 
-def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: Optional[str] = None,
-                detections: Optional[str] = None, layout: Optional[str] = None,
-                keypoints3d: Optional[str] = None, frames: Optional[str] = None,
-                videos: Optional[str] = None, overlays: int = 4,
-                options: Optional[CaptureFitOptions] = None, triangulation_options=None,
-                exclude_cameras: Sequence[str] = ()) -> dict:
-    """The whole job; returns the summary (out_dir/summary.json)."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{out}: exists and is not a folder")
-    opts = options or CaptureFitOptions()
-    t0 = time.perf_counter()
+@dataclass
+class Capture:
+    """A capture read and ready to fit: its people per frame, cameras and where it came from."""
+    people: PeopleFrames
+    inputs: dict                                # the arguments, as run.json records them
+    cameras: Optional[list] = None              # list[Camera] with a calibration
+    video_files: Optional[dict[str, Path]] = None   # camera -> video, checked against the calibration's names
+    triangulation: Optional[dict] = None        # what triangulation did (2D input)
+    triangulation_options: Optional[dict] = None
+    frame_rate: Optional[dict] = None           # {fps, source}
+
+
+def read_capture(*, calibration: Optional[str] = None, detections: Optional[str] = None,
+                 layout: Optional[str] = None, keypoints3d: Optional[str] = None, frames: Optional[str] = None,
+                 videos: Optional[str] = None, triangulation_options=None, exclude_cameras: Sequence[str] = (),
+                 progress: bool = True) -> Capture:
+    """Read the calibration, the detections (triangulated) or the 3D keypoints, and match the videos."""
     inputs = {"calibration": calibration, "detections": detections, "layout": layout,
               "keypoints3d": keypoints3d, "frames": frames, "videos": videos,
               "exclude_cameras": sorted(exclude_cameras)}
-    tri_summary = None
-    tri_options = None
     cameras = None
     if calibration is not None:
         from ..io.calibration import read_calibration
@@ -71,6 +74,7 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
         if cameras is None:
             raise ValueError("`videos` needs `calibration` (overlays project the fit into the cameras)")
         video_files = match_videos(videos, [c.name for c in cameras])   # checked before any fitting
+    capture = Capture(people=PeopleFrames({}), inputs=inputs, cameras=cameras, video_files=video_files)
     if detections is not None:
         if cameras is None:
             raise ValueError("`detections` needs `calibration` (the cameras the detections come from)")
@@ -82,35 +86,54 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
                                     frames={f: {c: v for c, v in views.items() if c not in dropped}
                                             for f, views in det.frames.items()}, source=det.source)
         used = [c for c in cameras if c.name not in dropped]
-        if opts.progress:
+        if progress:
             print(f"read {len(det)} frames of detections from {len(det.cameras)} cameras; triangulating",
                   file=sys.stderr, flush=True)
         t_tri = time.perf_counter()
-        people, tri = people_from_detections(used, det, triangulation_options, frames)
-        tri_options = asdict(tri.options) if is_dataclass(tri.options) else None
-        tri_summary = triangulation_summary(tri)
-        if opts.progress:
-            excl = ", ".join(f"{e['camera']} ({e['reason']})" for e in tri_summary["excluded_cameras"])
+        capture.people, tri = people_from_detections(used, det, triangulation_options, frames)
+        capture.triangulation_options = asdict(tri.options) if is_dataclass(tri.options) else None
+        capture.triangulation = triangulation_summary(tri)
+        if progress:
+            excl = ", ".join(f"{e['camera']} ({e['reason']})" for e in capture.triangulation["excluded_cameras"])
             print(f"triangulated in {time.perf_counter() - t_tri:.1f} s"
                   + (f"; left out cameras: {excl}" if excl else ""), file=sys.stderr, flush=True)
-            for w in tri_summary.get("warnings", []):
+            for w in capture.triangulation.get("warnings", []):
                 print(f"warning: {w}", file=sys.stderr, flush=True)
     elif keypoints3d is not None:
-        people = people_from_keypoints3d(keypoints3d, frames)
-        people.cameras = cameras
+        capture.people = people_from_keypoints3d(keypoints3d, frames)
+        capture.people.cameras = cameras
     else:
         raise ValueError("give `detections` (with `calibration`) or `keypoints3d`")
-    if not len(people):
+    if not len(capture.people):
         raise ValueError("the input has no frames to fit")
-    summary = fit_capture(model, people, out, opts,
-                          run_info={"inputs": inputs, "triangulation_options": tri_options,
-                                    "frame_rate": _frame_rate(inputs)})
-    if tri_summary is not None:
-        write_json(out / "triangulation.json", tri_summary, "capture_triangulation")
-        summary["triangulation"] = tri_summary
+    capture.frame_rate = _frame_rate(inputs)
+    return capture
+
+
+def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: Optional[str] = None,
+                detections: Optional[str] = None, layout: Optional[str] = None,
+                keypoints3d: Optional[str] = None, frames: Optional[str] = None,
+                videos: Optional[str] = None, overlays: int = 4,
+                options: Optional[CaptureFitOptions] = None, triangulation_options=None,
+                exclude_cameras: Sequence[str] = ()) -> dict:
+    """The whole job; returns the summary (out_dir/summary.json)."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: exists and is not a folder")
+    opts = options or CaptureFitOptions()
+    t0 = time.perf_counter()
+    capture = read_capture(calibration=calibration, detections=detections, layout=layout, keypoints3d=keypoints3d,
+                           frames=frames, videos=videos, triangulation_options=triangulation_options,
+                           exclude_cameras=exclude_cameras, progress=opts.progress)
+    summary = fit_capture(model, capture.people, out, opts,
+                          run_info={"inputs": capture.inputs, "triangulation_options": capture.triangulation_options,
+                                    "frame_rate": capture.frame_rate})
+    if capture.triangulation is not None:
+        write_json(out / "triangulation.json", capture.triangulation, "capture_triangulation")
+        summary["triangulation"] = capture.triangulation
     summary["seconds_total"] = time.perf_counter() - t0
-    if video_files and overlays > 0:
-        summary["overlays"] = draw_overlays(model, people, out, video_files, overlays)
+    if capture.video_files and overlays > 0:
+        summary["overlays"] = draw_overlays(model, capture.people, out, capture.video_files, overlays)
     write_json(out / "summary.json", summary, "capture_summary")
     return summary
 
