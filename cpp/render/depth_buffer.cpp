@@ -14,6 +14,12 @@ constexpr std::int64_t kOne = std::int64_t{1} << kSubpixelBits;  // one grid pix
 constexpr int kMaxDownscale = 256;
 constexpr int kMaxPolygon = 3 + 5;  // a triangle clipped by five planes
 
+/// round(x) for |x| < 2^30 by one truncation (std::llround is a library call): ties round up.
+std::int64_t round_fixed(double x) {
+  constexpr double kShift = 1073741824.0;  // 2^30: makes the argument positive, so truncation floors
+  return static_cast<std::int64_t>(x + (0.5 + kShift)) - static_cast<std::int64_t>(kShift);
+}
+
 std::int64_t floor_div(std::int64_t a, std::int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 std::int64_t ceil_div(std::int64_t a, std::int64_t b) { return -floor_div(-a, b); }
 
@@ -62,8 +68,8 @@ class DepthBuffer::InverseDepthPlane {
   double du_ = 0, dv_ = 0, origin_u_, origin_v_, origin_w_, lo_, hi_;
 };
 
-DepthBuffer::DepthBuffer(const PinholeView& view, int downscale, double near_m)
-    : view_(view), downscale_(downscale), near_(near_m) {
+DepthBuffer::DepthBuffer(const PinholeView& view, int downscale, double near_m, bool cull_back_faces)
+    : view_(view), downscale_(downscale), near_(near_m), cull_back_faces_(cull_back_faces) {
   check_pinhole_view(view, "camera");
   if (downscale < 1 || downscale > kMaxDownscale) {
     throw std::invalid_argument("downscale: must be in [1, " + std::to_string(kMaxDownscale) + "], got " +
@@ -191,11 +197,12 @@ void DepthBuffer::draw_clipped(const std::array<Eigen::Vector3d, 3>& corners, un
 }
 
 void DepthBuffer::draw(const GridPoint& p0, const GridPoint& p1, const GridPoint& p2, std::int32_t id) {
-  std::int64_t X[3] = {std::llround(p0.u * kSubpixel), std::llround(p1.u * kSubpixel), std::llround(p2.u * kSubpixel)};
-  std::int64_t Y[3] = {std::llround(p0.v * kSubpixel), std::llround(p1.v * kSubpixel), std::llround(p2.v * kSubpixel)};
+  std::int64_t X[3] = {round_fixed(p0.u * kSubpixel), round_fixed(p1.u * kSubpixel), round_fixed(p2.u * kSubpixel)};
+  std::int64_t Y[3] = {round_fixed(p0.v * kSubpixel), round_fixed(p1.v * kSubpixel), round_fixed(p2.v * kSubpixel)};
   std::int64_t area = (X[1] - X[0]) * (Y[2] - Y[0]) - (Y[1] - Y[0]) * (X[2] - X[0]);
-  if (area == 0) return;
-  if (area < 0) {  // draw both windings: make it counter-clockwise in the grid's (x right, y down) frame
+  // The grid's y points down: a triangle counter-clockwise seen from the camera has area < 0.
+  if (area == 0 || (area > 0 && cull_back_faces_)) return;
+  if (area < 0) {  // make it clockwise on screen, the orientation the edge functions expect
     std::swap(X[1], X[2]);
     std::swap(Y[1], Y[2]);
     area = -area;

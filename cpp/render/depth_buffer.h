@@ -5,7 +5,8 @@
 // - Coverage: pixel centres are tested against edge functions in 24.8 fixed point, exactly, with
 //   a tie rule on each edge that is antisymmetric in its direction; a pixel centre on an edge that
 //   two triangles share is drawn by exactly one of them (no cracks, no double draw). Both windings
-//   are drawn (no back-face culling: a back face still hides what lies behind it).
+//   are drawn unless back faces are culled (exact for a closed mesh wound outwards, as the front
+//   surface hides the back one anyway, and half the work).
 // - Near plane: triangles are clipped in camera space at z = near (Sutherland-Hodgman, the new
 //   corners on a shared edge computed alike for both triangles, so clipped meshes stay
 //   watertight), and against a guard band kGuardPixels outside the image, so that projected
@@ -35,9 +36,10 @@ class DepthBuffer {
   static constexpr double kGuardPixels = 4096.0;
 
   /// An empty z-buffer of `view`'s image rasterised on a ceil(width / downscale) x
-  /// ceil(height / downscale) grid, clipping at camera depth near_m (metres). Throws
-  /// std::invalid_argument naming "camera", "downscale" or "near_m".
-  DepthBuffer(const PinholeView& view, int downscale, double near_m);
+  /// ceil(height / downscale) grid, clipping at camera depth near_m (metres). cull_back_faces:
+  /// draw only the triangles whose corners run counter-clockwise seen from the camera (the front
+  /// of an outward-wound mesh). Throws std::invalid_argument naming "camera", "downscale" or "near_m".
+  DepthBuffer(const PinholeView& view, int downscale, double near_m, bool cull_back_faces = false);
 
   /// Clears the buffer and draws every triangle of the mesh (vertices (N, 3) world metres, faces
   /// (F, 3) vertex ids). Throws std::invalid_argument naming "vertices" or "faces". Storage is kept
@@ -48,6 +50,7 @@ class DepthBuffer {
   int width() const { return width_; }
   int height() const { return height_; }
   int downscale() const { return downscale_; }
+  bool culls_back_faces() const { return cull_back_faces_; }
   double near_m() const { return near_; }
   const PinholeView& view() const { return view_; }
   /// Projects world points into grid pixel coordinates (grid_camera of pinhole_camera.h).
@@ -62,6 +65,8 @@ class DepthBuffer {
     const float w = inverse_depth(x, y);
     return w > 0 ? 1.0 / w : std::numeric_limits<double>::infinity();
   }
+  /// The 1 / depth of row y from column x on, for (x, y) inside window() (unchecked).
+  const float* inverse_depth_row(int x, int y) const { return inverse_depth_.data() + index(x, y); }
   /// Triangle (face row) at grid pixel (x, y); -1 where no surface.
   std::int32_t triangle(int x, int y) const { return in_window(x, y) ? triangle_[index(x, y)] : -1; }
 
@@ -93,6 +98,7 @@ class DepthBuffer {
   PinholeCamera grid_;
   int downscale_, width_, height_;
   double near_;
+  bool cull_back_faces_;
   std::array<Eigen::Vector4d, 5> planes_;  // n . x + d >= 0 inside: the near plane, then the guard band's four
   Window window_;
   std::vector<float> inverse_depth_;

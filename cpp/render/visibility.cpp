@@ -14,6 +14,13 @@ void require(bool ok, const char* option, const char* rule) {
   if (!ok) throw std::invalid_argument(std::string(option) + ": " + rule);
 }
 
+/// A vertex's tangent plane seen through the grid: along the ray of grid pixel (a, b) it lies at
+/// inverse depth w(a, b) = (n . d(a, b)) / (n . x), affine in (a, b) since d = K^-1 (a, b, 1).
+struct TangentPlane {
+  double wa, wb, w0;
+  double at(double a, double b) const { return wa * a + wb * b + w0; }
+};
+
 /// The verdict of one vertex against the buffer; its pixel and depth on the way.
 class VertexTests {
  public:
@@ -42,35 +49,46 @@ class VertexTests {
     const double length = normal.norm();
     const Eigen::Vector3d n = camera_.rotation * normal / length;
     if (!(length > 0) || !(-n.dot(x) > options_.min_facing_cos * x.norm())) return VertexSight::kFacingAway;
+    const TangentPlane plane = tangent_plane(x, n);
     const double gu = (grid_.fx * x[0] + grid_.skew * x[1]) * iz + grid_.cx, gv = grid_.fy * x[1] * iz + grid_.cy;
-    const int px = static_cast<int>(std::lround(gu)), py = static_cast<int>(std::lround(gv));
-    const double tolerance = options_.depth_tolerance_m + options_.depth_tolerance_pixels * x[2] * footprint_;
-    if (!(std::abs(buffer_.depth(px, py) - x[2]) <= tolerance)) return VertexSight::kHidden;
-    return on_rim(gu, gv, x, n) ? VertexSight::kRim : VertexSight::kSeen;
+    if (hidden(gu, gv, x[2], plane)) return VertexSight::kHidden;
+    return on_rim(gu, gv, plane) ? VertexSight::kRim : VertexSight::kSeen;
   }
 
  private:
-  /// Whether a grid pixel near (gu, gv) holds no surface, or one whose depth is off the vertex's
-  /// tangent plane (camera-frame point x, unit normal n) by more than depth_jump_m. Along the ray
-  /// of grid pixel (a, b) that plane lies at inverse depth (n . d(a, b)) / (n . x), affine in
-  /// (a, b) since d = K^-1 (a, b, 1); off it by more than J in depth where
-  /// |w_plane - w| > J w w_plane.
-  bool on_rim(double gu, double gv, const Eigen::Vector3d& x, const Eigen::Vector3d& n) const {
-    if (window_ < 0) return false;
+  TangentPlane tangent_plane(const Eigen::Vector3d& x, const Eigen::Vector3d& n) const {
     const double k = n.dot(x);
     const double along_b = (n[1] - n[0] * grid_.skew / grid_.fx) / grid_.fy;  // d = (a', b', 1), b' = (b - c_y) / f_y
-    const double wa = n[0] / grid_.fx / k, wb = along_b / k;
-    const double w0 = (n[2] - n[0] * grid_.cx / grid_.fx - along_b * grid_.cy) / k;
+    return {n[0] / grid_.fx / k, along_b / k, (n[2] - n[0] * grid_.cx / grid_.fx - along_b * grid_.cy) / k};
+  }
+
+  /// Whether the z-buffer at the vertex's grid pixel lies off the vertex, carried to the pixel's
+  /// centre along its tangent plane, by more than the tolerance.
+  bool hidden(double gu, double gv, double z, const TangentPlane& plane) const {
+    const int a = static_cast<int>(std::lround(gu)), b = static_cast<int>(std::lround(gv));
+    const double w = plane.at(a, b);
+    const double expected = w > 0 ? 1.0 / w : z;
+    const double tolerance = options_.depth_tolerance_m + options_.depth_tolerance_pixels * z * footprint_;
+    return !(std::abs(buffer_.depth(a, b) - expected) <= tolerance);
+  }
+
+  /// Whether a grid pixel near (gu, gv) holds no surface, or one off the vertex's tangent plane by
+  /// more than depth_jump_m in depth: |w_plane - w| > J w w_plane.
+  bool on_rim(double gu, double gv, const TangentPlane& plane) const {
+    if (window_ < 0) return false;
     const double jump = options_.depth_jump_m;
     const int x0 = std::max(0, static_cast<int>(std::ceil(gu - window_)));
     const int x1 = std::min(buffer_.width() - 1, static_cast<int>(std::floor(gu + window_)));
     const int y0 = std::max(0, static_cast<int>(std::ceil(gv - window_)));
     const int y1 = std::min(buffer_.height() - 1, static_cast<int>(std::floor(gv + window_)));
+    const DepthBuffer::Window& drawn = buffer_.window();  // outside it, background
+    if (x0 < drawn.x0 || x1 >= drawn.x1 || y0 < drawn.y0 || y1 >= drawn.y1) return true;
     for (int b = y0; b <= y1; ++b) {
+      const float* row = buffer_.inverse_depth_row(x0, b);
       for (int a = x0; a <= x1; ++a) {
-        const double w = buffer_.inverse_depth(a, b);  // 0 on background
-        const double plane = wa * a + wb * b + w0;
-        if (!(w > 0) || !(plane > 0) || std::abs(plane - w) > jump * w * plane) return true;
+        const double w = row[a - x0];  // 0 on background
+        const double expected = plane.at(a, b);
+        if (!(w > 0) || !(expected > 0) || std::abs(expected - w) > jump * w * expected) return true;
       }
     }
     return false;
@@ -146,7 +164,7 @@ VisibleVertices visible_vertices(const Eigen::Ref<const RowMatrixX3d>& vertices,
                                  const Eigen::Ref<const RowMatrixX3d>& normals, const PinholeView& view,
                                  const VisibilityOptions& options) {
   check_visibility_options(options);
-  DepthBuffer buffer(view, options.downscale, options.near_m);
+  DepthBuffer buffer(view, options.downscale, options.near_m, options.cull_back_faces);
   buffer.render(vertices, faces);  // checks vertices and faces
   if (normals.rows() == 0) return visible_vertices(buffer, vertices, vertex_normals(vertices, faces), options);
   return visible_vertices(buffer, vertices, normals, options);

@@ -4,8 +4,9 @@
 //   in front:   x_2 > near_m;
 //   in image:   u lies image_margin_px or more inside the image's border;
 //   facing:     n . (c - v) / |c - v| > min_facing_cos, c the camera centre;
-//   not hidden: |x_2 - z(p)| <= depth_tolerance_m + depth_tolerance_pixels x_2 s / f, z(p) the
-//               z-buffer's depth at the grid pixel p of u (1/s resolution, f = min(f_x, f_y));
+//   not hidden: |z_v(p) - z(p)| <= depth_tolerance_m + depth_tolerance_pixels x_2 s / f, z(p) the
+//               z-buffer's depth at the grid pixel p of u (1/s resolution, f = min(f_x, f_y)) and
+//               z_v(p) the vertex's, carried to p's centre along its tangent plane;
 //   off a rim:  every grid pixel whose centre lies within rim_px (full-resolution pixels, a square
 //               window grown by one grid pixel) of u holds a surface within depth_jump_m (along
 //               the pixel's ray) of the vertex's tangent plane: no background (the silhouette's
@@ -25,20 +26,24 @@ namespace tc {
 #define TC_VISIBILITY_RASTER_OPTIONS(X)                                                                   \
   X(int, downscale, 2, "Rasterise the z-buffer at 1/downscale of the image's resolution (1: full).")     \
   X(double, near_m, 0.05,                                                                                 \
-    "Near plane: triangles are clipped at this camera depth, nearer vertices are not seen, metres.")
+    "Near plane: triangles are clipped at this camera depth, nearer vertices are not seen, metres.")     \
+  X(bool, cull_back_faces, true,                                                                          \
+    "Rasterise only triangles wound counter-clockwise towards the camera: exact for a closed mesh wound " \
+    "outwards (Frank), half the work; false for meshes of any winding.")
 
 #define TC_VISIBILITY_TEST_OPTIONS(X)                                                                     \
   X(double, image_margin_px, 2.0, "A seen vertex projects at least this far inside the image's border, pixels.") \
   X(double, min_facing_cos, 0.2, "Smallest cosine between a seen vertex's normal and its direction to the camera.") \
-  X(double, depth_tolerance_m, 0.01, "A seen vertex's depth lies within this of the z-buffer's at its pixel, metres...") \
-  X(double, depth_tolerance_pixels, 2.0,                                                                   \
+  X(double, depth_tolerance_m, 0.005,                                                                      \
+    "A seen vertex's depth (at its pixel's centre) lies within this of the z-buffer's, metres...")      \
+  X(double, depth_tolerance_pixels, 0.5,                                                                   \
     "...plus this many pixel footprints of the raster (depth x downscale / focal length).")
 
 #define TC_VISIBILITY_RIM_OPTIONS(X)                                                                      \
   X(double, rim_px, 3.0,                                                                                  \
     "No background and no depth jump within this distance of a seen vertex, full-resolution pixels "    \
     "(0: no rim test).")                                                                                 \
-  X(double, depth_jump_m, 0.05,                                                                           \
+  X(double, depth_jump_m, 0.04,                                                                           \
     "Within rim_px, a surface this far off the vertex's tangent plane is an occlusion edge, metres.")
 
 /// Options of visible_vertices, grouped by concern (X-lists above).
@@ -73,7 +78,7 @@ VisibleVertices visible_vertices(const Eigen::Ref<const RowMatrixX3d>& vertices,
                                  const VisibilityOptions& options = {});
 
 /// The same tests against a z-buffer the caller rendered (and keeps) of these vertices: its
-/// downscale and near plane are used, options.downscale and options.near_m are not.
+/// downscale, near plane and culling are used, the raster options are not.
 VisibleVertices visible_vertices(const DepthBuffer& buffer, const Eigen::Ref<const RowMatrixX3d>& vertices,
                                  const Eigen::Ref<const RowMatrixX3d>& normals, const VisibilityOptions& options = {});
 

@@ -135,7 +135,7 @@ TC_TEST(spheres_front_seen_hidden_and_back_faces_and_rims_not) {
     o.downscale = s;
     const tc::VisibleVertices seen = tc::visible_vertices(scene.vertices, scene.faces, RowMatrixX3d(0, 3), view, o);
     TC_REQUIRE(seen.sight.size() == static_cast<std::size_t>(scene.vertices.rows()));
-    const double reach = o.rim_px + 1.25 * s + 2;  // the rim test's window, and two pixels
+    const double reach = o.rim_px + 1.25 * s + 3;  // the rim test's window, and three pixels (steep sides)
     int clearly_visible = 0, missed = 0, hidden = 0, hidden_seen = 0, back = 0, back_seen = 0, rim = 0, rim_seen = 0;
     for (Eigen::Index i = 0; i < scene.vertices.rows(); ++i) {
       const Eigen::Vector3d v = scene.vertices.row(i).transpose();
@@ -216,7 +216,37 @@ TC_TEST(sphere_is_watertight_its_silhouette_fully_covered) {
     TC_CHECK(inside > 1000 / (s * s));
     TC_CHECK(holes == 0);
     TC_CHECK(outside_drawn == 0);
+    // Culling the back faces of the closed sphere changes nothing but, at most, a pixel centre
+    // lying exactly on the outline.
+    tc::DepthBuffer culled(view, s, 0.05, true);
+    culled.render(sphere.vertices, sphere.faces);
+    int differ = 0, drawn_back = 0;
+    for (int y = 0; y < buffer.height(); ++y) {
+      for (int x = 0; x < buffer.width(); ++x) {
+        const bool both = buffer.triangle(x, y) >= 0 && culled.triangle(x, y) >= 0;
+        differ += both ? buffer.inverse_depth(x, y) != culled.inverse_depth(x, y) : buffer.triangle(x, y) != culled.triangle(x, y);
+        if (culled.triangle(x, y) >= 0) {  // a front face: its normal points towards the camera
+          const Eigen::Vector3d a = sphere.vertices.row(sphere.faces(culled.triangle(x, y), 0));
+          const Eigen::Vector3d b = sphere.vertices.row(sphere.faces(culled.triangle(x, y), 1));
+          const Eigen::Vector3d d = sphere.vertices.row(sphere.faces(culled.triangle(x, y), 2));
+          drawn_back += (b - a).cross(d - a).dot(-a) <= 0;
+        }
+      }
+    }
+    TC_CHECK_LE(differ, 2);
+    TC_CHECK(drawn_back == 0);
   }
+  // A lone triangle turned away from the camera is drawn, or culled.
+  RowMatrixX3d tri(3, 3);
+  tri << 0, 0, 2, 0.1, 0, 2, 0, 0.1, 2;  // normal (b - a) x (c - a) along +z: away from the camera
+  const RowMatrixX3i one = (RowMatrixX3i(1, 3) << 0, 1, 2).finished();
+  tc::DepthBuffer both_sides(view, 1, 0.05, false), front_only(view, 1, 0.05, true);
+  both_sides.render(tri, one);
+  front_only.render(tri, one);
+  TC_CHECK(covered(both_sides) > 100);
+  TC_CHECK(covered(front_only) == 0);
+  front_only.render(tri, (RowMatrixX3i(1, 3) << 0, 2, 1).finished());
+  TC_CHECK(covered(front_only) == covered(both_sides));
 }
 
 TC_TEST(fill_rule_draws_each_pixel_centre_exactly_once) {
