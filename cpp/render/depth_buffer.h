@@ -2,9 +2,10 @@
 // resolution, the camera-frame depth of the nearest surface through the pixel centre and the
 // triangle it belongs to.
 //
-// - Coverage: pixel centres are tested against edge functions in 24.8 fixed point, exactly, with
-//   a tie rule on each edge that is antisymmetric in its direction; a pixel centre on an edge that
-//   two triangles share is drawn by exactly one of them (no cracks, no double draw). Both windings
+// - Coverage: pixel centres are tested against edge functions in fixed point (8 fractional bits,
+//   exact in 64-bit integers), with a tie rule on each edge that is antisymmetric in its
+//   direction: a pixel centre on an edge that two triangles share is drawn by exactly one of
+//   them (no cracks, no double draw). Both windings
 //   are drawn unless back faces are culled (exact for a closed mesh wound outwards, as the front
 //   surface hides the back one anyway, and half the work).
 // - Near plane: triangles are clipped in camera space at z = near (Sutherland-Hodgman, the new
