@@ -5,9 +5,9 @@
 // - Coverage: pixel centres are tested against edge functions in fixed point (8 fractional bits,
 //   exact in 64-bit integers), with a tie rule on each edge that is antisymmetric in its
 //   direction: a pixel centre on an edge that two triangles share is drawn by exactly one of
-//   them (no cracks, no double draw). Both windings
-//   are drawn unless back faces are culled (exact for a closed mesh wound outwards, as the front
-//   surface hides the back one anyway, and half the work).
+//   them (no cracks, no double draw). Both windings are drawn unless back faces are culled
+//   (exact for a closed mesh wound outwards, as the front surface hides the back one anyway, and
+//   half the work).
 // - Near plane: triangles are clipped in camera space at z = near (Sutherland-Hodgman, the new
 //   corners on a shared edge computed alike for both triangles, so clipped meshes stay
 //   watertight), and against a guard band kGuardPixels outside the image, so that projected
