@@ -9,6 +9,7 @@
 #include "bindings/bindings.h"
 #include "bindings/frank_conversions.h"
 #include "bindings/numpy_input.h"
+#include "solver/sequence_refine.h"
 #include "solver/track_frame.h"
 
 namespace tc::bindings {
@@ -87,9 +88,55 @@ py::dict flow_report_dict(const FlowReport& r) {
   return d;
 }
 
+py::dict refine_report_dict(const RefineReport& r) {
+  py::dict d;
+  d["iterations"] = r.iterations;
+  d["initial_cost"] = r.initial_cost;
+  d["final_cost"] = r.final_cost;
+  d["seconds"] = r.seconds;
+  d["residual_blocks"] = r.residual_blocks;
+  d["parameters"] = r.parameters;
+  d["termination"] = r.termination;
+  return d;
+}
+
 }  // namespace
 
 void bind_track(py::module_& m) {
+  m.def("refine_window",
+        [](std::shared_ptr<FrankModel> model, py::list frames, py::handle identity, double seconds_per_frame,
+           const FrankFitOptions& options, const TrackOptions& track) {
+          std::vector<RefineFrame> window;
+          int t = 0;
+          for (py::handle item : frames) {
+            const std::string where = "frames[" + std::to_string(t++) + "]";
+            if (!py::isinstance<py::dict>(item)) throw py::type_error(where + ": expected a dict {keypoint_sets, flow, start}");
+            const py::dict d = item.cast<py::dict>();
+            if (!d.contains("keypoint_sets") || !d.contains("start")) throw py::value_error(where + ": needs keypoint_sets and start");
+            RefineFrame f;
+            for (auto s : d["keypoint_sets"].cast<py::list>()) f.sets.push_back(keypoint_set(s.cast<py::dict>(), model->num_points()));
+            if (d.contains("flow")) f.flow = flow_observations(d["flow"]);
+            const Float64Array start = param_vector(*model, d["start"]);
+            f.start = Eigen::Map<const Eigen::VectorXd>(start.data(), start.size());
+            window.push_back(std::move(f));
+          }
+          const Float64Array id = param_vector(*model, identity);
+          const Eigen::VectorXd x_id = Eigen::Map<const Eigen::VectorXd>(id.data(), id.size());
+          std::vector<Eigen::VectorXd> out;
+          RefineReport report;
+          {
+            py::gil_scoped_release release;
+            out = refine_window(model, window, x_id, seconds_per_frame, options, track, &report);
+          }
+          py::list params;
+          for (const Eigen::VectorXd& x : out) params.append(py::array_t<double>(x.size(), x.data()));
+          return py::make_tuple(params, refine_report_dict(report));
+        },
+        py::arg("model"), py::arg("frames"), py::arg("identity"), py::arg("seconds_per_frame"),
+        py::arg("options") = FrankFitOptions(), py::arg("track") = TrackOptions(),
+        "Refine a window of consecutive tracked frames of one person (solver/sequence_refine.h): frames are "
+        "dicts {keypoint_sets, flow (as track_frame's), start}; returns (per-frame parameters, report).");
+
   m.def("track_frame",
         [](std::shared_ptr<FrankModel> model, py::list sets, py::handle previous, py::object before_previous,
            double seconds_since_previous, double seconds_before_previous, bool hold_identity, py::object flow,

@@ -14,6 +14,7 @@
 #include "solver/keypoint_groups.h"
 #include "solver/parameter_pieces.h"
 #include "solver/rigid_fit.h"
+#include "solver/sparse_library.h"
 
 namespace tc {
 namespace {
@@ -23,20 +24,6 @@ using Clock = std::chrono::steady_clock;
 // Stages with at most this many free parameters use dense normal Cholesky: below it, the sparse
 // solver's bookkeeping costs more than it saves (docs/solver.md).
 constexpr int kDenseBelow = 128;
-
-// The sparse Cholesky behind the larger stages: single-threaded CXSparse where this Ceres has it
-// (CHOLMOD's OpenMP threads cost more than they gain on these small systems: docs/solver.md),
-// then Eigen's, whichever is compiled in.
-ceres::SparseLinearAlgebraLibraryType sparse_library() {
-  for (const ceres::SparseLinearAlgebraLibraryType t : {
-#if CERES_VERSION_MAJOR == 2 && CERES_VERSION_MINOR < 2
-           ceres::CX_SPARSE,
-#endif
-           ceres::EIGEN_SPARSE, ceres::SUITE_SPARSE}) {
-    if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(t)) return t;
-  }
-  return ceres::SUITE_SPARSE;  // none compiled in: Ceres names the problem when it solves
-}
 
 double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();

@@ -26,20 +26,18 @@ void check_input(const FrankModel& model, const TrackInput& in) {
       !std::isfinite(in.seconds_since_previous) || !std::isfinite(in.seconds_before_previous)) {
     throw std::invalid_argument("seconds_since_previous, seconds_before_previous: must be finite and > 0");
   }
-  for (const FlowPair& p : in.flow.pairs) {
-    if (p.point < 0 || p.point >= model.num_unified()) {
-      throw std::invalid_argument("flow.pairs: vertex " + std::to_string(p.point) + " is not a vertex of the mesh");
-    }
-  }
 }
 
-/// The flow pairs weighted so that each view counts like flow_points_per_view targets, grouped
-/// by which parameters move their vertices (one term per group keeps the problem block sparse).
+}  // namespace
+
 std::vector<std::shared_ptr<FlowErrorFunction>> add_flow_terms(const std::shared_ptr<const FrankModel>& model,
                                                                 const FlowObservations& flow, const TrackOptions& o,
                                                                 FrameTerms* terms) {
   std::vector<int> per_view(flow.cameras.size(), 0);
   for (const FlowPair& p : flow.pairs) {
+    if (p.point < 0 || p.point >= model->num_unified()) {
+      throw std::invalid_argument("flow.pairs: vertex " + std::to_string(p.point) + " is not a vertex of the mesh");
+    }
     if (p.camera < 0 || p.camera >= static_cast<int>(per_view.size())) {
       throw std::invalid_argument("flow.pairs: camera " + std::to_string(p.camera) + " out of range");
     }
@@ -61,6 +59,8 @@ std::vector<std::shared_ptr<FlowErrorFunction>> add_flow_terms(const std::shared
   }
   return costs;
 }
+
+namespace {
 
 /// Each joint angle, the translation and the expressions pulled to the constant-velocity
 /// prediction from the two previous frames, with the per-second spreads turned per frame.

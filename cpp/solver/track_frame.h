@@ -43,6 +43,13 @@ struct FlowReport {
   std::vector<double> start_px, final_px;
 };
 
+/// The flow residuals of `flow` added to `terms`, each view weighted to count like
+/// flow_points_per_view targets, grouped by the parameters that move their vertices (one term
+/// per group: "flow_<key>"). Returns the costs, for reporting.
+std::vector<std::shared_ptr<FlowErrorFunction>> add_flow_terms(const std::shared_ptr<const FrankModel>& model,
+                                                                const FlowObservations& flow, const TrackOptions& o,
+                                                                FrameTerms* terms);
+
 /// Throws std::invalid_argument (bad input or options) and FitError (the keypoint fit's).
 FrameResult track_frame(const std::shared_ptr<const FrankModel>& model, const std::vector<FrankKeypointSet>& sets,
                         const TrackInput& input, const FrankFitOptions& fit, const TrackOptions& track,

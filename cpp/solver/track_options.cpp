@@ -51,6 +51,7 @@ void check_track_options(const TrackOptions& o) {
   positive(o.refine_joint_jerk_sigma, "refine_joint_jerk_sigma");
   positive(o.refine_vertex_acceleration_sigma, "refine_vertex_acceleration_sigma");
   at_least(o.refine_vertices, 0, "refine_vertices");
+  positive(o.refine_vertex_points_per_frame, "refine_vertex_points_per_frame");
   at_least(o.refine_iterations, 1, "refine_iterations");
 }
 

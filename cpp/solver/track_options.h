@@ -45,7 +45,9 @@ namespace tc {
   X(double, refine_joint_acceleration_sigma, 4.0, "Refinement: acceleration of a joint's position, m/s^2.") \
   X(double, refine_joint_jerk_sigma, 150.0, "Refinement: jerk of a joint's position, m/s^3.")              \
   X(double, refine_vertex_acceleration_sigma, 6.0, "Refinement: acceleration of a surface vertex, m/s^2.") \
-  X(int, refine_vertices, 200, "Surface vertices the refinement's acceleration term follows (an even spread).") \
+  X(int, refine_vertices, 50, "Surface vertices the refinement's acceleration term follows (an even spread).") \
+  X(double, refine_vertex_points_per_frame, 20.0,                                                          \
+    "The vertices' acceleration weighs like this many independent points, however many there are (they move together).") \
   X(int, refine_iterations, 20, "Levenberg-Marquardt iterations of each refinement window.")
 
 /// Every tracking option, grouped by concern (X-lists above).

@@ -24,6 +24,7 @@
 #include "costs/point_to_plane_error_function.h"
 #include "costs/pose_prior_error_function.h"
 #include "costs/seam_error_function.h"
+#include "costs/temporal_points_error_function.h"
 #include "model/lbs_skinned_points.h"
 #include "model/skinning.h"
 #include "random_model.h"
@@ -395,6 +396,59 @@ TC_TEST(flow_residual_is_the_pixel_offset_with_exact_jacobian) {
   std::vector<tc::PinholeCamera> bad = cameras;
   bad[1].rotation(0, 0) = 2.0;
   TC_CHECK_THROWS(tc::FlowErrorFunction(points, bad, pairs), std::invalid_argument, "orthonormal");
+}
+
+TC_TEST(temporal_differences_of_points_and_parameters) {
+  // Acceleration of two keypoints and a vertex over three frames: the value by hand, the exact
+  // Jacobian, and a fixed (held) block taken from the given values.
+  const auto points = make_points(small_model());
+  std::mt19937 rng(12);
+  std::vector<Eigen::VectorXd> x;
+  for (int k = 0; k < 3; ++k) x.push_back(tc_test::random_parameters(points->model(), 0.3, rng).to_vector());
+  tc::KeypointRegressor rows = random_regressor(points->num_points(), 2, 3, rng);
+  rows.add_row({17}, {1.0});
+  const std::vector<double> c = {1.0, -2.0, 1.0};
+  const tc::TemporalPointsErrorFunction cost(points, rows, c, 4.0);
+  Blocks blocks;
+  for (const Eigen::VectorXd& xk : x) {
+    for (int b : cost.frame_blocks()) {
+      const tc::ParameterBlock& pb = points->blocks()[b];
+      blocks.emplace_back(xk.data() + pb.offset, xk.data() + pb.offset + pb.size);
+    }
+  }
+  const std::vector<double> r = residuals_at(cost, blocks);
+  tc::KeypointErrorFunction probe(points, rows, tc::KeypointErrorFunction::Targets::Zero(3, 3), Eigen::VectorXd::Ones(3));
+  tc::KeypointErrorFunction::Targets want = tc::KeypointErrorFunction::Targets::Zero(3, 3);
+  for (int k = 0; k < 3; ++k) want += c[k] * probe.model_keypoints(x[k].data());
+  for (int i = 0; i < 3; ++i) {
+    for (int d = 0; d < 3; ++d) TC_CHECK_NEAR(r[3 * i + d], 2.0 * want(i, d), 1e-12);
+  }
+  TC_CHECK_LE(jacobian_error(cost, blocks, 1e-6), 1e-7);
+  // The identity held: not a parameter, its value from fixed_values (frame 1's here, all frames).
+  const int identity = 1;
+  TC_REQUIRE(points->blocks()[identity].name == "identity");
+  std::vector<double> fixed(x[1].data(), x[1].data() + x[1].size());
+  const tc::TemporalPointsErrorFunction held(points, rows, c, 4.0, {identity}, fixed);
+  TC_CHECK(static_cast<int>(held.parameter_block_sizes().size()) == 3 * (static_cast<int>(cost.frame_blocks().size()) - 1));
+  Blocks held_blocks;
+  for (const Eigen::VectorXd& xk : x) {
+    Eigen::VectorXd xh = xk;
+    xh.segment(points->blocks()[identity].offset, points->blocks()[identity].size) =
+        x[1].segment(points->blocks()[identity].offset, points->blocks()[identity].size);
+    for (int b : held.frame_blocks()) {
+      const tc::ParameterBlock& pb = points->blocks()[b];
+      held_blocks.emplace_back(xh.data() + pb.offset, xh.data() + pb.offset + pb.size);
+    }
+  }
+  TC_CHECK_LE(jacobian_error(held, held_blocks, 1e-6), 1e-7);
+  // Parameters: the jerk of a 4-vector over four frames.
+  const tc::TemporalParameterErrorFunction jerk(4, {-1.0, 3.0, -3.0, 1.0}, 9.0);
+  const Blocks p = {{1, 2, 3, 4}, {2, 2, 2, 2}, {0, 1, 0, 1}, {5, 5, 5, 5}};
+  const std::vector<double> rj = residuals_at(jerk, p);
+  for (int i = 0; i < 4; ++i) TC_CHECK_NEAR(rj[i], 3.0 * (-p[0][i] + 3 * p[1][i] - 3 * p[2][i] + p[3][i]), 1e-12);
+  TC_CHECK_LE(jacobian_error(jerk, p, 1e-6), 1e-9);
+  TC_CHECK_THROWS(tc::TemporalParameterErrorFunction(4, {1.0}, 1.0), std::invalid_argument, "coefficients");
+  TC_CHECK_THROWS(tc::TemporalPointsErrorFunction(points, rows, c, -1.0), std::invalid_argument, "weight");
 }
 
 TC_TEST(priors_values_and_jacobians) {

@@ -4,12 +4,15 @@
 // many targets it has, and bad input is refused by name.
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <random>
 #include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
 
 #include "small_frank.h"
+#include "solver/sequence_refine.h"
 #include "solver/track_frame.h"
 #include "test_harness.h"
 
@@ -174,4 +177,70 @@ TC_TEST(bad_input_is_refused_by_name) {
   track.flow_sigma_px = 0.0;
   TC_CHECK_THROWS(tc::track_frame(small_frank(), sets, in, fit, track, nullptr, nullptr, nullptr), std::invalid_argument,
                   "track.flow_sigma_px");
+}
+
+TC_TEST(refinement_smooths_a_noisy_track_towards_the_truth) {
+  // A smooth 16-frame swing of the arms and the spine at 30 fps, seen by noisy body keypoints:
+  // the frames tracked one by one, then refined together. The refined skin's acceleration error
+  // against the truth falls, and its position error does not grow.
+  const tc::FrankModel& m = *small_frank();
+  const tc::ParameterBlock& bp = m.block("body_pose");
+  const int frames = 16;
+  const double dt = 1.0 / 30.0;
+  std::vector<Eigen::VectorXd> truth;
+  for (int t = 0; t < frames; ++t) {
+    Eigen::VectorXd x = person(44);
+    const double s = std::sin(M_PI * t / frames);  // half a swing over the window: 1 Hz
+    for (const char* j : {"upperarm_l", "upperarm_r", "spine_02"}) x.segment<3>(bp.offset + 3 * tc_test::body_joint(m, j)) += Vec3(0.3 * s, 0.1 * s, 0.0);
+    x.segment<3>(m.block("translation").offset) += Vec3(0.01 * t, 0.0, 0.0);
+    truth.push_back(x);
+  }
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  std::vector<std::vector<tc::FrankKeypointSet>> sets;
+  for (const Eigen::VectorXd& x : truth) {
+    tc::FrankKeypointSet body = tc_test::keypoints_at(m, tc_test::kBodyKeypoints, x);
+    for (Eigen::Index k = 0; k < body.targets.size(); ++k) body.targets.data()[k] += noise(rng);
+    sets.push_back({body});
+  }
+  tc::FrankFitOptions fit;
+  tc::TrackOptions track;
+  std::vector<Eigen::VectorXd> tracked = {tc::fit_frank(small_frank(), sets[0], truth[0], [] { tc::FrankFitOptions o; o.warm_start = true; return o; }()).params};
+  for (int t = 1; t < frames; ++t) {
+    tc::TrackInput in;
+    in.previous = tracked.back();
+    if (t > 1) in.before_previous = tracked[t - 2];
+    in.seconds_since_previous = in.seconds_before_previous = dt;
+    tracked.push_back(tc::track_frame(small_frank(), sets[t], in, fit, track, nullptr, nullptr, nullptr).params);
+  }
+  std::vector<tc::RefineFrame> window;
+  for (int t = 0; t < frames; ++t) window.push_back({sets[t], {}, tracked[t]});
+  tc::RefineReport report;
+  tc::FrankFitOptions verbose = fit;
+  verbose.log_progress = std::getenv("TC_REFINE_LOG") != nullptr;
+  const std::vector<Eigen::VectorXd> refined = tc::refine_window(small_frank(), window, tracked.back(), dt, verbose, track, &report);
+  auto skins = [&](const std::vector<Eigen::VectorXd>& xs) {
+    std::vector<tc::RowMatrixX3d> out;
+    for (const Eigen::VectorXd& x : xs) out.push_back(tc_test::skin_at(m, x));
+    return out;
+  };
+  const auto st = skins(truth), sk = skins(tracked), sr = skins(refined);
+  auto accel_error = [&](const std::vector<tc::RowMatrixX3d>& s) {
+    double sum = 0.0;
+    for (int t = 1; t + 1 < frames; ++t) sum += ((s[t + 1] - 2 * s[t] + s[t - 1]) - (st[t + 1] - 2 * st[t] + st[t - 1])).rowwise().norm().mean();
+    return 1e3 * sum / (frames - 2);
+  };
+  auto position_error = [&](const std::vector<tc::RowMatrixX3d>& s) {
+    double sum = 0.0;
+    for (int t = 0; t < frames; ++t) sum += (s[t] - st[t]).rowwise().norm().mean();
+    return 1e3 * sum / frames;
+  };
+  std::printf("    acceleration error: tracked %.2f, refined %.2f mm/frame^2; position error %.2f -> %.2f mm; "
+              "%d iterations, %.2f s, %s\n", accel_error(sk), accel_error(sr), position_error(sk), position_error(sr),
+              report.iterations, report.seconds, report.termination.c_str());
+  TC_CHECK(accel_error(sr) < 0.6 * accel_error(sk));
+  TC_CHECK(position_error(sr) < 1.05 * position_error(sk));
+  TC_CHECK(report.iterations > 0 && report.final_cost < report.initial_cost);
+  TC_CHECK_THROWS(tc::refine_window(small_frank(), {window[0], window[1]}, tracked.back(), dt, fit, track, nullptr),
+                  std::invalid_argument, "at least 3");
 }
