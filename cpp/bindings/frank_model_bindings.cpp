@@ -11,6 +11,7 @@
 #include <pybind11/stl.h>
 
 #include "bindings/bindings.h"
+#include "bindings/frank_conversions.h"
 #include "bindings/numpy_input.h"
 #include "model/frank_model.h"
 #include "solver/closed_form_start.h"
@@ -37,24 +38,26 @@ std::vector<std::int32_t> point_list(const FrankModel& model, py::object ids) {
   return out;
 }
 
-Float64Array param_vector(const FrankModel& model, py::handle params, const std::string& name = "params") {
+// Keypoints are metres: anything beyond this is no position on Earth, and its squares overflow
+// the solver's costs.
+constexpr double kMaxCoordinate = 1e6;
+
+const std::vector<std::string> kSetKeys = {"name", "group", "indptr", "ids", "weights", "targets", "confidences", "torso"};
+const std::vector<std::string> kCloudKeys = {"points", "normals", "sensor_centres", "sensor_index"};
+
+}  // namespace
+
+Float64Array param_vector(const FrankModel& model, py::handle params, const std::string& name) {
   Float64Array p = to_float64(params, name);
   require_shape(p, {model.num_params()}, name);
   require_finite(p, name);
   return p;
 }
 
-// Keypoints are metres: anything beyond this is no position on Earth, and its squares overflow
-// the solver's costs.
-constexpr double kMaxCoordinate = 1e6;
-
-const std::vector<std::string> kSetKeys = {"name", "group", "indptr", "ids", "weights", "targets", "confidences", "torso"};
-
 /// keypoint_sets[i] as the core's set, every field checked against the model: a convention the
 /// model knows must have its number of keypoints and its group (the solver reads the convention's
 /// joint table by keypoint index).
-FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, std::size_t index) {
-  const std::string at = "keypoint_sets[" + std::to_string(index) + "]";
+FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, const std::string& at) {
   const py::dict d = to_dict(item, at);
   refuse_unknown_keys(d, kSetKeys, at);
   FrankKeypointSet s;
@@ -109,22 +112,21 @@ FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, std::siz
 }
 
 /// The keypoint sets of a frame, each checked, no convention twice.
-std::vector<FrankKeypointSet> keypoint_sets(const FrankModel& model, py::handle sets) {
+std::vector<FrankKeypointSet> keypoint_sets(const FrankModel& model, py::handle sets, const std::string& where) {
   std::vector<FrankKeypointSet> out;
-  const py::sequence list = to_sequence(sets, "keypoint_sets");
+  const py::sequence list = to_sequence(sets, where);
   for (std::size_t i = 0; i < list.size(); ++i) {
-    out.push_back(keypoint_set(model, list[i], i));
+    const std::string at = where + "[" + std::to_string(i) + "]";
+    out.push_back(keypoint_set(model, list[i], at));
     for (std::size_t j = 0; j + 1 < out.size(); ++j) {
       if (out[j].name == out.back().name) {
-        throw py::value_error("keypoint_sets[" + std::to_string(i) + "].name: \"" + out.back().name +
-                              "\" is given twice (also keypoint_sets[" + std::to_string(j) + "])");
+        throw py::value_error(at + ".name: \"" + out.back().name + "\" is given twice (also " + where + "[" +
+                              std::to_string(j) + "])");
       }
     }
   }
   return out;
 }
-
-const std::vector<std::string> kCloudKeys = {"points", "normals", "sensor_centres", "sensor_index"};
 
 PointCloud point_cloud(py::handle value) {
   const py::dict d = to_dict(value, "cloud");
@@ -235,8 +237,6 @@ py::dict result_dict(const FrameResult& r) {
   return out;
 }
 
-}  // namespace
-
 void bind_frank_model(py::module_& m) {
   py::register_exception<FitError>(m, "FitError", PyExc_ValueError);
   py::class_<FrankModel, std::shared_ptr<FrankModel>>(m, "FrankModel", "The stitched body + face + hands model (C++).")
@@ -337,6 +337,7 @@ void bind_frank_model(py::module_& m) {
           d["worst"] = p.worst;
           d["problem"] = set_problem(s.name, s.group, p);
           d["better_layout"] = p.better_layout;
+          d["layout_judged"] = p.bones >= kMinLayoutBones;
           d["layout_warning"] = layout_warning(s.name, p);
           d["layout_problem"] = std::isfinite(p.dispersion) && p.dispersion > kMaxDispersion ? "keypoints[" + s.name + "]: " + layout_problem(s.name, p) : std::string();
           out[py::str(s.name)] = d;

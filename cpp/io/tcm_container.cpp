@@ -1,16 +1,17 @@
 #include "io/tcm_container.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
 #include <nlohmann/json.hpp>
-#include <set>
 #include <sstream>
 
 #include "io/crc32.h"
+#include "io/json_duplicates.h"
 
 namespace tc {
 namespace {
@@ -206,6 +207,22 @@ StoredArray decode_array(const std::string& name, const Json& entry, const unsig
   return array;
 }
 
+/// The offset of the first byte that does not belong to a well-formed UTF-8 sequence, or npos.
+std::size_t first_invalid_utf8(const std::string& text) {
+  std::size_t i = 0;
+  const std::size_t n = text.size();
+  while (i < n) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    int extra = c < 0x80 ? 0 : (c >> 5) == 0x6 ? 1 : (c >> 4) == 0xE ? 2 : (c >> 3) == 0x1E ? 3 : -1;
+    if (extra < 0 || (extra == 1 && c < 0xC2) || i + extra >= n + (extra == 0 ? 1 : 0)) return i;
+    for (int k = 1; k <= extra; ++k) {
+      if (i + k >= n || (static_cast<unsigned char>(text[i + k]) >> 6) != 0x2) return i;
+    }
+    i += static_cast<std::size_t>(extra) + 1;
+  }
+  return std::string::npos;
+}
+
 }  // namespace
 
 void throw_model_file_error(const std::string& path, const std::string& field, const std::string& what) {
@@ -289,21 +306,16 @@ ModelContainer read_model_container(const std::string& path) {
   std::string manifest_text(file.data() + kHeaderSize, static_cast<std::size_t>(manifest_length));
   const std::size_t last = manifest_text.find_last_not_of(' ');
   manifest_text.erase(last == std::string::npos ? 0 : last + 1);
+  const std::size_t bad = first_invalid_utf8(manifest_text);
+  if (bad != std::string::npos) {
+    char byte[8];
+    std::snprintf(byte, sizeof(byte), "0x%02x", static_cast<unsigned char>(manifest_text[bad]));
+    fail(path, "manifest", std::string("not UTF-8 text (byte ") + byte + " at " + std::to_string(bad) + ")");
+  }
   Json manifest;
-  std::vector<std::set<std::string>> keys;  // per open object, the keys seen (JSON keeps the last of two)
   std::string duplicate;
-  const Json::parser_callback_t refuse_duplicates = [&](int, Json::parse_event_t event, Json& parsed) {
-    if (event == Json::parse_event_t::object_start) {
-      keys.emplace_back();
-    } else if (event == Json::parse_event_t::object_end && !keys.empty()) {
-      keys.pop_back();
-    } else if (event == Json::parse_event_t::key && !keys.empty() && parsed.is_string()) {
-      if (!keys.back().insert(parsed.get<std::string>()).second && duplicate.empty()) duplicate = parsed.get<std::string>();
-    }
-    return true;
-  };
   try {
-    manifest = Json::parse(manifest_text, refuse_duplicates);
+    manifest = parse_refusing_duplicates<Json>(manifest_text, &duplicate);
   } catch (const Json::exception& e) {
     fail(path, "manifest", std::string("invalid JSON: ") + e.what());
   }

@@ -280,8 +280,15 @@ FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
   return problem;
 }
 
+void append_terms(const FrameTerms& from, FrameTerms* to) {
+  if (!from.keypoints.empty()) throw std::invalid_argument("extra terms: keypoint terms are Frank's own");
+  to->skinned.insert(to->skinned.end(), from.skinned.begin(), from.skinned.end());
+  to->priors.insert(to->priors.end(), from.priors.begin(), from.priors.end());
+}
+
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
-                      const Eigen::VectorXd& given_initial, const FrankFitOptions& given_options) {
+                      const Eigen::VectorXd& given_initial, const FrankFitOptions& given_options,
+                      const FrameTerms& extra) {
   const CheckClock::time_point t_in = CheckClock::now();
   std::vector<FrankKeypointSet> sets = given;
   const FitStart checked = checked_start(*model, sets, given_initial, given_options);
@@ -296,6 +303,7 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   const Eigen::VectorXd start = o.warm_start ? initial : cold_start(*model, sets, problem, o, initial);
   FrameTerms terms = problem.terms;
   if (o.warm_start) add_temporal_priors(*model, initial, o, &terms);
+  append_terms(extra, &terms);
   FrameResult result = FrameSolver(model).solve(terms, start, problem.solver);
   const CheckClock::time_point t_out = CheckClock::now();
   require_finite_result(result);

@@ -38,10 +38,14 @@ struct FrankProblem {
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
                                  const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options);
 
-/// A warm start from implausible parameters becomes a cold start (solver/start_check.h, a
-/// result warning); a fit that diverges to non-finite parameters is a FitError, never a result.
+/// `extra`: more terms on top of Frank's own (tracking's flow and acceleration priors). A warm
+/// start from implausible parameters becomes a cold start (solver/start_check.h, a result
+/// warning); a fit that diverges to non-finite parameters is a FitError, never a result.
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& sets,
-                      const Eigen::VectorXd& initial, const FrankFitOptions& options);
+                      const Eigen::VectorXd& initial, const FrankFitOptions& options, const FrameTerms& extra = {});
+
+/// `to` gets `from`'s skinned terms and priors appended (its keypoint terms are Frank's own).
+void append_terms(const FrameTerms& from, FrameTerms* to);
 
 /// FitError when any parameter of `result` is not finite.
 void require_finite_result(const FrameResult& result);

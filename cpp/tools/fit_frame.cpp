@@ -24,6 +24,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/json_duplicates.h"
 #include "io/model_file.h"
 #include "io/ply_reader.h"
 #include "model/frank_model.h"
@@ -60,12 +61,15 @@ void write_atomic(const std::string& path, const std::string& text) {
 std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::FrankModel& model) {
   std::ifstream in(path);
   if (!in) throw InputError(path + ": cannot be opened");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   Json frame;
+  std::string duplicate;
   try {
-    in >> frame;
+    frame = tc::parse_refusing_duplicates<Json>(text, &duplicate);
   } catch (const Json::exception& e) {
     throw InputError(path + ": not valid JSON: " + e.what());
   }
+  if (!duplicate.empty()) throw InputError(path + ": key '" + duplicate + "' appears twice in one object");
   auto field = [&](const char* name) -> const Json& {
     if (!frame.is_object() || !frame.contains(name)) throw InputError(path + ": " + name + ": missing");
     return frame[name];
@@ -98,8 +102,6 @@ std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::
     s.regressor.weights = conv->weights;
     s.targets = tc::KeypointErrorFunction::Targets::Zero(k, 3);
     s.confidences = Eigen::VectorXd::Zero(k);
-    Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
-    int good = 0;
     for (int i = 0; i < k; ++i) {
       const Json& row = item.value()[i];
       if (row.is_null()) continue;
@@ -111,24 +113,14 @@ std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::
         v[c] = ok ? row[c].get<double>() : NAN;
         ok = ok && std::isfinite(v[c]);
       }
+      if (ok && v[3] > 1.0) {
+        throw InputError(where + "/" + std::to_string(i) + ": confidences must be in [0, 1], got " + std::to_string(v[3]));
+      }
       if (!ok || !(v[3] > 0)) continue;  // NaN, null or confidence 0: missing
       for (int c = 0; c < 3; ++c) s.targets(i, c) = v[c] * scale;
       s.confidences[i] = v[3];
-      lo = lo.cwiseMin(s.targets.row(i).transpose());
-      hi = hi.cwiseMax(s.targets.row(i).transpose());
-      ++good;
     }
-    if (good >= 2) {
-      const double extent = (hi - lo).norm();
-      if (extent > 20 * conv->extent_hi) {
-        throw InputError(where + ": spread over " + std::to_string(extent) + " units; keypoints must be in metres "
-                         "(these look like centimetres or millimetres: set \"units\")");
-      }
-      if (extent < conv->extent_lo / 20) {
-        throw InputError(where + ": spread over only " + std::to_string(extent) + " units; keypoints must be in metres");
-      }
-    }
-    sets.push_back(std::move(s));
+    sets.push_back(std::move(s));  // units, layout and stray points: the core's checks (keypoint_plausibility)
   }
   return sets;
 }
@@ -167,6 +159,12 @@ Json result_json(const tc::FrankModel& model, const tc::FrameResult& r,
   }
   out["keypoints"] = kps;
   out["input_changes"] = r.input_changes;
+  out["warnings"] = r.warnings;
+  Json checks = Json::object();
+  for (const auto& kv : r.checks) {
+    if (std::isfinite(kv.second)) checks[kv.first] = kv.second;
+  }
+  out["checks"] = checks;
   Json it = Json::object();
   for (const tc::StageReport& st : r.stages) it[st.name] = st.iterations;
   out["iterations"] = it;
@@ -244,6 +242,7 @@ int main(int argc, char** argv) {
       if (!icp.applied) std::cerr << "fit_frame: warning: ICP not applied: " << icp.skipped_reason << "\n";
     }
     for (const std::string& w : r.input_changes) std::cerr << "fit_frame: warning: " << w << "\n";
+    for (const std::string& w : r.warnings) std::cerr << "fit_frame: warning: " << w << "\n";
     write_atomic(out_path, out.dump(1));
     std::cout << frame_path << ": fitted in " << static_cast<int>(r.total_seconds * 1000) << " ms; result "
               << out_path << "\n";

@@ -20,9 +20,22 @@ from .fit_error import FitError
 NUMERIC_KINDS = "fiu"          # float, signed and unsigned integers: not bool, complex, str, object
 
 
+def _refuse_non_numbers(name: str, value) -> None:
+    """Nested lists: numpy would read True as 1.0 and leave no trace of it in the dtype."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, (list, tuple)):
+            stack.extend(v)
+        elif isinstance(v, (bool, np.bool_, str, bytes)):
+            raise FitError(f"keypoints[{name}]: expected numbers, got {type(v).__name__} ({v!r})")
+
+
 def _numeric(name: str, value) -> np.ndarray:
     """(N, 4) as float64, refusing booleans, strings and other non-numbers (numpy would turn True
     into 1.0 and '1.5' into 1.5 without a word); None entries of a list are missing points."""
+    if isinstance(value, (list, tuple)):
+        _refuse_non_numbers(name, value)
     a = np.asarray(value)
     if a.dtype.kind == "O":
         flat = a.ravel()

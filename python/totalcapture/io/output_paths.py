@@ -4,6 +4,7 @@ no file stands where a folder must be, and the folder is writable."""
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -16,12 +17,18 @@ def _first_existing(path: Path) -> Path:
 
 
 def _writable_folder(path: Path, target: Path) -> None:
-    """`path` (a folder to be, or one that exists) can hold files; errors name `target`."""
+    """`path` (a folder to be, or one that exists) can hold files: a file is made and removed in
+    its first existing folder (permissions alone do not tell: root, read-only mounts, /proc);
+    errors name `target`."""
     base = _first_existing(path)
     if not base.is_dir():
         raise ValueError(f"{target}: {base} is a file, not a folder")
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise ValueError(f"{target}: cannot write in {base} (permission denied)")
+    try:
+        fd, probe = tempfile.mkstemp(dir=base, prefix=".write_check.", suffix=".tmp")
+    except OSError as e:
+        raise ValueError(f"{target}: cannot write in {base} ({(e.strerror or str(e)).lower()})") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def check_output_file(path: str | os.PathLike, suffixes: Optional[Sequence[str]] = None) -> Path:

@@ -21,7 +21,8 @@ from ..model.frank_model import FrankModel
 from .people_frames import PeopleFrames
 
 SAMPLE_FRAMES = 24            # evenly spread frames judged
-MIN_AGREEING = 3              # a verdict given by at least this many of them, and by half
+MIN_AGREEING = 2              # a verdict given by at least this many of them, and by half of those judged
+KINDS = ("problem", "layout", "scatter")   # refused sets, better readings, scattered bones
 
 
 def _sample(people: PeopleFrames) -> list[dict]:
@@ -38,11 +39,13 @@ def _verdicts(model: FrankModel, core, keypoints: dict) -> dict[str, dict]:
     try:
         checked = check_keypoints(model, kp)
     except FitError as e:
-        return {"*": {"judged": True, "problem": str(e), "layout": "", "scatter": ""}}
+        return {"*": {"judged": {"problem": True, "layout": False, "scatter": False}, "problem": str(e),
+                      "layout": "", "scatter": ""}}
     out = {}
     for name, p in core.keypoint_plausibility(_core_sets(model, checked)).items():
-        out[name] = {"judged": bool(p["bones"]) or bool(np.isfinite(p["spread_scale"])), "problem": p["problem"],
-                     "layout": p["layout_warning"], "scatter": p["layout_problem"]}
+        out[name] = {"judged": {"problem": bool(p["bones"]) or bool(np.isfinite(p["spread_scale"])),
+                                "layout": p["layout_judged"], "scatter": p["layout_judged"]},
+                     "problem": p["problem"], "layout": p["layout_warning"], "scatter": p["layout_problem"]}
     return out
 
 
@@ -52,16 +55,16 @@ def check_capture_keypoints(model: FrankModel, people: PeopleFrames, hint: str =
     if not people.frame_ids():
         return
     core = _core_of(model)
-    judged: dict[str, int] = {}
+    judged: dict[tuple[str, str], int] = {}
     found: dict[tuple[str, str], list[str]] = {}
     for keypoints in _sample(people):
         for name, v in _verdicts(model, core, keypoints).items():
-            judged[name] = judged.get(name, 0) + v["judged"]
-            for kind in ("problem", "layout", "scatter"):
+            for kind in KINDS:
+                judged[name, kind] = judged.get((name, kind), 0) + bool(v["judged"][kind])
                 if v[kind]:
                     found.setdefault((name, kind), []).append(v[kind])
-    for (name, kind), messages in sorted(found.items(), key=lambda kv: ("problem", "layout", "scatter").index(kv[0][1])):
-        n = judged.get(name, 0)
+    for (name, kind), messages in sorted(found.items(), key=lambda kv: KINDS.index(kv[0][1])):
+        n = judged.get((name, kind), 0)
         if len(messages) >= MIN_AGREEING and 2 * len(messages) >= n:
             example = sorted(messages)[len(messages) // 2] if kind == "scatter" else messages[0]
             raise ValueError(f"{people.source}: {len(messages)} of {n} frames sampled say: {example}"
