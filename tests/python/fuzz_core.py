@@ -35,8 +35,8 @@ import numpy as np
 
 HANG_SECONDS = 60.0
 # Relative weights of expensive entries (calls per entry scale with them; the rest weigh 1).
-WEIGHTS = {"FrankModel.load": 0.05, "FrankModel.fit": 0.6, "FrankModel.forward_with_jacobian": 0.5,
-           "load_model": 0.5, "load_model_file": 0.5}
+WEIGHTS = {"FrankModel.load": 0.3, "FrankModel.fit": 0.6, "FrankModel.forward_with_jacobian": 0.5,
+           "load_model": 0.5, "load_model_file": 0.5, "track_frame": 0.6, "refine_window": 0.3}
 
 
 # ---- entries ------------------------------------------------------------------------------------
@@ -125,6 +125,11 @@ class Context:
         self.frank_sets = frank_sets(frank_path) if frank_path else {}
         self.frank_variants = frank_variants(frank_path, tmp) if frank_path else []
         self.counter = 0
+        self.clean = False                       # generating a valid value: no garbage, no mutation
+
+    def dirty(self, p: float) -> bool:
+        """Whether to make this value wrong (with probability p, never while generating a clean one)."""
+        return not self.clean and self.rng.random() < p
 
     def new_path(self, suffix: str = ".tcm") -> Path:
         self.counter += 1
@@ -174,7 +179,7 @@ def _split_container(data: bytes) -> tuple[dict, bytes]:
 
 
 def _join_container(manifest: dict, blob: bytes) -> bytes:
-    text = json.dumps(manifest).encode("utf-8")
+    text = json.dumps(manifest, default=str).encode("utf-8", "surrogatepass")
     text += b" " * (-len(text) % 8)
     return b"TCMODEL\0" + struct.pack("<QQ", len(text), len(blob)) + text + blob
 
@@ -268,7 +273,12 @@ def mutate_array(a: np.ndarray, rng: np.random.Generator) -> Any:
     return a.astype(np.float32) if a.dtype.kind == "f" else a.astype(np.uint8)
 
 
+CLEAN = {"on": False}                            # set by make_call while it generates a clean value
+
+
 def maybe(valid: Callable[[], Any], rng: np.random.Generator, p_chaos: float = 0.15, p_mutate: float = 0.35) -> Any:
+    if CLEAN["on"]:
+        return valid()
     u = rng.random()
     if u < p_chaos:
         return chaos(rng)
@@ -293,6 +303,8 @@ def gen_pose(ctx, entry):
 
 
 def gen_identity(ctx, entry):
+    if entry.attr == "refine_window":
+        return gen_previous(ctx, entry)
     return None if ctx.rng.random() < 0.2 else _lbs_block(ctx, 0, (ctx.lbs.num_identity,))
 
 
@@ -318,7 +330,7 @@ def gen_ids(ctx, entry):
 
 
 def gen_threads(ctx, entry):
-    return int(ctx.rng.choice([1, 2, 0, -1, 256, 257, 2 ** 31 - 1])) if ctx.rng.random() > 0.1 else chaos(ctx.rng)
+    return int(ctx.rng.choice([1, 2, 0, -1, 256, 257, 2 ** 31 - 1])) if not ctx.dirty(0.1) else chaos(ctx.rng)
 
 
 def gen_params(ctx, entry):
@@ -328,7 +340,7 @@ def gen_params(ctx, entry):
 
 
 def gen_part(ctx, entry):
-    return int(ctx.rng.choice([0, 1, 2, 3, 4, 6, -1, 2 ** 31 - 1, -2 ** 31])) if ctx.rng.random() > 0.2 else chaos(ctx.rng)
+    return int(ctx.rng.choice([0, 1, 2, 3, 4, 6, -1, 2 ** 31 - 1, -2 ** 31])) if not ctx.dirty(0.2) else chaos(ctx.rng)
 
 
 def _one_set(ctx: Context, name: str) -> dict:
@@ -344,7 +356,7 @@ def _one_set(ctx: Context, name: str) -> dict:
     s = {"name": name, "group": base["group"], "indptr": indptr.copy(), "ids": ids.copy(), "weights": w.copy(),
          "targets": targets, "confidences": conf, "torso": list(base["torso"])}
     rng = ctx.rng
-    if rng.random() < 0.5:                                        # one field made wrong
+    if ctx.dirty(0.5):                                        # one field made wrong
         key = str(rng.choice(list(s) + ["extra"]))
         if key == "extra":
             s["confidence"] = 1.0
@@ -358,7 +370,7 @@ def _one_set(ctx: Context, name: str) -> dict:
             s[key] = str(rng.choice(["body25", "hand21_left", "face70", "nope", ""])) if rng.random() < 0.8 else chaos(rng)
         else:
             s[key] = str(rng.choice(["body", "hands", "face", "feet"])) if rng.random() < 0.8 else chaos(rng)
-    if rng.random() < 0.1:                                        # more rows than the convention has
+    if ctx.dirty(0.1):                                        # more rows than the convention has
         extra = int(rng.integers(1, 200))
         s["indptr"] = np.concatenate([indptr, indptr[-1] + np.arange(1, extra + 1)]).astype(np.int32)
         s["ids"] = np.concatenate([ids, np.zeros(extra, np.int32)])
@@ -369,16 +381,18 @@ def _one_set(ctx: Context, name: str) -> dict:
 
 
 def gen_sets(ctx, entry):
-    if ctx.frank is None or ctx.rng.random() < 0.08:
+    if ctx.frank is None or ctx.dirty(0.08):
         return chaos(ctx.rng)
     names = [n for n in ctx.frank_sets if not n.startswith("__")]
     picked = list(ctx.rng.choice(names, size=int(ctx.rng.integers(0, 4)), replace=ctx.rng.random() < 0.1))
     if ctx.rng.random() < 0.6 and "body25" in names:
         picked.insert(0, "body25")
+    if ctx.clean:
+        picked = list(dict.fromkeys(picked)) or ["body25"]
     sets = [_one_set(ctx, str(n)) for n in picked]
-    if ctx.rng.random() < 0.1 and sets:
+    if ctx.dirty(0.1) and sets:
         sets[int(ctx.rng.integers(0, len(sets)))] = chaos(ctx.rng)
-    return tuple(sets) if ctx.rng.random() < 0.1 else sets
+    return tuple(sets) if ctx.dirty(0.1) else sets
 
 
 def cheap_options(ctx: Context) -> Any:
@@ -386,7 +400,7 @@ def cheap_options(ctx: Context) -> Any:
     kw = dict(rigid_iterations=int(rng.integers(0, 4)), body_iterations=int(rng.integers(0, 4)),
               pose_iterations=int(rng.integers(0, 2)), all_iterations=int(rng.integers(0, 4)),
               warm_start=bool(rng.random() < 0.3), icp=core.IcpOptions(searches=1, lm_iterations=1))
-    if rng.random() < 0.3:                                        # one option at a random value
+    if ctx.dirty(0.3):                                        # one option at a random value
         name = str(rng.choice([n for n in core.FitOptions().to_dict() if n not in ("icp", "limits")]))
         kw[name] = option_value(ctx, "FitOptions", name)
     try:
@@ -396,6 +410,8 @@ def cheap_options(ctx: Context) -> Any:
 
 
 def gen_options(ctx, entry):
+    if ctx.clean:
+        return cheap_options(ctx)
     u = ctx.rng.random()
     if u < 0.15:
         return chaos(ctx.rng)
@@ -410,7 +426,7 @@ def gen_cloud(ctx, entry):
     rng = ctx.rng
     if rng.random() < 0.6:
         return None
-    if rng.random() < 0.15:
+    if ctx.dirty(0.15):
         return chaos(rng)
     n = int(rng.integers(0, 400))
     d = {"points": rng.normal(scale=0.5, size=(n, 3)) + [0, 0, 1]}
@@ -419,7 +435,7 @@ def gen_cloud(ctx, entry):
     if rng.random() < 0.3:
         d["sensor_centres"] = rng.normal(size=(int(rng.integers(1, 3)), 3))
         d["sensor_index"] = rng.integers(-1, 3, size=n).astype(np.int32)
-    if rng.random() < 0.4:
+    if ctx.dirty(0.4):
         key = str(rng.choice(list(d) + ["colours"]))
         d[key] = mutate_array(d[key], rng) if key in d else np.zeros((n, 3))
     return d
@@ -448,7 +464,7 @@ def corrupt_bytes(data: bytes, rng: np.random.Generator) -> bytes:
         key = str(rng.choice(list(manifest) or ["format"]))
         manifest[key] = [None, 1, "x", [], {}, {"a": [1]}][int(rng.integers(0, 6))]
     else:
-        text = json.dumps(manifest).encode()
+        text = json.dumps(manifest, default=str).encode()
         text = text[:-1] + b', "format": "dup"}' if rng.random() < 0.5 else text.replace(b'"', b'"\xff', 1)
         text += b" " * (-len(text) % 8)
         return b"TCMODEL\0" + struct.pack("<QQ", len(text), len(blob)) + text + blob
@@ -459,6 +475,8 @@ def gen_path(ctx, entry):
     rng = ctx.rng
     u = rng.random()
     frank = entry.owner == "FrankModel"
+    if ctx.clean:
+        return ctx.frank_path if frank else str(ctx.part_file)
     if u < 0.15:
         return chaos(rng)
     if u < 0.25:
@@ -479,7 +497,7 @@ def option_value(ctx: Context, cls: str, name: str) -> Any:
     """A value for option `name` of class `cls`: of its type (often out of range) or garbage."""
     rng = ctx.rng
     current = getattr(getattr(ctx.core, cls)(), name)
-    if rng.random() < 0.2:
+    if ctx.dirty(0.2):
         return chaos(rng)
     if isinstance(current, bool):
         return bool(rng.random() < 0.5)
@@ -524,13 +542,140 @@ def gen_other(ctx, entry):
 
 def gen_state(ctx, entry):
     """__setstate__'s state: an options dict, mutated."""
-    if entry.owner not in ("FitOptions", "IcpOptions"):
+    if entry.owner not in ("FitOptions", "IcpOptions", "TrackOptions"):
         return chaos(ctx.rng)
     d = getattr(ctx.core, entry.owner)().to_dict()
     if ctx.rng.random() < 0.6 and d:
         name = str(ctx.rng.choice(list(d)))
         d[name] = option_value(ctx, entry.owner, name)
     return d if ctx.rng.random() < 0.8 else chaos(ctx.rng)
+
+
+def gen_model(ctx, entry):
+    return ctx.frank if not ctx.dirty(0.1) else chaos(ctx.rng)
+
+
+def gen_before_previous(ctx, entry):
+    return None if ctx.rng.random() < 0.3 else gen_previous(ctx, entry)
+
+
+def gen_previous(ctx, entry):
+    return maybe(lambda: np.zeros(ctx.frank.num_params) + ctx.rng.normal(scale=float(ctx.rng.choice([0.0, 0.05, 1e3])),
+                                                                  size=ctx.frank.num_params), ctx.rng)
+
+
+def gen_seconds(ctx, entry):
+    if ctx.clean:
+        return 1 / 30
+    return float(ctx.rng.choice([1 / 30, 1 / 60, 0.0, -1.0, 1e-9, 1e9, np.nan, np.inf])) if not ctx.dirty(0.1) \
+        else chaos(ctx.rng)
+
+
+def gen_flag(ctx, entry):
+    return bool(ctx.rng.random() < 0.5) if not ctx.dirty(0.1) else chaos(ctx.rng)
+
+
+def camera_dict(ctx: Context) -> dict:
+    rng = ctx.rng
+    cam = {"R": np.eye(3), "t": np.array([0.0, 0.0, 2.0]), "fx": 500.0, "fy": 500.0, "cx": 160.0, "cy": 120.0,
+           "skew": 0.0, "width": 320, "height": 240}
+    if ctx.dirty(0.5):
+        key = str(rng.choice(list(cam) + ["focal"]))
+        if key == "focal":
+            cam[key] = 1.0
+        elif rng.random() < 0.2:
+            del cam[key]
+        elif isinstance(cam[key], np.ndarray):
+            cam[key] = mutate_array(cam[key], rng)
+        else:
+            cam[key] = rng.choice([0, -1, 1e9, np.nan, np.inf, 2 ** 31 - 1, 10 ** 6]) if rng.random() < 0.8 else chaos(rng)
+    return cam
+
+
+def gen_camera(ctx, entry):
+    return camera_dict(ctx) if not ctx.dirty(0.1) else chaos(ctx.rng)
+
+
+def gen_normals(ctx, entry):
+    return None if ctx.rng.random() < 0.5 else maybe(lambda: ctx.rng.normal(size=ctx.lbs_arrays["vertices"].shape), ctx.rng)
+
+
+def gen_downscale(ctx, entry):
+    return int(ctx.rng.choice([1, 2, 4, 0, -1, 10 ** 6, 2 ** 31 - 1])) if not ctx.dirty(0.1) else chaos(ctx.rng)
+
+
+def gen_near(ctx, entry):
+    return float(ctx.rng.choice([0.05, 0.0, -1.0, 1e9, np.nan, np.inf, 1e-12])) if not ctx.dirty(0.1) else chaos(ctx.rng)
+
+
+def gen_flow(ctx, entry):
+    rng = ctx.rng
+    if rng.random() < 0.4:
+        return None
+    if ctx.dirty(0.1):
+        return chaos(rng)
+    n_points = (ctx.frank.num_unified if ctx.clean else ctx.frank.num_points) if ctx.frank is not None else 10
+    m = int(rng.integers(0, 50))
+    views = int(rng.integers(1 if ctx.clean else 0, 3))
+    d = {"cameras": [camera_dict(ctx) for _ in range(views)],
+         "vertices": rng.integers(0, n_points, size=m).astype(np.int32),
+         "camera": rng.integers(0, max(views, 1) if ctx.clean else 2, size=m).astype(np.int32),
+         "targets": rng.normal(scale=100, size=(m, 2)) + 150}
+    if ctx.dirty(0.5):
+        key = str(rng.choice(list(d)))
+        if rng.random() < 0.2:
+            del d[key]
+        elif key == "cameras":
+            d[key] = chaos(rng) if rng.random() < 0.5 else [chaos(rng)]
+        else:
+            d[key] = mutate_array(d[key], rng)
+    return d
+
+
+def gen_track(ctx, entry):
+    if ctx.clean:
+        return ctx.core.TrackOptions(refine_iterations=int(ctx.rng.integers(1, 3)))
+    u = ctx.rng.random()
+    if u < 0.15:
+        return chaos(ctx.rng)
+    if u < 0.3 and "TrackOptions" in dir(ctx.core):
+        name = str(ctx.rng.choice(list(ctx.core.TrackOptions().to_dict())))
+        try:
+            return ctx.core.TrackOptions(**{name: option_value(ctx, "TrackOptions", name)})
+        except Exception:                                         # an option the constructor refuses
+            pass
+    return ctx.core.TrackOptions(refine_iterations=int(ctx.rng.integers(0, 3)))
+
+
+def gen_frames(ctx, entry):
+    rng = ctx.rng
+    if ctx.dirty(0.1):
+        return chaos(rng)
+    out = []
+    for _ in range(int(rng.integers(3, 6) if ctx.clean else rng.integers(0, 5))):
+        f = {"keypoint_sets": gen_sets(ctx, entry), "start": gen_previous(ctx, entry)}
+        if rng.random() < 0.4:
+            f["flow"] = gen_flow(ctx, entry)
+        if ctx.dirty(0.15):
+            del f[str(rng.choice(list(f)))]
+        out.append(f if not ctx.dirty(0.05) else chaos(rng))
+    return out
+
+
+def doc_options(obj) -> list[str]:
+    """Keyword options listed in a binding's doc ("Options:" then "    name (type, default ...)")."""
+    doc = getattr(obj, "__doc__", "") or ""
+    return re.findall(r"^\s{4}(\w+) \(\w+, default", doc[doc.find("Options:"):], flags=re.M) if "Options:" in doc else []
+
+
+def gen_function_kwargs(ctx, entry) -> dict:
+    names = doc_options(getattr(ctx.core, entry.attr))
+    kw = {}
+    for _ in range(int(ctx.rng.integers(0, 4))):
+        name = str(ctx.rng.choice(names + ["not_an_option"]))
+        kw[name] = ctx.rng.choice([0, 1, 2, -1, 0.5, 1e9, np.nan, True, "x", None])
+        kw[name] = kw[name].item() if hasattr(kw[name], "item") else kw[name]
+    return kw
 
 
 GENERATORS: dict[str, Callable[[Context, Entry], Any]] = {
@@ -543,6 +688,10 @@ GENERATORS: dict[str, Callable[[Context, Entry], Any]] = {
     "value": gen_value, "**kwargs": gen_kwargs, "kwargs": gen_kwargs, "b": gen_other,
     "arg0": lambda ctx, entry: gen_state(ctx, entry) if entry.attr == "__setstate__" else gen_other(ctx, entry),
     "memo": lambda ctx, entry: {} if ctx.rng.random() < 0.7 else chaos(ctx.rng),
+    "model": gen_model, "previous": gen_previous, "before_previous": gen_before_previous, "identity_params": gen_previous,
+    "seconds_since_previous": gen_seconds, "seconds_before_previous": gen_seconds, "seconds_per_frame": gen_seconds,
+    "hold_identity": gen_flag, "flow": gen_flow, "track": gen_track, "frames": gen_frames, "camera": gen_camera,
+    "normals": gen_normals, "downscale": gen_downscale, "near_m": gen_near,
 }
 
 
@@ -557,6 +706,8 @@ def instance(ctx: Context, owner: Optional[str]) -> Any:
         return ctx.lbs
     if owner == "FrankModel":
         return ctx.frank
+    if owner == "TrackOptions":
+        return ctx.core.TrackOptions() if ctx.rng.random() < 0.7 else gen_track(ctx, Entry("", "", None, "", ()))
     if owner in ("FitOptions", "IcpOptions"):
         return getattr(ctx.core, owner)() if ctx.rng.random() < 0.7 else (
             cheap_options(ctx) if owner == "FitOptions" else ctx.core.IcpOptions(searches=2))
@@ -564,26 +715,71 @@ def instance(ctx: Context, owner: Optional[str]) -> Any:
 
 
 def make_call(ctx: Context, entry: Entry) -> tuple[Callable, list, dict]:
-    """The callable and its random arguments."""
+    """The callable and its random arguments: all valid (35 % of calls, so that calls reach past
+    the checks), all but one valid (35 %), or anything."""
+    u = ctx.rng.random()
+    params = [p for p in entry.params if p not in ("**kwargs", "kwargs")] or ["**kwargs"]
+    dirty_one = str(ctx.rng.choice(params)) if 0.35 <= u < 0.7 else None
+    mode = "clean" if u < 0.35 else "one" if u < 0.7 else "any"
+    generators = dict(GENERATORS)
+    for name, gen in GENERATORS.items():
+        def wrapped(c, e, gen=gen, name=name):
+            c.clean = mode == "clean" or (mode == "one" and name != dirty_one)
+            CLEAN["on"] = c.clean
+            try:
+                return gen(c, e)
+            finally:
+                c.clean = mode == "clean"
+                CLEAN["on"] = False
+        generators[name] = wrapped
+    ctx.clean = mode == "clean"
+    try:
+        return _make_call(ctx, entry, generators)
+    finally:
+        ctx.clean = False
+
+
+def _make_call(ctx: Context, entry: Entry, generators: dict) -> tuple[Callable, list, dict]:
     core = ctx.core
     kwargs_entry = "**kwargs" in entry.params or "kwargs" in entry.params
-    args = [] if kwargs_entry else [GENERATORS.get(p, lambda c, e: chaos(c.rng))(ctx, entry) for p in entry.params]
-    kwargs = GENERATORS["**kwargs"](ctx, entry) if kwargs_entry else {}
-    if not kwargs_entry and args and ctx.rng.random() < 0.15:
-        args = args[:int(ctx.rng.integers(0, len(args)))]          # missing arguments
+    named = [p for p in entry.params if p not in ("**kwargs", "kwargs")]
     if entry.kind == "function":
-        return getattr(core, entry.attr), args, kwargs
+        # Functions take their parameters by keyword (some are keyword-only), options in **kwargs.
+        kwargs = {p: generators.get(p, lambda c, e: chaos(c.rng))(ctx, entry) for p in named}
+        if kwargs and ctx.dirty(0.15):
+            del kwargs[str(ctx.rng.choice(list(kwargs)))]           # a missing argument
+        if kwargs_entry:
+            kwargs.update(gen_function_kwargs(ctx, entry))
+        return getattr(core, entry.attr), [], kwargs
+    args = [] if kwargs_entry else [generators.get(p, lambda c, e: chaos(c.rng))(ctx, entry) for p in entry.params]
+    kwargs = generators["**kwargs"](ctx, entry) if kwargs_entry else {}
+    if not kwargs_entry and args and ctx.dirty(0.15):
+        args = args[:int(ctx.rng.integers(0, len(args)))]          # missing arguments
     cls = getattr(core, entry.owner)
     if entry.kind == "constructor":
         return cls, args, kwargs
     if entry.kind == "static":
         return getattr(cls, entry.attr), args, kwargs
-    self = instance(ctx, entry.owner) if ctx.rng.random() > 0.05 else chaos(ctx.rng)
+    self = instance(ctx, entry.owner) if not ctx.dirty(0.05) else chaos(ctx.rng)
     if entry.kind == "getter":
         return (lambda s=self: getattr(s, entry.attr)), [], {}
     if entry.kind == "setter":
         return (lambda v, s=self: setattr(s, entry.attr, v)), args[:1] or [None], {}
     return getattr(cls, entry.attr), [self] + args, kwargs
+
+
+def make_call_with_garbage(ctx: Context, entry: Entry) -> tuple[Callable, list, dict]:
+    """The entry called with garbage for every parameter."""
+    core = ctx.core
+    args = [chaos(ctx.rng) for p in entry.params if p not in ("**kwargs", "kwargs")]
+    if entry.kind == "function":
+        return getattr(core, entry.attr), args, {}
+    cls = getattr(core, entry.owner)
+    if entry.kind in ("constructor", "static"):
+        return (cls if entry.kind == "constructor" else getattr(cls, entry.attr)), args, {}
+    if entry.kind in ("getter", "setter"):
+        return (lambda: getattr(instance(ctx, entry.owner), entry.attr)), [], {}
+    return getattr(cls, entry.attr), [instance(ctx, entry.owner)] + args, {}
 
 
 def describe(entry: Entry, args: list, kwargs: dict) -> str:
@@ -620,7 +816,11 @@ def worker(seed: int, first: int, calls: int, log: Path, frank_path: Optional[st
         for i in range(first, calls):
             entry = entries[order[i]]
             ctx.rng = np.random.default_rng([seed, i])
-            fn, args, kwargs = make_call(ctx, entry)
+            try:
+                fn, args, kwargs = make_call(ctx, entry)
+            except Exception as e:                  # the generator's own trouble: plain garbage instead
+                out.write(json.dumps({"generator_error": i, "entry": entry.name, "error": repr(e)[:200]}) + "\n")
+                fn, args, kwargs = make_call_with_garbage(ctx, entry)
             out.write(json.dumps({"call": i, "entry": entry.name, "what": describe(entry, args, kwargs)}) + "\n")
             outcome = "ok"
             try:
@@ -643,6 +843,7 @@ class FuzzReport:
     outcomes: dict[str, int]
     entries: list[str]
     seconds: float
+    by_entry: dict[str, dict[str, int]]         # entry -> outcome -> calls
 
 
 def _read_log(log: Path) -> list[dict]:
@@ -663,7 +864,7 @@ def run(calls: int, seed: int = 0, frank_path: Optional[str] = None, python: str
     from totalcapture import _core as core
     entries = public_entries(core)
     t0 = time.perf_counter()
-    crashes, hangs, system_errors, outcomes = [], [], [], {}
+    crashes, hangs, system_errors, outcomes, by_entry = [], [], [], {}, {}
     first = 0
     with tempfile.TemporaryDirectory() as tmp:
         while first < calls:
@@ -689,6 +890,8 @@ def run(calls: int, seed: int = 0, frank_path: Optional[str] = None, python: str
                 if r["call"] in done:
                     kind = done[r["call"]].split(":")[0]
                     outcomes[kind] = outcomes.get(kind, 0) + 1
+                    per = by_entry.setdefault(r["entry"], {})
+                    per[kind] = per.get(kind, 0) + 1
                     if kind == "SystemError":
                         system_errors.append({**r, "outcome": done[r["call"]]})
             last = started[-1] if started else None
@@ -700,7 +903,7 @@ def run(calls: int, seed: int = 0, frank_path: Optional[str] = None, python: str
             (hangs if hung else crashes).append(record)
             first = last["call"] + 1
     return FuzzReport(calls=calls, crashes=crashes, hangs=hangs, system_errors=system_errors, outcomes=outcomes,
-                      entries=[e.name for e in entries], seconds=time.perf_counter() - t0)
+                      entries=[e.name for e in entries], seconds=time.perf_counter() - t0, by_entry=by_entry)
 
 
 def main() -> None:
@@ -725,6 +928,9 @@ def main() -> None:
     print("outcomes:", json.dumps(dict(sorted(r.outcomes.items(), key=lambda kv: -kv[1]))))
     for c in r.crashes + r.hangs + r.system_errors:
         print(json.dumps(c)[:600])
+    for name in sorted(r.by_entry):
+        if not name.split(".")[0].endswith("Options") or "(" in name:
+            print(f"  {name}: {r.by_entry[name]}")
     missing = unknown_parameters(public_entries(__import__("totalcapture._core", fromlist=["_core"])))
     if missing:
         print("parameters without a generator:", missing)

@@ -36,3 +36,12 @@ def test_no_crash_in_random_calls(frank):
     assert not report.hangs, f"hangs: {report.hangs[:5]}"
     assert not report.system_errors, f"SystemErrors: {report.system_errors[:5]}"
     assert sum(report.outcomes.values()) == CALLS - len(report.crashes) - len(report.hangs)
+    # Every entry was called, and the generators' valid arguments reach past the checks.
+    assert set(report.by_entry) == set(report.entries)
+    for name in REACHED:
+        assert report.by_entry[name].get("ok", 0) > 0, f"{name}: no call got past the argument checks"
+
+
+REACHED = ("LbsModel()", "LbsModel.forward", "LbsModel.forward_with_jacobian", "FrankModel.forward",
+           "FrankModel.fit", "FrankModel.closed_form_start", "FrankModel.keypoint_plausibility", "FrankModel.load",
+           "load_model", "load_model_file", "track_frame", "visible_vertices", "depth_buffer")
