@@ -186,6 +186,9 @@ def _export(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import write_report
     print(write_report(args.run, args.out, model=args.model, fps=args.fps, progress=not args.quiet))
+    return 0
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
