@@ -1,7 +1,7 @@
 #include "solver/frank_fit.h"
 
-#include <chrono>
 #include <cmath>
+#include <ctime>
 #include <stdexcept>
 
 #include "costs/seam_error_function.h"
@@ -16,8 +16,12 @@
 namespace tc {
 namespace {
 
-using CheckClock = std::chrono::steady_clock;
-double seconds_since(CheckClock::time_point t) { return std::chrono::duration<double>(CheckClock::now() - t).count(); }
+/// This thread's CPU time, seconds: what the checks cost, whatever else runs on the machine.
+double thread_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 /// The terms that stages treat apart, by name.
 struct TermRoles {
@@ -289,14 +293,14 @@ void append_terms(const FrameTerms& from, FrameTerms* to) {
 FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
                       const Eigen::VectorXd& given_initial, const FrankFitOptions& given_options,
                       const FrameTerms& extra) {
-  const CheckClock::time_point t_in = CheckClock::now();
+  const double t_in = thread_seconds();
   std::vector<FrankKeypointSet> sets = given;
   const FitStart checked = checked_start(*model, sets, given_initial, given_options);
   const FrankFitOptions& o = checked.options;
   const Eigen::VectorXd& initial = checked.initial;
   std::vector<std::string> warnings = checked.warnings;
   for (const std::string& w : check_keypoint_sets(*model, &sets)) warnings.push_back(w);
-  const double input_seconds = seconds_since(t_in);
+  const double input_seconds = thread_seconds() - t_in;
   HandSideChanges changes;
   if (o.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
   const FrankProblem problem = build_frank_problem(model, sets, o);
@@ -305,12 +309,12 @@ FrameResult fit_frank(std::shared_ptr<const FrankModel> model, const std::vector
   if (o.warm_start) add_temporal_priors(*model, initial, o, &terms);
   append_terms(extra, &terms);
   FrameResult result = FrameSolver(model).solve(terms, start, problem.solver);
-  const CheckClock::time_point t_out = CheckClock::now();
+  const double t_out = thread_seconds();
   require_finite_result(result);
   report_as_given(changes, &result);
   result.warnings = warnings;
   check_result(*model, sets, o, &result);
-  result.checks["check_seconds"] = input_seconds + seconds_since(t_out);
+  result.checks["check_seconds"] = input_seconds + thread_seconds() - t_out;
   return result;
 }
 

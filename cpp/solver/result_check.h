@@ -30,7 +30,7 @@ constexpr double kMaxIdentity = 8.0;          // 4 x FitOptions.identity_sigma; 
 constexpr double kMaxLimitExcessRad = 1.0;    // real captures reach 0.48
 
 /// Fills result->checks ("residual_sigmas.<set>", "dispersion.<set>", "max_identity",
-/// "limit_excess_rad") and
+/// "limit_excess_rad"; fit_frank adds "check_seconds", the thread CPU time of its checks) and
 /// appends a warning to result->warnings for each measure beyond its threshold.
 void check_result(const FrankModel& model, const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options,
                   FrameResult* result);
