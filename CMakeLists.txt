@@ -79,6 +79,7 @@ if(TC_PYTHON_MODULE)
     cpp/bindings/option_class.cpp
     cpp/bindings/options_bindings.cpp
     cpp/bindings/track_bindings.cpp
+    cpp/bindings/camera_input.cpp
     cpp/bindings/render_bindings.cpp)
   target_link_libraries(_core PRIVATE tc_core tc_compile_options)
   install(TARGETS _core LIBRARY DESTINATION totalcapture)

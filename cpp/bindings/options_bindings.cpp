@@ -12,6 +12,7 @@
 #include "bindings/option_class.h"
 #include "solver/fit_options.h"
 #include "solver/icp_options.h"
+#include "render/visibility.h"
 #include "solver/track_options.h"
 
 namespace tc {
@@ -141,16 +142,28 @@ void bind_options(py::module_& m) {
 #undef TC_BIND_NESTED
   }
   {
+    using Options = VisibilityOptions;
+    OptionClass<Options>(m, "VisibilityOptions",
+                         "Options of which vertices a camera sees (render/visibility.h): the z-buffer, the tests, "
+                         "the silhouette's rim.")
+        .group("raster") TC_VISIBILITY_RASTER_OPTIONS(TC_BIND_OPTION)
+        .group("tests") TC_VISIBILITY_TEST_OPTIONS(TC_BIND_OPTION)
+        .group("rim") TC_VISIBILITY_RIM_OPTIONS(TC_BIND_OPTION)
+        .finish();
+  }
+  {
     using Options = TrackOptions;
+#define TC_BIND_NESTED(type, name, default_value, doc) .nested(#name, &Options::name, doc)
     OptionClass<Options>(m, "TrackOptions",
                          "Options of tracking a sequence (docs/tracking.md): the flow term, visibility, temporal "
                          "smoothness, identity, and the offline refinement. Rates are per second.")
         .group("flow") TC_TRACK_FLOW_OPTIONS(TC_BIND_OPTION)
-        .group("visibility") TC_TRACK_VISIBILITY_OPTIONS(TC_BIND_OPTION)
+        .group("visibility") TC_TRACK_VISIBILITY_OPTIONS(TC_BIND_NESTED)
         .group("temporal") TC_TRACK_TEMPORAL_OPTIONS(TC_BIND_OPTION)
         .group("identity") TC_TRACK_IDENTITY_OPTIONS(TC_BIND_OPTION)
         .group("refine") TC_TRACK_REFINE_OPTIONS(TC_BIND_OPTION)
         .finish();
+#undef TC_BIND_NESTED
   }
 }
 

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "bindings/bindings.h"
+#include "bindings/camera_input.h"
 #include "bindings/numpy_input.h"
 #include "bindings/option_class.h"
 #include "render/depth_buffer.h"
@@ -20,46 +21,6 @@ namespace {
 
 using ConstRows3d = Eigen::Map<const RowMatrixX3d>;
 using ConstRows3i = Eigen::Map<const RowMatrixX3i>;
-
-double camera_number(const py::dict& camera, const char* key, bool required = true) {
-  if (!camera.contains(key)) {
-    if (required) throw py::value_error(std::string("camera: missing key '") + key + "'");
-    return 0.0;
-  }
-  return OptionValue<double>::from_python(camera[key], std::string("camera.") + key);
-}
-
-/// camera = {R (3, 3), t (3,), fx, fy, cx, cy, skew (optional, 0), width, height}.
-PinholeView pinhole_view(const py::dict& camera) {
-  static const std::vector<std::string> keys = {"R", "t", "fx", "fy", "cx", "cy", "skew", "width", "height"};
-  for (auto item : camera) {
-    const std::string key = py::str(item.first);
-    if (std::find(keys.begin(), keys.end(), key) == keys.end()) {
-      throw py::value_error("camera: unknown key '" + key + "' (expected R, t, fx, fy, cx, cy, skew, width, height)");
-    }
-  }
-  if (!camera.contains("R") || !camera.contains("t")) throw py::value_error("camera: needs R (3, 3) and t (3,)");
-  const Float64Array r = to_float64(camera["R"], "camera.R"), t = to_float64(camera["t"], "camera.t");
-  require_shape(r, {3, 3}, "camera.R");
-  require_shape(t, {3}, "camera.t");
-  require_finite(r, "camera.R");
-  require_finite(t, "camera.t");
-  PinholeView view;
-  view.camera.rotation = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(r.data());
-  view.camera.translation = Eigen::Map<const Eigen::Vector3d>(t.data());
-  view.camera.fx = camera_number(camera, "fx");
-  view.camera.fy = camera_number(camera, "fy");
-  view.camera.cx = camera_number(camera, "cx");
-  view.camera.cy = camera_number(camera, "cy");
-  view.camera.skew = camera_number(camera, "skew", false);
-  for (const char* key : {"width", "height"}) {
-    if (!camera.contains(key)) throw py::value_error(std::string("camera: missing key '") + key + "'");
-  }
-  view.width = OptionValue<int>::from_python(camera["width"], "camera.width");
-  view.height = OptionValue<int>::from_python(camera["height"], "camera.height");
-  check_pinhole_view(view, "camera");
-  return view;
-}
 
 Float64Array vertex_array(py::handle vertices) {
   Float64Array v = to_float64(vertices, "vertices");
@@ -74,36 +35,15 @@ Int32Array face_array(py::handle faces) {
   return f;
 }
 
-#define TC_READ_OPTION(type, name, default_value, doc)                                     \
-  if (kw.contains(#name)) {                                                                 \
-    o.name = OptionValue<type>::from_python(kw[#name], #name);                              \
-    ++used;                                                                                 \
-  }
-
-VisibilityOptions visibility_options(const py::kwargs& kw) {
-  VisibilityOptions o;
-  std::size_t used = 0;
-  TC_VISIBILITY_RASTER_OPTIONS(TC_READ_OPTION)
-  TC_VISIBILITY_TEST_OPTIONS(TC_READ_OPTION)
-  TC_VISIBILITY_RIM_OPTIONS(TC_READ_OPTION)
-  if (used != kw.size()) {
-    for (auto item : kw) {
-      const std::string key = py::str(item.first);
-#define TC_IS_OPTION(type, name, default_value, doc) || key == #name
-      const bool known = false TC_VISIBILITY_RASTER_OPTIONS(TC_IS_OPTION) TC_VISIBILITY_TEST_OPTIONS(TC_IS_OPTION)
-          TC_VISIBILITY_RIM_OPTIONS(TC_IS_OPTION);
-#undef TC_IS_OPTION
-      if (!known) throw py::type_error("visible_vertices: unknown option '" + key + "'");
-    }
-  }
+VisibilityOptions visibility_options(py::handle options, const py::kwargs& kw) {
+  VisibilityOptions o = options.is_none() ? VisibilityOptions{} : options.cast<VisibilityOptions>();
+  OptionClass<VisibilityOptions>::apply(o, kw);
   check_visibility_options(o);
   return o;
 }
 
-#undef TC_READ_OPTION
-
-py::dict visible_vertices_py(py::handle vertices, py::handle faces, const py::dict& camera, py::handle normals,
-                             const py::kwargs& kw) {
+py::dict visible_vertices_py(py::handle vertices, py::handle faces, py::handle camera, py::handle normals,
+                             py::handle options, const py::kwargs& kw) {
   const Float64Array v = vertex_array(vertices);
   const Int32Array f = face_array(faces);
   const py::ssize_t n = v.shape(0);
@@ -114,14 +54,14 @@ py::dict visible_vertices_py(py::handle vertices, py::handle faces, const py::di
     require_finite(given, "normals");
   }
   const PinholeView view = pinhole_view(camera);
-  const VisibilityOptions options = visibility_options(kw);
+  const VisibilityOptions chosen = visibility_options(options, kw);
   VisibleVertices seen;
   {
     py::gil_scoped_release release;
     const ConstRows3d vm(v.data(), n, 3);
     const ConstRows3i fm(f.data(), f.shape(0), 3);
     const ConstRows3d nm(normals.is_none() ? nullptr : given.data(), normals.is_none() ? 0 : n, 3);
-    seen = tc::visible_vertices(vm, fm, nm, view, options);
+    seen = tc::visible_vertices(vm, fm, nm, view, chosen);
   }
   const py::ssize_t k = static_cast<py::ssize_t>(seen.ids.size());
   py::array_t<std::int32_t> ids(k);
@@ -142,7 +82,7 @@ py::dict visible_vertices_py(py::handle vertices, py::handle faces, const py::di
   return out;
 }
 
-py::dict depth_buffer_py(py::handle vertices, py::handle faces, const py::dict& camera, int downscale, double near_m) {
+py::dict depth_buffer_py(py::handle vertices, py::handle faces, py::handle camera, int downscale, double near_m) {
   const Float64Array v = vertex_array(vertices);
   const Int32Array f = face_array(faces);
   const PinholeView view = pinhole_view(camera);
@@ -166,17 +106,6 @@ py::dict depth_buffer_py(py::handle vertices, py::handle faces, const py::dict& 
   return out;
 }
 
-std::string options_doc() {
-  std::string doc;
-#define TC_OPTION_DOC(type, name, default_value, text) \
-  doc += std::string("\n    ") + #name + " (" + #type + ", default " + #default_value + "): " + text;
-  TC_VISIBILITY_RASTER_OPTIONS(TC_OPTION_DOC)
-  TC_VISIBILITY_TEST_OPTIONS(TC_OPTION_DOC)
-  TC_VISIBILITY_RIM_OPTIONS(TC_OPTION_DOC)
-#undef TC_OPTION_DOC
-  return doc;
-}
-
 }  // namespace
 
 void bind_render(py::module_& m) {
@@ -184,17 +113,17 @@ void bind_render(py::module_& m) {
   for (int s = 0; s < 6; ++s) sights[s] = vertex_sight_name(static_cast<VertexSight>(s));
   m.attr("VERTEX_SIGHTS") = sights;
   static const std::string doc =
-      "visible_vertices(vertices, faces, *, camera, normals=None, **options) -> dict\n\n"
+      "visible_vertices(vertices, faces, *, camera, normals=None, options=None, **option_values) -> dict\n\n"
       "The vertices (N, 3) of the mesh with faces (F, 3) that the ideal pinhole `camera` sees: in\n"
       "front, inside the image, facing it, not hidden in its z-buffer, off the silhouette's rim and\n"
       "occlusion edges (cpp/render/visibility.h). camera = dict(R (3, 3), t (3,), fx, fy, cx, cy,\n"
       "skew=0, width, height), world -> camera x = R p + t, pixels of the full-resolution image.\n"
       "normals (N, 3): None computes them from the faces (counter-clockwise = outwards).\n"
       "Returns ids (K,) int32 ascending, pixels (K, 2) and depths (K,) of the seen vertices, and\n"
-      "sight (N,) uint8, each vertex's verdict as an index into VERTEX_SIGHTS.\nOptions:" +
-      options_doc();
+      "sight (N,) uint8, each vertex's verdict as an index into VERTEX_SIGHTS. options: a VisibilityOptions\n"
+      "(default VisibilityOptions()), any of its fields changed by keyword.";
   m.def("visible_vertices", &visible_vertices_py, py::arg("vertices"), py::arg("faces"), py::kw_only(),
-        py::arg("camera"), py::arg("normals") = py::none(), doc.c_str());
+        py::arg("camera"), py::arg("normals") = py::none(), py::arg("options") = py::none(), doc.c_str());
   m.def("depth_buffer", &depth_buffer_py, py::arg("vertices"), py::arg("faces"), py::kw_only(), py::arg("camera"),
         py::arg("downscale") = 1, py::arg("near_m") = VisibilityOptions{}.near_m,
         "depth_buffer(vertices, faces, *, camera, downscale=1, near_m) -> dict(depth (H', W') metres, +inf where "

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "bindings/bindings.h"
+#include "bindings/camera_input.h"
 #include "bindings/frank_conversions.h"
 #include "bindings/numpy_input.h"
 #include "solver/sequence_refine.h"
@@ -14,39 +15,6 @@
 
 namespace tc::bindings {
 namespace {
-
-double number(const py::dict& d, const char* key, const std::string& where, double fallback) {
-  if (!d.contains(key)) return fallback;
-  const double v = d[key].cast<double>();
-  if (!std::isfinite(v)) throw py::value_error(where + "." + key + ": must be finite");
-  return v;
-}
-
-/// {R (3, 3), t (3,), fx, fy, cx, cy, skew?}.
-PinholeCamera pinhole_camera(py::handle h, const std::string& where) {
-  if (!py::isinstance<py::dict>(h)) throw py::type_error(where + ": expected a dict {R, t, fx, fy, cx, cy, skew}");
-  const py::dict d = h.cast<py::dict>();
-  for (const char* key : {"R", "t", "fx", "fy", "cx", "cy"}) {
-    if (!d.contains(key)) throw py::value_error(where + ": missing '" + key + "'");
-  }
-  PinholeCamera c;
-  const Float64Array r = to_float64(d["R"], where + ".R");
-  const Float64Array t = to_float64(d["t"], where + ".t");
-  require_shape(r, {3, 3}, where + ".R");
-  require_shape(t, {3}, where + ".t");
-  require_finite(r, where + ".R");
-  require_finite(t, where + ".t");
-  for (int i = 0; i < 3; ++i) {
-    c.translation[i] = t.data()[i];
-    for (int j = 0; j < 3; ++j) c.rotation(i, j) = r.data()[3 * i + j];
-  }
-  c.fx = number(d, "fx", where, 0.0);
-  c.fy = number(d, "fy", where, 0.0);
-  c.cx = number(d, "cx", where, 0.0);
-  c.cy = number(d, "cy", where, 0.0);
-  c.skew = number(d, "skew", where, 0.0);
-  return c;
-}
 
 /// {cameras: [camera dicts], vertices (M,), camera (M,), targets (M, 2)}.
 FlowObservations flow_observations(py::handle h) {
@@ -58,7 +26,7 @@ FlowObservations flow_observations(py::handle h) {
     if (!d.contains(key)) throw py::value_error(std::string("flow: missing '") + key + "'");
   }
   int i = 0;
-  for (py::handle c : d["cameras"].cast<py::sequence>()) flow.cameras.push_back(pinhole_camera(c, "flow.cameras[" + std::to_string(i++) + "]"));
+  for (py::handle c : d["cameras"].cast<py::sequence>()) flow.cameras.push_back(pinhole_view(c, "flow.cameras[" + std::to_string(i++) + "]").camera);
   const Int32Array vertices = to_int32(d["vertices"], "flow.vertices");
   const Int32Array camera = to_int32(d["camera"], "flow.camera");
   const Float64Array targets = to_float64(d["targets"], "flow.targets");
@@ -174,7 +142,7 @@ void bind_track(py::module_& m) {
         py::arg("hold_identity") = true, py::arg("flow") = py::none(), py::arg("options") = FrankFitOptions(),
         py::arg("track") = TrackOptions(), py::arg("cloud") = py::none(),
         "Track one frame (solver/track_frame.h): the keypoint fit warm-started from `previous`, with the flow "
-        "targets of every view ({cameras: [{R, t, fx, fy, cx, cy, skew}], vertices, camera, targets (ideal "
+        "targets of every view ({cameras: [{R, t, fx, fy, cx, cy, skew, width, height}], vertices, camera, targets (ideal "
         "pinhole pixels)}), the constant-velocity pull from `before_previous` and, with `cloud`, ICP. Raises "
         "FitError when the body cannot be placed.");
 }

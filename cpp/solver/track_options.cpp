@@ -34,11 +34,7 @@ void check_track_options(const TrackOptions& o) {
   if (!(o.flow_downscale >= 1.0) || !std::isfinite(o.flow_downscale)) {
     throw std::invalid_argument("track.flow_downscale: must be finite and >= 1");
   }
-  at_least(o.visibility_downscale, 1, "visibility_downscale");
-  non_negative(o.visibility_rim_px, "visibility_rim_px");
-  if (!(o.visibility_min_facing >= -1.0 && o.visibility_min_facing <= 1.0)) {
-    throw std::invalid_argument("track.visibility_min_facing: must be in [-1, 1]");
-  }
+  check_visibility_options(o.visibility);
   non_negative(o.acceleration_pose_sigma, "acceleration_pose_sigma");
   non_negative(o.acceleration_translation_sigma, "acceleration_translation_sigma");
   non_negative(o.acceleration_expression_sigma, "acceleration_expression_sigma");

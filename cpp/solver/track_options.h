@@ -6,6 +6,7 @@
 #include <string>
 
 #include "costs/robust_loss.h"
+#include "render/visibility.h"
 #include "util/option_list.h"
 
 namespace tc {
@@ -24,10 +25,8 @@ namespace tc {
   X(int, flow_levels, 3, "Pyramid levels of Lucas-Kanade.")                                                \
   X(double, flow_downscale, 1.0, "Images are scaled down by this before dense flow (>= 1).")
 
-#define TC_TRACK_VISIBILITY_OPTIONS(X)                                                                     \
-  X(int, visibility_downscale, 2, "The depth test rasterises the mesh at 1 / this of the image resolution.") \
-  X(double, visibility_rim_px, 4.0, "Vertices this close to the silhouette or an occlusion edge are not used, pixels.") \
-  X(double, visibility_min_facing, 0.2, "A vertex is used only when its normal faces the camera by more than this cosine.")
+#define TC_TRACK_VISIBILITY_OPTIONS(X) \
+  X(VisibilityOptions, visibility, {}, "Which vertices of the previous fit each camera sees (render/visibility.h).")
 
 #define TC_TRACK_TEMPORAL_OPTIONS(X)                                                                       \
   X(double, acceleration_pose_sigma, 60.0,                                                                 \

@@ -136,7 +136,7 @@ def test_bad_input_is_refused_naming_the_argument():
     refused(ValueError, "^downscale", downscale=0)
     refused(ValueError, "^rim_px", rim_px=-1.0)
     refused(ValueError, "^min_facing_cos", min_facing_cos=1.5)
-    refused(TypeError, "^depth_jump_m", depth_jump_m="far")
+    refused(TypeError, "^VisibilityOptions.depth_jump_m", depth_jump_m="far")
     with pytest.raises(ValueError, match="^downscale"):
         _core.depth_buffer(v, f, camera=cam, downscale=0)
     with pytest.raises(ValueError, match="^near_m"):
