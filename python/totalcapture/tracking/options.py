@@ -1,0 +1,82 @@
+"""Options of the tracker's image input and optical flow, each with its default and why.
+
+Flat on purpose: these fields are meant to move into the C++ options struct as they are.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+FLOW_METHODS = ("dis", "lk", "rlof")
+DIS_PRESETS = ("ultrafast", "fast", "medium")
+
+
+@dataclass(frozen=True)
+class FlowOptions:
+    method: str = "lk"
+    """"lk" (sparse pyramidal Lucas-Kanade at the points), "dis" (dense DIS, sampled bilinearly
+    at the points) or "rlof" (sparse robust local flow, opencv-contrib)."""
+    fb_threshold_px: float = 2.0
+    """A point is kept only if flowing it forward and its target back lands within this many
+    pixels of where it started (METHOD.md 5; MonocularTotalCapture uses 2 px). Flow through an
+    occlusion or a textureless patch rarely comes back."""
+    min_texture: float = 2.0
+    """Weakest gradient (grey levels per pixel, RMS over a texture_window_px window, the square
+    root of the structure tensor's smaller eigenvalue) a point needs: below it the patch is flat
+    or an edge, where flow is ill-defined (aperture problem) yet comes back consistently, so the
+    forward-backward check alone would keep it. Sensor noise of 1.5 grey levels alone gives
+    ~0.7; skin and cloth texture on the rendered and pose2sim videos 3-20."""
+    texture_window_px: int = 9
+    """Side of the window over which min_texture is measured (about DIS's patch, half LK's window)."""
+    roi_margin_px: float = 96.0
+    """Flow is computed on the box around the points (and their targets) grown by this many
+    pixels, not on the whole frame: the person covers a fifth of a 1088x1920 view. Must exceed
+    the largest motion between frames plus the methods' context (LK: window / 2 at the coarsest
+    level). 0 uses the whole frame."""
+    lk_window_px: int = 21
+    """Lucas-Kanade window side (pixels, odd), at every pyramid level."""
+    lk_levels: int = 3
+    """Pyramid levels above the full image for LK and RLOF (3: motions up to ~8x the window / 2)."""
+    lk_iterations: int = 30
+    """LK iterations per level (stops earlier when the step falls under 0.01 px)."""
+    dis_preset: str = "medium"
+    """DIS preset: "ultrafast", "fast" or "medium" (more patches and refinement, slower)."""
+    downscale: float = 1.0
+    """DIS only: compute the dense field on the image shrunk by this factor (1, 1.5, 2...), and
+    scale the flow back; points and targets stay in full-resolution pixels."""
+
+    def __post_init__(self) -> None:
+        if self.method not in FLOW_METHODS:
+            raise ValueError(f"FlowOptions.method: expected one of {', '.join(FLOW_METHODS)}, got {self.method!r}")
+        if self.dis_preset not in DIS_PRESETS:
+            raise ValueError(f"FlowOptions.dis_preset: expected one of {', '.join(DIS_PRESETS)}, "
+                             f"got {self.dis_preset!r}")
+        for name in ("fb_threshold_px", "downscale"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"FlowOptions.{name}: expected a positive number, got {getattr(self, name)!r}")
+        if self.downscale < 1:
+            raise ValueError(f"FlowOptions.downscale: expected >= 1 (a shrink factor), got {self.downscale!r}")
+        if not self.min_texture >= 0 or not self.roi_margin_px >= 0:
+            raise ValueError("FlowOptions.min_texture and roi_margin_px: expected >= 0")
+        if self.lk_window_px < 3 or self.lk_window_px % 2 == 0:
+            raise ValueError(f"FlowOptions.lk_window_px: expected an odd size >= 3, got {self.lk_window_px!r}")
+        if self.texture_window_px < 3 or self.texture_window_px % 2 == 0:
+            raise ValueError(f"FlowOptions.texture_window_px: expected an odd size >= 3, "
+                             f"got {self.texture_window_px!r}")
+        if not 0 <= self.lk_levels <= 8 or self.lk_iterations < 1:
+            raise ValueError("FlowOptions.lk_levels: expected 0..8; lk_iterations: expected >= 1")
+
+
+@dataclass(frozen=True)
+class FrameCheckOptions:
+    size_tolerance_px: int = 16
+    """A video whose frame differs from its calibration's image size by at most this many pixels
+    in each direction (same orientation) is used as it is, pixel for pixel, with a warning:
+    encoders pad or crop to multiples of 16 (pose2sim: calibration 1088x1920, two of its videos
+    1080x1920). A larger difference, or a portrait/landscape swap, leaves that view out."""
+    rate_tolerance: float = 0.01
+    """A frame rate more than this fraction away from the other cameras' median, or from the
+    detections' rate, is warned about (59.94 against 60 is 0.1 %)."""
+
+    def __post_init__(self) -> None:
+        if self.size_tolerance_px < 0 or not self.rate_tolerance >= 0:
+            raise ValueError("FrameCheckOptions: size_tolerance_px and rate_tolerance: expected >= 0")

@@ -1,0 +1,186 @@
+"""Image input and optical flow of the tracker (totalcapture.tracking): the frame reader over
+videos and image folders with its fault cases, and flow at points with its forward-backward check."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from totalcapture.cameras.camera import Camera
+from totalcapture.tracking.camera_frames import CameraFrames
+from totalcapture.tracking.frame_sources import find_frame_sources
+
+W, H = 64, 48
+
+
+def camera(name: str, size=(W, H)) -> Camera:
+    return Camera(name, K=[[50, 0, size[0] / 2], [0, 50, size[1] / 2], [0, 0, 1]], dist=[], R=np.eye(3),
+                  t=[0, 0, 3], size=size)
+
+
+def textured(h: int, w: int, seed: int, cell: int = 4) -> np.ndarray:
+    """A float picture of blotches at several scales (std 40 grey levels around 128)."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((h, w))
+    for s in (4 * cell, 2 * cell, cell):
+        n = rng.normal(0, 1, (h // s + 3, w // s + 3))
+        img += cv2.resize(n, ((w // s + 3) * s, (h // s + 3) * s), interpolation=cv2.INTER_CUBIC)[s:s + h, s:s + w] * s
+    return (img - img.mean()) / img.std() * 40 + 128
+
+
+def frames_of(count: int, seed: int, size=(W, H)) -> list[np.ndarray]:
+    """`count` distinct BGR frames (frame k carries its number in its pixels too)."""
+    out = []
+    for k in range(count):
+        base = textured(size[1], size[0], seed * 1000 + k, cell=2)
+        bgr = np.stack([base, np.roll(base, 3, axis=1), np.roll(base, 5, axis=0)], axis=2)
+        out.append(np.clip(bgr, 0, 255).astype(np.uint8))
+    return out
+
+
+def write_video(path: Path, frames: list[np.ndarray], fps: float = 30.0, fourcc: str = "FFV1") -> Path:
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, (w, h))
+    assert writer.isOpened(), f"this OpenCV cannot write {fourcc}"
+    for f in frames:
+        writer.write(f)
+    writer.release()
+    return path
+
+
+def write_folder(folder: Path, frames: list[np.ndarray]) -> Path:
+    folder.mkdir(parents=True)
+    for k, f in enumerate(frames):
+        cv2.imwrite(str(folder / f"{k}.png"), f)   # unpadded names: natural order, not text order
+    return folder
+
+
+def read_all(frames: CameraFrames) -> list[dict[str, np.ndarray]]:
+    return [dict(fs.grey) for fs in frames]
+
+
+# ------------------------------------------------------------------ frame reader
+
+def test_video_and_image_folder_read_identically_and_resume(tmp_path):
+    pictures = frames_of(12, seed=1)
+    (tmp_path / "v").mkdir()
+    write_video(tmp_path / "v" / "cam01.avi", pictures)
+    write_folder(tmp_path / "i" / "cam01", pictures)
+    cams = [camera("cam_01")]
+    with CameraFrames(cams, tmp_path / "v", frames=12) as fv, CameraFrames(cams, tmp_path / "i", frames=12) as fi:
+        assert fv.report.warnings() == [] and fi.report.warnings() == []
+        assert fv.report.views["cam_01"].kind == "video" and fi.report.views["cam_01"].kind == "images"
+        video, folder = read_all(fv), read_all(fi)
+    assert len(video) == len(folder) == 12
+    for k in range(12):
+        expected = cv2.cvtColor(pictures[k], cv2.COLOR_BGR2GRAY)
+        assert np.array_equal(video[k]["cam_01"], expected), f"video frame {k}"
+        assert np.array_equal(folder[k]["cam_01"], expected), f"folder frame {k}"
+    for source in ("v", "i"):
+        with CameraFrames(cams, tmp_path / source, frames=12, start=7) as resumed:
+            assert resumed.position == 7
+            again = read_all(resumed)
+        assert len(again) == 5
+        assert all(np.array_equal(a["cam_01"], b["cam_01"]) for a, b in zip(again, (video, folder)[source == "i"][7:]))
+        with CameraFrames(cams, tmp_path / source, frames=12, colour=True) as back:
+            for _ in range(9):
+                back.read()
+            back.seek(3)                      # backwards: decoded again from the start
+            fs = back.read()
+            assert fs.index == 3 and np.array_equal(fs.colour["cam_01"], pictures[3])
+
+
+def test_frames_of_every_camera_come_together(tmp_path):
+    (tmp_path / "v").mkdir()
+    pics = {c: frames_of(6, seed=s) for s, c in enumerate(("cam01", "cam02"), 3)}
+    for c, p in pics.items():
+        write_video(tmp_path / "v" / f"{c}.avi", p)
+    with CameraFrames([camera("cam_01"), camera("cam_02")], tmp_path / "v", frames=6) as fr:
+        for fs in fr:
+            for c, name in (("cam01", "cam_01"), ("cam02", "cam_02")):
+                assert np.array_equal(fs.grey[name], cv2.cvtColor(pics[c][fs.index], cv2.COLOR_BGR2GRAY))
+
+
+def fault_capture(tmp_path: Path) -> tuple[list[Camera], Path]:
+    """cam01 good, cam02 shorter, cam03 wrong size, cam04 garbage, cam05 missing, cam06 other fps,
+    cam07 a few pixels off (tolerated), cam08 rotated to portrait."""
+    folder = tmp_path / "videos"
+    folder.mkdir()
+    write_video(folder / "cam01.avi", frames_of(8, 1))
+    write_video(folder / "cam02.avi", frames_of(5, 2))
+    write_video(folder / "cam03.avi", frames_of(8, 3, size=(96, 48)))
+    (folder / "cam04.mp4").write_bytes(np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    write_video(folder / "cam06.avi", frames_of(8, 6), fps=15)
+    write_video(folder / "cam07.avi", frames_of(8, 7, size=(W + 8, H)))
+    write_video(folder / "cam08.avi", frames_of(8, 8, size=(H, W)))
+    return [camera(f"cam_0{i}") for i in range(1, 9)], folder
+
+
+def test_each_fault_gets_its_documented_outcome_naming_file_and_camera(tmp_path):
+    cams, folder = fault_capture(tmp_path)
+    with CameraFrames(cams, folder, frames=8, rate=30.0) as fr:
+        rep = fr.report
+        codes = {c: [p.code for p in v.problems] for c, v in rep.views.items()}
+        assert codes["cam_01"] == []
+        assert codes["cam_02"] == ["short"]
+        assert codes["cam_03"] == ["size"] and codes["cam_04"] == ["unreadable"] and codes["cam_05"] == ["missing"]
+        assert codes["cam_06"] == ["frame_rate", "frame_rate"]      # against the detections and the others
+        assert codes["cam_07"] == ["size_tolerated"] and codes["cam_08"] == ["size"]
+        assert rep.used() == ["cam_01", "cam_02", "cam_06", "cam_07"]
+        assert set(rep.left_out()) == {"cam_03", "cam_04", "cam_05", "cam_08"}
+        for cam, view in rep.views.items():
+            for p in view.problems:
+                assert f"camera {cam}" in p.message
+                if p.code != "missing":
+                    assert Path(view.path).name in p.message
+        assert "5 frames, the detections have 8" in rep.views["cam_02"].problems[0].message
+        assert "96x48, the calibration says 64x48" in rep.views["cam_03"].problems[0].message
+        assert "portrait against a landscape calibration" in rep.views["cam_08"].problems[0].message
+        assert "15 fps" in rep.views["cam_06"].problems[0].message
+        sets = read_all(fr)
+    assert len(sets) == 8
+    assert [sorted(s) for s in sets[:5]] == [["cam_01", "cam_02", "cam_06", "cam_07"]] * 5
+    assert [sorted(s) for s in sets[5:]] == [["cam_01", "cam_06", "cam_07"]] * 3   # cam02's flow stops
+    assert sets[0]["cam_07"].shape == (H, W + 8)
+    d = rep.to_dict()
+    assert d["left_out"].keys() == {"cam_03", "cam_04", "cam_05", "cam_08"} and len(d["views"]) == 8
+
+
+def test_a_video_that_ends_before_its_container_says_stops_there(tmp_path):
+    (tmp_path / "v").mkdir()
+    path = write_video(tmp_path / "v" / "cam01.avi", frames_of(30, 4))
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])        # cut: the header still claims 30 frames
+    with CameraFrames([camera("cam_01")], tmp_path / "v", frames=30) as fr:
+        claimed = fr.report.views["cam_01"].frame_count
+        sets = read_all(fr)
+        view = fr.report.views["cam_01"]
+    got = sum("cam_01" in s for s in sets)
+    assert 0 < got < 30 and len(sets) == 30
+    codes = [p.code for p in view.problems]
+    if claimed == 30:
+        assert codes == ["ended"] and view.ends_at == got
+        assert "cam01.avi (camera cam_01): no frame" in view.problems[0].message
+    else:                                              # the container knew: reported up front
+        assert codes == ["short"] and view.ends_at == got
+
+
+def test_an_unreadable_image_is_one_missing_frame(tmp_path):
+    folder = write_folder(tmp_path / "i" / "cam01", frames_of(4, 5))
+    (folder / "2.png").write_bytes(b"not a png")
+    with CameraFrames([camera("cam_01")], tmp_path / "i", frames=4) as fr:
+        sets = read_all(fr)
+        problems = fr.report.views["cam_01"].problems
+    assert ["cam_01" in s for s in sets] == [True, True, False, True]
+    assert [p.code for p in problems] == ["bad_image"] and "2.png" in problems[0].message and problems[0].frame == 2
+
+
+def test_bad_folders_are_errors_naming_them(tmp_path):
+    with pytest.raises(ValueError, match="not a folder"):
+        CameraFrames([camera("cam_01")], tmp_path / "nothing")
+    (tmp_path / "v").mkdir()
+    write_video(tmp_path / "v" / "stranger.avi", frames_of(2, 1))
+    with pytest.raises(ValueError, match="stranger.*do not each match"):
+        find_frame_sources(tmp_path / "v", ["cam_01"])
