@@ -10,9 +10,13 @@ import pytest
 
 from totalcapture.cameras.camera import Camera
 from totalcapture.tracking.camera_frames import CameraFrames
+from totalcapture.tracking.flow_image import FlowImage, texture_at
 from totalcapture.tracking.frame_sources import find_frame_sources
+from totalcapture.tracking.optical_flow import REASONS, flow_at, measure_flow
+from totalcapture.tracking.options import FlowOptions
 
 W, H = 64, 48
+METHODS = ("lk", "dis", "rlof")
 
 
 def camera(name: str, size=(W, H)) -> Camera:
@@ -184,3 +188,129 @@ def test_bad_folders_are_errors_naming_them(tmp_path):
     write_video(tmp_path / "v" / "stranger.avi", frames_of(2, 1))
     with pytest.raises(ValueError, match="stranger.*do not each match"):
         find_frame_sources(tmp_path / "v", ["cam_01"])
+
+
+# ------------------------------------------------------------------ optical flow
+
+def warp(img: np.ndarray, M: np.ndarray) -> np.ndarray:
+    h, w = img.shape
+    return cv2.warpAffine(img, M, (w, h), flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
+
+
+def grid(x0, y0, x1, y1, step) -> np.ndarray:
+    xs, ys = np.meshgrid(np.arange(x0, x1, step), np.arange(y0, y1, step))
+    return np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float64) + 0.37   # off the pixel centres
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_known_shift_and_rotation_is_recovered_to_subpixel(method):
+    img = textured(160, 200, seed=11, cell=2)
+    M = cv2.getRotationMatrix2D((100, 80), 3.0, 1.0)
+    M[:, 2] += (2.6, -1.3)
+    a, b = np.clip(img, 0, 255).astype(np.uint8), np.clip(warp(img, M), 0, 255).astype(np.uint8)
+    pts = grid(30, 30, 170, 130, 6)
+    true = pts @ M[:, :2].T + M[:, 2]
+    targets, ok = flow_at(a, b, pts, method=method)
+    assert ok.mean() > 0.9
+    err = np.linalg.norm(targets[ok] - true[ok], axis=1)
+    assert np.median(err) < 0.15 and np.percentile(err, 95) < 0.4, (np.median(err), np.percentile(err, 95))
+    assert np.isnan(targets[~ok]).all()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_the_forward_backward_check_drops_points_an_occluder_covers(method):
+    """Background drifts by (1.5, 0.5) px; a block of finer print moves 30 px right over it.
+    Points the block covers in the second frame have nothing to flow to and must go: with no
+    match, the flow stays near the start both ways, so the round trip alone passes many of them;
+    the patch at the target then shows the block (mismatch). The covered points are half a
+    window from the block's edges (near an edge the flow can follow the edge both ways: the
+    tracker's visibility test keeps vertices off such rims)."""
+    bg = textured(150, 220, seed=21, cell=2)
+    block = textured(60, 60, seed=22, cell=1)[::-1]
+    M = np.float32([[1, 0, 1.5], [0, 1, 0.5]])
+
+    def frame(background, x):
+        out = background.copy()
+        out[45:105, x:x + 60] = block
+        return np.clip(out, 0, 255).astype(np.uint8)
+
+    a, b = frame(bg, 50), frame(warp(bg, M), 80)
+    pts = grid(8, 8, 212, 142, 2)
+    x, y = pts[:, 0], pts[:, 1]
+    covered = (x >= 121) & (x <= 127) & (y >= 56) & (y <= 94)               # bg in a, block in b
+    far = (x < 50 - 12) | (x > 140 + 12) | (y < 45 - 12) | (y > 105 + 12)
+    assert covered.sum() >= 50
+    r = measure_flow(a, b, pts, FlowOptions(method=method))
+    assert r.ok[covered].mean() <= 0.05, r.ok[covered].mean()
+    assert r.ok[far].mean() >= 0.95
+    assert set(r.reason[covered & ~r.ok]) <= {REASONS.index(k) for k in ("forward_backward", "lost", "mismatch")}
+    err = np.linalg.norm(r.targets[far & r.ok] - (pts[far & r.ok] + [1.5, 0.5]), axis=1)
+    assert np.median(err) < 0.15
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_flat_areas_and_points_outside_are_dropped(method):
+    img = textured(120, 160, seed=31, cell=2)
+    img[20:100, 90:150] = 128.0                                # flat
+    img[20:100, 10:40] = 60.0
+    img[20:100, 40:70] = 190.0                                 # a straight edge at x = 40
+    a = np.clip(img, 0, 255).astype(np.uint8)
+    b = np.clip(warp(img, np.float32([[1, 0, 1.0], [0, 1, 0.5]])), 0, 255).astype(np.uint8)
+    flat = grid(100, 30, 140, 90, 4)
+    edge = np.stack([np.full(10, 40.0), np.linspace(30, 90, 10)], axis=1)
+    outside = np.array([[-3.0, 10], [10, 200], [np.nan, 5], [159.5, 10]])
+    r = measure_flow(a, b, np.vstack([flat, edge, outside]), FlowOptions(method=method))
+    n, m = len(flat), len(edge)
+    assert (r.reason[:n + m] == REASONS.index("textureless")).all()
+    assert (r.reason[n + m:] == REASONS.index("outside")).all() and not r.ok.any()
+    assert np.all(r.texture[:n] < 0.1) and np.all(r.texture[n:n + m] < 1.0)
+
+
+def test_texture_is_the_weaker_gradient_in_grey_levels_per_pixel():
+    """A ramp (one gradient direction) has none; A (sin kx + sin ky) over whole periods has
+    mean gradient products diag(A^2 sin^2(k) / 2) with central differences: sqrt of that."""
+    y, x = np.mgrid[0:68, 0:68].astype(float)
+    pts = np.array([[34.0, 34.0], [20.0, 40.0]])
+    ramp = np.clip(3 * x + 20, 0, 255).astype(np.uint8)
+    assert np.all(texture_at(ramp, pts, 9) < 0.05)
+    k = 2 * np.pi / 17
+    waves = np.round(128 + 40 * np.sin(k * x) + 40 * np.sin(k * y)).astype(np.uint8)
+    assert texture_at(waves, pts, 17) == pytest.approx(40 * np.sin(k) / np.sqrt(2), rel=0.03)
+
+
+def test_a_picture_is_prepared_once_and_serves_two_pairs():
+    pics = [np.clip(textured(120, 160, seed=41, cell=2), 0, 255).astype(np.uint8)]
+    for k in (1, 2):
+        pics.append(np.clip(warp(pics[0].astype(float), np.float32([[1, 0, 1.2 * k], [0, 1, 0]])), 0, 255).astype(np.uint8))
+    images = [FlowImage(p) for p in pics]
+    pts = grid(30, 30, 130, 90, 8)
+    opts = FlowOptions(method="dis", downscale=2.0)
+    t1, ok1 = flow_at(images[0], images[1], pts, options=opts)
+    shrunk = images[1].shrunk(2.0)
+    t2, ok2 = flow_at(images[1], images[2], t1[ok1], options=opts)
+    assert images[1].shrunk(2.0) is shrunk                      # not rebuilt for the second pair
+    assert ok1.mean() > 0.9 and ok2.mean() > 0.9
+    err = np.linalg.norm(t2[ok2] - (pts[ok1][ok2] + [2.4, 0]), axis=1)
+    assert np.median(err) < 0.3
+    same, _ = flow_at(pics[0], pics[1], pts, options=opts)     # arrays work the same as FlowImages
+    assert np.allclose(same, t1, equal_nan=True)
+    colour = cv2.cvtColor(pics[0], cv2.COLOR_GRAY2BGR)
+    assert np.array_equal(FlowImage(colour).grey, pics[0])
+
+
+def test_bad_options_and_arguments_are_named():
+    with pytest.raises(ValueError, match="FlowOptions.method"):
+        FlowOptions(method="farneback")
+    with pytest.raises(ValueError, match="FlowOptions.lk_window_px"):
+        FlowOptions(lk_window_px=20)
+    with pytest.raises(ValueError, match="FlowOptions.downscale"):
+        FlowOptions(downscale=0.5)
+    a = np.zeros((20, 30), np.uint8)
+    with pytest.raises(ValueError, match="points"):
+        flow_at(a, a, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="different sizes"):
+        flow_at(a, np.zeros((21, 30), np.uint8), np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="image"):
+        FlowImage(np.zeros((20, 30), np.float32))
+    t, ok = flow_at(a, a, np.zeros((0, 2)))
+    assert t.shape == (0, 2) and ok.shape == (0,)

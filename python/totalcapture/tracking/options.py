@@ -19,6 +19,17 @@ class FlowOptions:
     """A point is kept only if flowing it forward and its target back lands within this many
     pixels of where it started (METHOD.md 5; MonocularTotalCapture uses 2 px). Flow through an
     occlusion or a textureless patch rarely comes back."""
+    min_correlation: float = 0.8
+    """A kept point's correlation_window_px patch in `next`, round its target, must correlate
+    with its patch in `prev` (normalised cross-correlation: a change of brightness does not
+    count) by at least this. Where the point has been covered nothing matches, so LK and DIS
+    stay near the start both ways and the round trip passes (the forward-backward check alone
+    kept 30-70 % of the points a moving block covers in tests/python/test_tracking_flow.py);
+    the patch at the target then shows the occluder. -1 switches the check off."""
+    correlation_window_px: int = 15
+    """Side of the patches min_correlation compares: two unrelated patches of smooth texture
+    correlate by chance the less, the bigger they are (median 0.2, p90 0.86 at 9 px; 0.13 / 0.73
+    at 15 px in the test's block)."""
     min_texture: float = 2.0
     """Weakest gradient (grey levels per pixel, RMS over a texture_window_px window, the square
     root of the structure tensor's smaller eigenvalue) a point needs: below it the patch is flat
@@ -55,13 +66,15 @@ class FlowOptions:
                 raise ValueError(f"FlowOptions.{name}: expected a positive number, got {getattr(self, name)!r}")
         if self.downscale < 1:
             raise ValueError(f"FlowOptions.downscale: expected >= 1 (a shrink factor), got {self.downscale!r}")
+        if not -1 <= self.min_correlation <= 1:
+            raise ValueError(f"FlowOptions.min_correlation: expected -1..1, got {self.min_correlation!r}")
         if not self.min_texture >= 0 or not self.roi_margin_px >= 0:
             raise ValueError("FlowOptions.min_texture and roi_margin_px: expected >= 0")
         if self.lk_window_px < 3 or self.lk_window_px % 2 == 0:
             raise ValueError(f"FlowOptions.lk_window_px: expected an odd size >= 3, got {self.lk_window_px!r}")
-        if self.texture_window_px < 3 or self.texture_window_px % 2 == 0:
-            raise ValueError(f"FlowOptions.texture_window_px: expected an odd size >= 3, "
-                             f"got {self.texture_window_px!r}")
+        for name in ("texture_window_px", "correlation_window_px"):
+            if getattr(self, name) < 3 or getattr(self, name) % 2 == 0:
+                raise ValueError(f"FlowOptions.{name}: expected an odd size >= 3, got {getattr(self, name)!r}")
         if not 0 <= self.lk_levels <= 8 or self.lk_iterations < 1:
             raise ValueError("FlowOptions.lk_levels: expected 0..8; lk_iterations: expected >= 1")
 
