@@ -91,23 +91,28 @@ def inside_image(points: np.ndarray, size: tuple[int, int], border: float = 0.0)
 
 
 def sample(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """`image` (H, W) or (H, W, C) sampled bilinearly at float positions x, y (any equal shapes;
-    edges repeated), as float32 of shape x.shape (+ (C,)). Maps are laid out in rows of 1024:
-    cv2.remap takes no map of 32767 rows or more."""
-    shape = x.shape
-    n = x.size
-    if n == 0:
-        return np.zeros(shape + image.shape[2:], np.float32)
-    rows = -(-n // _MAP_ROW)
-    mx = np.full(rows * _MAP_ROW, -1.0, np.float32)
-    my = np.full(rows * _MAP_ROW, -1.0, np.float32)
-    mx[:n], my[:n] = x.ravel(), y.ravel()
-    out = cv2.remap(image, mx.reshape(rows, _MAP_ROW), my.reshape(rows, _MAP_ROW), cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_REPLICATE)
-    return out.reshape((rows * _MAP_ROW,) + image.shape[2:])[:n].reshape(shape + image.shape[2:])
+    """`image` (H, W) or (H, W, C) sampled bilinearly at float positions x, y (equal 2-D shapes
+    (R, N); edges repeated), as float32 (R, N) (+ (C,)). Only the box the positions span is
+    converted to float; remap runs in column blocks (it takes no map of 32767 columns or more)."""
+    x, y = np.atleast_2d(x).astype(np.float32), np.atleast_2d(y).astype(np.float32)
+    out = np.empty(x.shape + image.shape[2:], np.float32)
+    if x.size == 0:
+        return out
+    h, w = image.shape[:2]
+    x0 = int(np.clip(np.floor(np.nanmin(x)) - 1, 0, w - 1)) if np.isfinite(x).any() else 0
+    y0 = int(np.clip(np.floor(np.nanmin(y)) - 1, 0, h - 1)) if np.isfinite(y).any() else 0
+    x1 = int(np.clip(np.ceil(np.nanmax(x)) + 2, x0 + 1, w)) if np.isfinite(x).any() else w
+    y1 = int(np.clip(np.ceil(np.nanmax(y)) + 2, y0 + 1, h)) if np.isfinite(y).any() else h
+    src = image[y0:y1, x0:x1].astype(np.float32)
+    x, y = x - x0, y - y0
+    for j in range(0, x.shape[1], _MAP_COLS):
+        part = out[:, j:j + _MAP_COLS]
+        part[...] = cv2.remap(src, x[:, j:j + _MAP_COLS], y[:, j:j + _MAP_COLS], cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_REPLICATE).reshape(part.shape)
+    return out
 
 
-_MAP_ROW = 1024
+_MAP_COLS = 16384
 
 
 def patch_correlation(a: np.ndarray, b: np.ndarray, pa: np.ndarray, pb: np.ndarray, size: int) -> np.ndarray:
@@ -115,12 +120,12 @@ def patch_correlation(a: np.ndarray, b: np.ndarray, pa: np.ndarray, pb: np.ndarr
     and of `b` round `pb`, sampled bilinearly: 1 for the same texture (up to gain and offset),
     ~0 for unrelated ones; NaN for a flat patch."""
     r = np.arange(size, dtype=np.float32) - (size - 1) / 2
-    ox, oy = np.meshgrid(r, r)
-    ox, oy = ox.ravel(), oy.ravel()
-    qa = sample(a, pa[:, :1] + ox, pa[:, 1:2] + oy).astype(np.float64)
-    qb = sample(b, pb[:, :1] + ox, pb[:, 1:2] + oy).astype(np.float64)
-    qa -= qa.mean(axis=1, keepdims=True)
-    qb -= qb.mean(axis=1, keepdims=True)
-    norm = np.sqrt((qa * qa).sum(axis=1) * (qb * qb).sum(axis=1))
+    ox, oy = (v.ravel()[:, None] for v in np.meshgrid(r, r))             # (size^2, 1) offsets
+    qa = sample(a, pa[:, 0].astype(np.float32) + ox, pa[:, 1].astype(np.float32) + oy)   # (size^2, N)
+    qb = sample(b, pb[:, 0].astype(np.float32) + ox, pb[:, 1].astype(np.float32) + oy)
+    qa -= qa.mean(axis=0)
+    qb -= qb.mean(axis=0)
+    num = np.einsum("ij,ij->j", qa, qb, dtype=np.float64)
+    norm = np.sqrt(np.einsum("ij,ij->j", qa, qa, dtype=np.float64) * np.einsum("ij,ij->j", qb, qb, dtype=np.float64))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(norm > 0, (qa * qb).sum(axis=1) / norm, np.nan)
+        return np.where(norm > 0, num / norm, np.nan)

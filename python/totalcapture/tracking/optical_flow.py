@@ -46,6 +46,7 @@ class FlowResult:
     fb_error_px: np.ndarray   # (N,) forward-backward round trip distance; NaN where not measured
     texture: np.ndarray       # (N,) weaker gradient at the point, grey levels per pixel
     correlation: np.ndarray   # (N,) patch correlation between the point and its target; NaN if not measured
+    raw_targets: np.ndarray   # (N, 2) where the flow took each point before the checks; NaN if not flowed
 
     def counts(self) -> dict[str, int]:
         """How many points ended with each REASONS entry."""
@@ -69,7 +70,7 @@ def measure_flow(prev: ImageLike, next: ImageLike, points: np.ndarray,
     pts = _checked_points(a, b, points)
     n = len(pts)
     r = FlowResult(np.full((n, 2), np.nan), np.zeros(n, bool), np.zeros(n, np.uint8), np.full(n, np.nan),
-                   np.full(n, np.nan), np.full(n, np.nan))
+                   np.full(n, np.nan), np.full(n, np.nan), np.full((n, 2), np.nan))
     inside = inside_image(pts, a.size)
     r.reason[~inside] = REASONS.index("outside")
     box = box_around(pts[inside], options.roi_margin_px, a.size)
@@ -81,6 +82,7 @@ def measure_flow(prev: ImageLike, next: ImageLike, points: np.ndarray,
         _judge_round_trip(r, pts, todo, fwd, back, status, a.size, options.fb_threshold_px)
         _judge_patches(r, a, b, pts, options)
     r.ok = r.reason == 0
+    r.raw_targets = r.targets.copy()
     r.targets[~r.ok] = np.nan
     return r
 
@@ -111,12 +113,19 @@ def _judge_round_trip(r: FlowResult, pts, todo, fwd, back, status, size, thresho
 
 def _judge_patches(r: FlowResult, a: FlowImage, b: FlowImage, pts, options: FlowOptions) -> None:
     """Drop points whose patch in `next` (at the target) does not look like theirs in `prev`: a
-    point covered by an occluder can round-trip consistently through the occluder's texture."""
+    point covered by an occluder can round-trip consistently through the occluder's texture.
+    Compared on the pictures at half size (patches of half the side, a quarter of the samples)."""
     keep = np.flatnonzero(r.reason == 0)
     if options.min_correlation <= -1 or not keep.size:
         return
-    r.correlation[keep] = patch_correlation(a.grey, b.grey, pts[keep], r.targets[keep], options.correlation_window_px)
+    side = max(3, options.correlation_window_px // 2 | 1)
+    r.correlation[keep] = patch_correlation(a.shrunk(2.0), b.shrunk(2.0), _half(pts[keep]), _half(r.targets[keep]), side)
     r.reason[keep[~(r.correlation[keep] >= options.min_correlation)]] = REASONS.index("mismatch")
+
+
+def _half(p: np.ndarray) -> np.ndarray:
+    """Full-size pixels to the half-size picture's (pixel centres at integers)."""
+    return (p + 0.5) / 2.0 - 0.5
 
 
 def _lk(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: FlowOptions):
@@ -176,7 +185,7 @@ def _dis(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: FlowOptions)
 def _sample(field: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """(N, 2) a (H, W, 2) flow field sampled bilinearly at `pts` (edges repeated)."""
     m = np.nan_to_num(pts, nan=-1e6)
-    out = sample(field, m[:, 0], m[:, 1]).astype(np.float64)
+    out = sample(field, m[None, :, 0], m[None, :, 1])[0].astype(np.float64)
     out[~np.isfinite(pts).all(axis=1)] = np.nan
     return out
 

@@ -27,15 +27,17 @@ class FlowOptions:
     kept 30-70 % of the points a moving block covers in tests/python/test_tracking_flow.py);
     the patch at the target then shows the occluder. -1 switches the check off."""
     correlation_window_px: int = 15
-    """Side of the patches min_correlation compares: two unrelated patches of smooth texture
-    correlate by chance the less, the bigger they are (median 0.2, p90 0.86 at 9 px; 0.13 / 0.73
-    at 15 px in the test's block)."""
-    min_texture: float = 2.0
-    """Weakest gradient (grey levels per pixel, RMS over a texture_window_px window, the square
-    root of the structure tensor's smaller eigenvalue) a point needs: below it the patch is flat
-    or an edge, where flow is ill-defined (aperture problem) yet comes back consistently, so the
-    forward-backward check alone would keep it. Sensor noise of 1.5 grey levels alone gives
-    ~0.7; skin and cloth texture on the rendered and pose2sim videos 3-20."""
+    """Side (full-size pixels) of the patches min_correlation compares, sampled from the pictures
+    at half size (a 7x7 patch for 15: a quarter of the cost). Two unrelated patches of smooth
+    texture correlate by chance the less, the bigger they are (full size: median 0.2, p90 0.86
+    at 9 px; 0.13 / 0.73 at 15 px in the test's block)."""
+    min_texture: float = 1.0
+    """Weakest gradient (grey levels per pixel, RMS over a texture_window_px window: the square
+    root of the structure tensor's smaller eigenvalue) a point needs. Below it the patch is flat
+    or an edge, where flow is ill-defined (aperture problem) yet often comes back consistently,
+    so the forward-backward check alone would keep it. On pose2sim's videos (1088x1920; skin,
+    black shorts) LK and DIS agree to a median 0.2 px at 1-1.5, 0.46 px at 0.5-1 and 1.3 px
+    under 0.5 (docs/tracking.md); noise of 1.5 grey levels alone gives ~0.6."""
     texture_window_px: int = 9
     """Side of the window over which min_texture is measured (about DIS's patch, half LK's window)."""
     roi_margin_px: float = 96.0
