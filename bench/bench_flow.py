@@ -225,13 +225,13 @@ def main(argv: Optional[list[str]] = None) -> None:
     ap.add_argument("--out", type=Path, default=Path("bench_flow.json"))
     args = ap.parse_args(argv)
     import cv2
-    from totalcapture.tracking.options import FlowOptions
+    from totalcapture import OpticalFlowOptions
     cv2.setNumThreads(args.threads)
     names = [s for s in args.settings.split(",") if s]
     unknown = [s for s in names if s not in SETTINGS]
     if unknown:
         raise SystemExit(f"--settings: unknown {', '.join(unknown)} (known: {', '.join(SETTINGS)})")
-    settings = {n: FlowOptions(**SETTINGS[n]) for n in names}
+    settings = {n: OpticalFlowOptions(**SETTINGS[n]) for n in names}
     report = {"command": "PYTHONPATH=python python bench/bench_flow.py "
                          + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)),
               "opencv_threads": args.threads, "load_average_start": os.getloadavg()}

@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 
 #include <functional>
+#include <type_traits>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,12 @@ namespace py = pybind11;
 /// ("FitOptions.loss") in TypeError / ValueError.
 template <class T>
 struct OptionValue;
+
+/// Whether T converts as one value (an OptionValue<T> exists); otherwise it is a nested options struct.
+template <class T, class = void>
+struct has_option_value : std::false_type {};
+template <class T>
+struct has_option_value<T, std::void_t<decltype(&OptionValue<T>::to_python)>> : std::true_type {};
 
 std::string python_repr(py::handle value);
 
@@ -106,20 +113,38 @@ class OptionClass {
     return *this;
   }
 
-  /// Defines the constructor, replace, to_dict, repr, ==, copy, pickle and the class doc.
-  void finish() {
+  /// option() for plain types, nested() for options structs bound as OptionClass themselves.
+  template <class T>
+  OptionClass& any(const char* name, T Options::*member, const char* doc) {
+    if constexpr (has_option_value<T>::value) {
+      return option(name, member, doc);
+    } else {
+      return nested(name, member, doc);
+    }
+  }
+
+  /// Defines the constructor, replace, to_dict, repr, ==, copy, pickle, check() (`check`: the C++
+  /// checker, which throws std::invalid_argument naming the option; the constructor and replace
+  /// run it too) and the class doc.
+  void finish(void (*check)(const Options&) = nullptr) {
+    if (check != nullptr) {
+      cls_.def("check", [check](const Options& o) { check(o); },
+               "Raise ValueError naming an option that is out of its range (the solver checks them too).");
+    }
     class_name() = name_;
-    cls_.def(py::init([](const py::kwargs& kw) {
+    cls_.def(py::init([check](const py::kwargs& kw) {
                Options o;
                apply(o, kw);
+               if (check != nullptr && kw.size() > 0) check(o);
                return o;
              }),
-             "Options with the defaults, changed by keyword (an unknown name is an error).");
-    cls_.def("replace", [](const Options& o, const py::kwargs& kw) {
+             "Options with the defaults, changed by keyword (an unknown name or a value out of range is an error).");
+    cls_.def("replace", [check](const Options& o, const py::kwargs& kw) {
       Options copy = o;
       apply(copy, kw);
+      if (check != nullptr) check(copy);
       return copy;
-    }, "A copy with the given options changed.");
+    }, "A copy with the given options changed (checked like the constructor).");
     cls_.def("to_dict", &OptionClass::to_dict, "Every option by name, as plain Python values.");
     cls_.def("__repr__", &OptionClass::repr);
     cls_.def("__eq__", [](const Options& a, py::object b) { return py::isinstance<Options>(b) && equal(a, b.cast<Options>()); });

@@ -114,6 +114,8 @@ struct OptionValue<PoseBlockLimits> {
 };
 
 #define TC_BIND_OPTION(type, name, default_value, doc) .option(#name, &Options::name, doc)
+// A list mixing plain and nested options: OptionClass::any picks option() or nested() by type.
+#define TC_BIND_ANY(type, name, default_value, doc) .any(#name, &Options::name, doc)
 
 void bind_options(py::module_& m) {
   {
@@ -123,7 +125,7 @@ void bind_options(py::module_& m) {
         .group("matching") TC_ICP_MATCHING_OPTIONS(TC_BIND_OPTION)
         .group("weights") TC_ICP_WEIGHT_OPTIONS(TC_BIND_OPTION)
         .group("cloud") TC_ICP_CLOUD_OPTIONS(TC_BIND_OPTION)
-        .finish();
+        .finish(&check_icp_options);
   }
   {
     using Options = FrankFitOptions;
@@ -138,7 +140,7 @@ void bind_options(py::module_& m) {
         .group("warm start") TC_FIT_WARM_START_OPTIONS(TC_BIND_OPTION)
         .group("linear solver") TC_FIT_SOLVER_OPTIONS(TC_BIND_OPTION)
         .group("icp") TC_FIT_ICP_OPTIONS(TC_BIND_NESTED)
-        .finish();
+        .finish(&check_fit_options);
 #undef TC_BIND_NESTED
   }
   {
@@ -149,7 +151,22 @@ void bind_options(py::module_& m) {
         .group("raster") TC_VISIBILITY_RASTER_OPTIONS(TC_BIND_OPTION)
         .group("tests") TC_VISIBILITY_TEST_OPTIONS(TC_BIND_OPTION)
         .group("rim") TC_VISIBILITY_RIM_OPTIONS(TC_BIND_OPTION)
-        .finish();
+        .finish(&check_visibility_options);
+  }
+  {
+    using Options = OpticalFlowOptions;
+    OptionClass<Options>(m, "OpticalFlowOptions",
+                         "How the tracker measures image motion at the vertices a camera saw (tracking/optical_flow.py; "
+                         "docs/tracking.md).")
+        .group("method") TC_OPTICAL_FLOW_METHOD_OPTIONS(TC_BIND_OPTION)
+        .group("checks") TC_OPTICAL_FLOW_CHECK_OPTIONS(TC_BIND_OPTION)
+        .finish(&check_optical_flow_options);
+  }
+  {
+    using Options = ImageInputOptions;
+    OptionClass<Options>(m, "ImageInputOptions", "What a capture's videos or image folders may differ by (tracking/camera_frames.py).")
+        .group("checks") TC_IMAGE_INPUT_OPTIONS(TC_BIND_OPTION)
+        .finish(&check_image_input_options);
   }
   {
     using Options = TrackOptions;
@@ -157,12 +174,12 @@ void bind_options(py::module_& m) {
     OptionClass<Options>(m, "TrackOptions",
                          "Options of tracking a sequence (docs/tracking.md): the flow term, visibility, temporal "
                          "smoothness, identity, and the offline refinement. Rates are per second.")
-        .group("flow") TC_TRACK_FLOW_OPTIONS(TC_BIND_OPTION)
+        .group("flow") TC_TRACK_FLOW_OPTIONS(TC_BIND_ANY)
         .group("visibility") TC_TRACK_VISIBILITY_OPTIONS(TC_BIND_NESTED)
         .group("temporal") TC_TRACK_TEMPORAL_OPTIONS(TC_BIND_OPTION)
         .group("identity") TC_TRACK_IDENTITY_OPTIONS(TC_BIND_OPTION)
         .group("refine") TC_TRACK_REFINE_OPTIONS(TC_BIND_OPTION)
-        .finish();
+        .finish(&check_track_options);
 #undef TC_BIND_NESTED
   }
 }

@@ -18,22 +18,50 @@ void at_least(int v, int least, const char* name) {
   if (v < least) throw std::invalid_argument(std::string("track.") + name + ": must be >= " + std::to_string(least));
 }
 
+
+void odd_window(int v, const char* name) {
+  if (v < 3 || v % 2 == 0) throw std::invalid_argument(std::string("OpticalFlowOptions.") + name + ": expected an odd size >= 3");
+}
+
 }  // namespace
 
-void check_track_options(const TrackOptions& o) {
-  if (o.flow_method != "lk" && o.flow_method != "dis" && o.flow_method != "rlof") {
-    throw std::invalid_argument("track.flow_method: expected lk, dis or rlof, got \"" + o.flow_method + "\"");
+void check_optical_flow_options(const OpticalFlowOptions& o) {
+  if (o.method != "lk" && o.method != "dis" && o.method != "rlof") {
+    throw std::invalid_argument("OpticalFlowOptions.method: expected lk, dis or rlof, got \"" + o.method + "\"");
   }
+  if (o.dis_preset != "ultrafast" && o.dis_preset != "fast" && o.dis_preset != "medium") {
+    throw std::invalid_argument("OpticalFlowOptions.dis_preset: expected ultrafast, fast or medium, got \"" + o.dis_preset + "\"");
+  }
+  if (!(o.fb_threshold_px > 0) || !std::isfinite(o.fb_threshold_px)) {
+    throw std::invalid_argument("OpticalFlowOptions.fb_threshold_px: must be finite and > 0");
+  }
+  if (!(o.downscale >= 1.0) || !std::isfinite(o.downscale)) throw std::invalid_argument("OpticalFlowOptions.downscale: must be >= 1");
+  if (!(o.min_correlation >= -1.0 && o.min_correlation <= 1.0)) {
+    throw std::invalid_argument("OpticalFlowOptions.min_correlation: must be in [-1, 1]");
+  }
+  if (!(o.min_texture >= 0.0) || !(o.roi_margin_px >= 0.0)) {
+    throw std::invalid_argument("OpticalFlowOptions.min_texture, roi_margin_px: must be >= 0");
+  }
+  odd_window(o.lk_window_px, "lk_window_px");
+  odd_window(o.texture_window_px, "texture_window_px");
+  odd_window(o.correlation_window_px, "correlation_window_px");
+  if (o.lk_levels < 0 || o.lk_levels > 8) throw std::invalid_argument("OpticalFlowOptions.lk_levels: must be in 0..8");
+  if (o.lk_iterations < 1) throw std::invalid_argument("OpticalFlowOptions.lk_iterations: must be >= 1");
+}
+
+void check_image_input_options(const ImageInputOptions& o) {
+  if (o.size_tolerance_px < 0 || !(o.rate_tolerance >= 0.0)) {
+    throw std::invalid_argument("ImageInputOptions.size_tolerance_px, rate_tolerance: must be >= 0");
+  }
+}
+
+void check_track_options(const TrackOptions& o) {
+  check_optical_flow_options(o.optical_flow);
+  check_image_input_options(o.image_input);
   positive(o.flow_sigma_px, "flow_sigma_px");
   positive(o.flow_points_per_view, "flow_points_per_view");
   positive(o.flow_loss_scale_sigmas, "flow_loss_scale_sigmas");
   positive(o.flow_cell_px, "flow_cell_px");
-  positive(o.flow_round_trip_px, "flow_round_trip_px");
-  at_least(o.flow_window_px, 3, "flow_window_px");
-  at_least(o.flow_levels, 0, "flow_levels");
-  if (!(o.flow_downscale >= 1.0) || !std::isfinite(o.flow_downscale)) {
-    throw std::invalid_argument("track.flow_downscale: must be finite and >= 1");
-  }
   check_visibility_options(o.visibility);
   non_negative(o.acceleration_pose_sigma, "acceleration_pose_sigma");
   non_negative(o.acceleration_translation_sigma, "acceleration_translation_sigma");

@@ -10,7 +10,9 @@ __version__ = "0.1.0"
 from .io.model_file import ModelFileError, read_model_file, write_model_file
 from .model.part_model import PartModel
 from .model.frank_model import FrankModel
+from ._core import ImageInputOptions, OpticalFlowOptions, VisibilityOptions
 from .fitting import FitError, FitOptions, FitResult, IcpOptions, TrackOptions, fit_frame
 
-__all__ = ["PartModel", "FrankModel", "fit_frame", "FitOptions", "IcpOptions", "TrackOptions", "FitResult", "FitError", "ModelFileError",
+__all__ = ["PartModel", "FrankModel", "fit_frame", "FitOptions", "IcpOptions", "TrackOptions", "OpticalFlowOptions",
+           "ImageInputOptions", "VisibilityOptions", "FitResult", "FitError", "ModelFileError",
            "read_model_file", "write_model_file", "__version__"]

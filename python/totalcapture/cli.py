@@ -30,6 +30,8 @@ examples:
                                            the same, then ICP against a point cloud
   totalcapture fit --calibration Calib.toml --detections pose/ --layout body25b --out fit_out/
                                            triangulate and fit a multi-camera capture
+  totalcapture track --calibration Calib.toml --detections pose/ --layout body25b --videos videos/ --out track_out/
+                                           track a capture with optical flow: one smooth mesh per person
   totalcapture export fit_out/ --format glb
                                            animated skinned GLB per person (also bvh, npz, ply-sequence)
   totalcapture report fit_out/             one HTML page: plots, overlays, a 3D viewer
@@ -160,6 +162,33 @@ def _fit_capture(args: argparse.Namespace) -> int:
     return 0
 
 
+def _track(args: argparse.Namespace) -> int:
+    from .fitting import FitOptions, TrackOptions
+    from .pipeline.run_track import run_track
+    from .pipeline.track_capture import TrackCaptureOptions
+    if args.detections is not None and args.calibration is None:
+        raise ValueError("--detections needs --calibration (the cameras the detections come from)")
+    model, _ = _load_frank(args)
+    opts = TrackCaptureOptions(fit=FitOptions(num_threads=args.threads), track=TrackOptions(flow=not args.no_flow),
+                               resume=not args.restart, write_meshes=not args.no_meshes, progress=not args.quiet)
+    s = run_track(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
+                  keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
+                  options=opts, exclude_cameras=args.exclude_camera, fps=args.fps, refine=args.refine)
+    for cam, why in sorted(s.get("views", {}).get("left_out", {}).items()):
+        print(f"warning: {cam}: no optical flow: {why}", file=sys.stderr)
+    rep = s.get("reprojection_median_px")
+    print(f"tracked: {s['fits']} fits ({s['failed']} failed) over {s['frames']} frames at {s['fps']:g} fps"
+          + (f"; median reprojection of the fitted keypoints {rep:.1f} px" if rep is not None else ""))
+    for p in s["people"]:
+        kp, vert = p["keypoint_acceleration_mm"], p["vertex_acceleration_mm"]
+        flow = ", ".join(f"{cam} {f['targets_mean']:.0f}" for cam, f in p["flow"].items()) or "none"
+        print(f"  person {p['person']}: {p['frames']} frames ({p['tracked']} tracked), keypoint acceleration "
+              + (f"{kp:.2f}" if kp is not None else "-") + " mm/frame^2, mesh " + (f"{vert:.2f}" if vert is not None else "-")
+              + f" mm/frame^2; flow targets per view: {flow}")
+    print(f"results in {args.out} (track.json)")
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     from .export import export_run
     from .export.rig import RigOptions
@@ -174,6 +203,9 @@ def _export(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import write_report
     print(write_report(args.run, args.out, model=args.model, fps=args.fps, progress=not args.quiet))
+    return 0
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -230,6 +262,29 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _capture_sources(group) -> None:
+    group.add_argument("--detections", metavar="PATH", help="2D detections of a capture (needs --calibration)")
+    group.add_argument("--keypoints3d", metavar="PATH", help="3D keypoints of a capture (.trc, Panoptic folder, xyz csv, frame files)")
+
+
+def _capture_args(p: argparse.ArgumentParser, videos: str) -> None:
+    """What `fit` and `track` of a capture share."""
+    from .fitting import FitOptions
+    p.add_argument("--calibration", metavar="PATH", help="cameras: Panoptic JSON, caliscope or Pose2Sim TOML, intri.yml, or ours")
+    p.add_argument("--layout", metavar="NAME", help="OpenPose body layout of --detections: body25, body25b or coco18")
+    p.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (also A:, :B or one frame A)")
+    p.add_argument("--videos", metavar="DIR", help=videos)
+    p.add_argument("--overlays", type=int, default=4, metavar="N", help="overlay N evenly spaced frames per camera (default 4)")
+    p.add_argument("--exclude-camera", action="append", default=[], metavar="NAME", help="leave a camera out (repeatable)")
+    p.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
+    p.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
+    p.add_argument("--threads", type=int, default=FitOptions().num_threads,
+                   help="solver threads (default %(default)s; results depend on it)")
+    p.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="totalcapture", description=DESCRIPTION, epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -273,27 +328,43 @@ def build_parser() -> argparse.ArgumentParser:
                                 "  totalcapture fit --keypoints3d trial.trc --out fit_out/")
     src = fit.add_mutually_exclusive_group(required=True)
     src.add_argument("--frame", type=Path, metavar="F.json", help="one frame file of 3D keypoints")
-    src.add_argument("--detections", metavar="PATH", help="2D detections of a capture (needs --calibration)")
-    src.add_argument("--keypoints3d", metavar="PATH", help="3D keypoints of a capture (.trc, Panoptic folder, xyz csv, frame files)")
+    _capture_sources(src)
     fit.add_argument("--cloud", type=Path, metavar="C.ply", help="--frame: a point cloud (PLY, PCD, XYZ; metres) for ICP after the keypoints")
-    fit.add_argument("--calibration", metavar="PATH", help="cameras: Panoptic JSON, caliscope or Pose2Sim TOML, intri.yml, or ours")
-    fit.add_argument("--layout", metavar="NAME", help="OpenPose body layout of --detections: body25, body25b or coco18")
-    fit.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (also A:, :B or one frame A)")
-    fit.add_argument("--videos", metavar="DIR", help="videos of the cameras (named like them): draw overlays")
-    fit.add_argument("--overlays", type=int, default=4, metavar="N", help="overlay N evenly spaced frames per camera (default 4)")
-    fit.add_argument("--exclude-camera", action="append", default=[], metavar="NAME", help="leave a camera out (repeatable)")
+    _capture_args(fit, videos="videos of the cameras (named like them): draw overlays")
     fit.add_argument("--identity-frames", type=int, default=capture_defaults.identity_frames, metavar="N",
                      help="a capture: refine each person's shape over their first N fitted frames, then hold it (default %(default)s)")
-    fit.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
-    fit.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
-    fit.add_argument("--quiet", action="store_true", help="no progress lines")
-    fit.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
     fit.add_argument("--out", type=Path, metavar="PATH", help="--frame: result file (default F.fit.json); a capture: output folder (required)")
     fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="--frame: also write the fitted mesh (.obj, .ply or .glb)")
-    fit.add_argument("--threads", type=int, default=capture_defaults.fit.num_threads,
-                     help="solver threads (default %(default)s; results depend on it)")
-    fit.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
     fit.set_defaults(func=_fit)
+
+    from .fitting import TrackOptions
+    track_defaults = TrackOptions()
+    trk = sub.add_parser("track", help="track a multi-camera capture: one smooth mesh per person, with optical flow",
+                         formatter_class=argparse.RawDescriptionHelpFormatter,
+                         description="Track every person of a capture through its frames (docs/tracking.md): each "
+                                     "frame's fit starts from the person's previous one, follows the image motion "
+                                     "of every view (optical flow at the vertices each camera saw; needs --videos "
+                                     "or image folders) and stays near a constant-velocity prediction; the "
+                                     "person's shape is learned over their first frames, then held. --out DIR gets "
+                                     "what `totalcapture fit` writes per frame (run.json, frames/, fits/, meshes/; "
+                                     "the same schemas and person ids) and track.json (data_schema/"
+                                     "track_summary.schema.json). An interrupted run started again with the same "
+                                     "--out goes on from its last finished frame and ends as an uninterrupted one.",
+                         epilog="examples:\n"
+                                "  totalcapture track --calibration Calib.toml --detections pose/ --layout body25b \\\n"
+                                "                     --videos videos/ --out track_out/\n"
+                                "  totalcapture track --calibration config.toml --detections xy_HOLISTIC.csv --out track_out/\n"
+                                "                                          (no videos: the temporal terms alone)\n"
+                                "  totalcapture track ... --refine         then one solve over windows of frames")
+    _capture_sources(trk.add_mutually_exclusive_group(required=True))
+    _capture_args(trk, videos="videos (or image folders) of the cameras, named like them: optical flow and overlays")
+    trk.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    trk.add_argument("--fps", type=float, metavar="F", help="frame rate, when the inputs carry none (OpenPose folders without videos)")
+    trk.add_argument("--no-flow", action="store_true", help="leave the optical flow out (the temporal terms alone)")
+    trk.add_argument("--refine", action="store_true",
+                     help="after tracking, solve windows of frames together with acceleration and jerk terms "
+                          f"(--refine-window {track_defaults.refine_window} frames) and rewrite the fits")
+    trk.set_defaults(func=_track)
 
     from .export.export_run import FORMATS
     exp = sub.add_parser("export", help="a finished run's people as animated GLB, BVH, NPZ or PLY meshes",
@@ -391,7 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
 # command line names its flags instead.
 ARGUMENT_FLAGS = {"calibration": "--calibration", "detections": "--detections", "keypoints3d": "--keypoints3d",
                   "layout": "--layout", "frames": "--frames", "videos": "--videos", "out_dir": "--out",
-                  "exclude_cameras": "--exclude-camera", "resume=False": "--restart", "force=True": "--force"}
+                  "exclude_cameras": "--exclude-camera", "resume=False": "--restart", "force=True": "--force",
+                  "fps": "--fps"}
 PATH_FLAGS = ("--calibration", "--detections", "--keypoints3d", "--videos", "--frame", "--cloud", "--model",
               "--mesh", "--out", "--assets")
 

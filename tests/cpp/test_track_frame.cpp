@@ -170,9 +170,9 @@ TC_TEST(bad_input_is_refused_by_name) {
   TC_CHECK_THROWS(tc::track_frame(small_frank(), sets, in, fit, track, nullptr, nullptr, nullptr), std::invalid_argument,
                   "seconds_since_previous");
   in.seconds_since_previous = 1.0 / 30.0;
-  track.flow_method = "farneback";
+  track.optical_flow.method = "farneback";
   TC_CHECK_THROWS(tc::track_frame(small_frank(), sets, in, fit, track, nullptr, nullptr, nullptr), std::invalid_argument,
-                  "track.flow_method");
+                  "OpticalFlowOptions.method");
   track = tc::TrackOptions();
   track.flow_sigma_px = 0.0;
   TC_CHECK_THROWS(tc::track_frame(small_frank(), sets, in, fit, track, nullptr, nullptr, nullptr), std::invalid_argument,

@@ -13,7 +13,7 @@ from totalcapture.tracking.camera_frames import CameraFrames
 from totalcapture.tracking.flow_image import FlowImage, texture_at
 from totalcapture.tracking.frame_sources import find_frame_sources
 from totalcapture.tracking.optical_flow import REASONS, flow_at, measure_flow
-from totalcapture.tracking.options import FlowOptions
+from totalcapture import OpticalFlowOptions
 
 W, H = 64, 48
 METHODS = ("lk", "dis", "rlof")
@@ -240,7 +240,7 @@ def test_the_forward_backward_check_drops_points_an_occluder_covers(method):
     covered = (x >= 121) & (x <= 127) & (y >= 56) & (y <= 94)               # bg in a, block in b
     far = (x < 50 - 12) | (x > 140 + 12) | (y < 45 - 12) | (y > 105 + 12)
     assert covered.sum() >= 50
-    r = measure_flow(a, b, pts, FlowOptions(method=method))
+    r = measure_flow(a, b, pts, OpticalFlowOptions(method=method))
     assert r.ok[covered].mean() <= 0.05, r.ok[covered].mean()
     assert r.ok[far].mean() >= 0.95
     assert set(r.reason[covered & ~r.ok]) <= {REASONS.index(k) for k in ("forward_backward", "lost", "mismatch")}
@@ -259,7 +259,7 @@ def test_flat_areas_and_points_outside_are_dropped(method):
     flat = grid(100, 30, 140, 90, 4)
     edge = np.stack([np.full(10, 40.0), np.linspace(30, 90, 10)], axis=1)
     outside = np.array([[-3.0, 10], [10, 200], [np.nan, 5], [159.5, 10]])
-    r = measure_flow(a, b, np.vstack([flat, edge, outside]), FlowOptions(method=method))
+    r = measure_flow(a, b, np.vstack([flat, edge, outside]), OpticalFlowOptions(method=method))
     n, m = len(flat), len(edge)
     assert (r.reason[:n + m] == REASONS.index("textureless")).all()
     assert (r.reason[n + m:] == REASONS.index("outside")).all() and not r.ok.any()
@@ -284,7 +284,7 @@ def test_a_picture_is_prepared_once_and_serves_two_pairs():
         pics.append(np.clip(warp(pics[0].astype(float), np.float32([[1, 0, 1.2 * k], [0, 1, 0]])), 0, 255).astype(np.uint8))
     images = [FlowImage(p) for p in pics]
     pts = grid(30, 30, 130, 90, 8)
-    opts = FlowOptions(method="dis", downscale=2.0)
+    opts = OpticalFlowOptions(method="dis", downscale=2.0)
     t1, ok1 = flow_at(images[0], images[1], pts, options=opts)
     shrunk = images[1].shrunk(2.0)
     t2, ok2 = flow_at(images[1], images[2], t1[ok1], options=opts)
@@ -299,12 +299,12 @@ def test_a_picture_is_prepared_once_and_serves_two_pairs():
 
 
 def test_bad_options_and_arguments_are_named():
-    with pytest.raises(ValueError, match="FlowOptions.method"):
-        FlowOptions(method="farneback")
-    with pytest.raises(ValueError, match="FlowOptions.lk_window_px"):
-        FlowOptions(lk_window_px=20)
-    with pytest.raises(ValueError, match="FlowOptions.downscale"):
-        FlowOptions(downscale=0.5)
+    with pytest.raises(ValueError, match="OpticalFlowOptions.method"):
+        OpticalFlowOptions(method="farneback")
+    with pytest.raises(ValueError, match="OpticalFlowOptions.lk_window_px"):
+        OpticalFlowOptions(lk_window_px=20)
+    with pytest.raises(ValueError, match="OpticalFlowOptions.downscale"):
+        OpticalFlowOptions(downscale=0.5)
     a = np.zeros((20, 30), np.uint8)
     with pytest.raises(ValueError, match="points"):
         flow_at(a, a, np.zeros((3, 3)))

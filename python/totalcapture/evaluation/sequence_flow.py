@@ -5,7 +5,7 @@ A vertex counts as seen when it lies in front (its depth is the rendered depth a
 within `depth_tol_m`) and off the silhouette's rim (the person's pixels eroded by `rim_px`),
 where flow is ill-defined. Flow: dense DIS (OpenCV's medium preset) sampled bilinearly at the
 vertices, or sparse pyramidal Lucas-Kanade tracked from them (sequence_flow_check, the raw
-methods); or the tracker's flow (tracking.optical_flow) with its checks, one FlowOptions per
+methods); or the tracker's flow (tracking.optical_flow) with its checks, one OpticalFlowOptions per
 setting (flow_settings_check: accuracy of what the checks keep, survival, time per view).
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ from ..studio.textured_render import CompositeView, composite
 from ..tracking.camera_frames import CameraFrames
 from ..tracking.flow_image import FlowImage
 from ..tracking.optical_flow import REASONS, FlowResult, measure_flow
-from ..tracking.options import FlowOptions
+from .._core import OpticalFlowOptions
 
 METHODS = ("dis", "lk")
 
@@ -188,7 +188,7 @@ class FlowTally:
                 "cpu_ms_per_view_median": 1e3 * float(np.median(self.cpu_seconds)), "views": len(self.seconds)}
 
 
-def flow_settings_check(folder: str | Path, model, ctx, settings: Mapping[str, FlowOptions],
+def flow_settings_check(folder: str | Path, model, ctx, settings: Mapping[str, OpticalFlowOptions],
                         frames: Optional[int] = None, cameras: Optional[Sequence[str]] = None,
                         progress: bool = False) -> dict:
     """The tracker's flow (tracking.optical_flow.measure_flow) under each setting against the true

@@ -222,6 +222,11 @@ def track_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], previous
     return _fit_result(r, kp, core, warnings, t0)
 
 
+def posed_vertices(model: FrankModel, params: np.ndarray) -> np.ndarray:
+    """(N_U, 3) the unified mesh at `params`, posed by the C++ core (as FitResult.vertices)."""
+    return np.asarray(_core_of(model).forward(np.asarray(params, dtype=np.float64)))
+
+
 def model_keypoints(model: FrankModel, params: np.ndarray, conventions=None) -> dict[str, np.ndarray]:
     """Keypoints of the posed model in each convention (metres)."""
     regs = keypoint_regressors(model)

@@ -123,7 +123,7 @@ def check_or_clear_previous_run(out: Path, fingerprint: str, resume: bool,
             raise ValueError(f"{out}: holds results of a run with other inputs, model or options "
                              f"(run.json); pass `resume=False` to replace them, or choose another folder")
         return
-    for sub in ("frames", "fits", "meshes", "triangulated", "overlays"):
+    for sub in ("frames", "fits", "meshes", "triangulated", "overlays", "flow", "tracked"):
         folder = out / sub
         if folder.is_dir():
             for f in folder.iterdir():

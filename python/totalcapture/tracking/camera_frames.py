@@ -33,9 +33,9 @@ from typing import Iterator, Mapping, Optional, Sequence, Union
 import cv2
 import numpy as np
 
+from .._core import ImageInputOptions
 from ..cameras.camera import Camera, cameras_by_name
 from .frame_sources import FrameSource, SourceError, find_frame_sources, open_frame_source
-from .options import FrameCheckOptions
 
 LEAVES_OUT = ("missing", "unreadable", "size")
 
@@ -117,7 +117,7 @@ class CameraFrames:
 
     def __init__(self, cameras: Sequence[Camera], source: Union[str, os.PathLike, Mapping[str, Union[str, os.PathLike]]],
                  *, frames: Optional[int] = None, rate: Optional[float] = None, colour: bool = False,
-                 start: int = 0, options: FrameCheckOptions = FrameCheckOptions()):
+                 start: int = 0, options: Optional[ImageInputOptions] = None):
         if frames is not None and frames < 0:
             raise ValueError(f"frames: expected a count >= 0, got {frames}")
         if start < 0:
@@ -127,6 +127,8 @@ class CameraFrames:
         self.cameras = cameras_by_name(cameras, "cameras")
         self.frames = frames
         self.colour = colour
+        options = options if options is not None else ImageInputOptions()
+        options.check()
         self.options = options
         paths = _source_paths(source, list(self.cameras))
         self.report = InputReport({}, frames, rate)
@@ -224,7 +226,7 @@ def _source_paths(source, cameras: list[str]) -> dict[str, Path]:
 
 
 def _open_view(cam: Camera, path: Optional[Path], frames: Optional[int],
-               options: FrameCheckOptions) -> tuple[ViewInput, Optional[FrameSource]]:
+               options: ImageInputOptions) -> tuple[ViewInput, Optional[FrameSource]]:
     """The view's source opened and checked; the reader is None when the view is left out."""
     view = ViewInput(cam.name, None if path is None else str(path))
     if path is None:

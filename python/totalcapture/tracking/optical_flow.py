@@ -1,10 +1,10 @@
 """Where the image motion from `prev` to `next` takes given points, with a forward-backward check.
 
     targets, ok = flow_at(prev, next, points)                    # (N, 2) pixels, (N,) bool
-    result = measure_flow(prev, next, points, FlowOptions(method="dis"))   # and why each was dropped
+    result = measure_flow(prev, next, points, OpticalFlowOptions(method="dis"))   # and why each was dropped
 
 Points are pixels of the picture as it is (distorted), origin at the centre of the top-left
-pixel (OpenCV). Methods (options.FlowOptions.method):
+pixel (OpenCV). Methods (OpticalFlowOptions.method, bound from cpp/solver/track_options.h):
   lk    pyramidal Lucas-Kanade (cv2.calcOpticalFlowPyrLK) at the points only;
   dis   dense inverse search (cv2.DISOpticalFlow, a preset), the field sampled bilinearly at the
         points, optionally computed on the image shrunk by `downscale`;
@@ -21,14 +21,14 @@ over consecutive pairs.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Optional, Union
 
 import cv2
 import numpy as np
 
 from .flow_image import FlowImage, as_flow_image, box_around, crop, inside_image, patch_correlation, sample, texture_at
-from .options import FlowOptions
+from .._core import OpticalFlowOptions
 
 ImageLike = Union[FlowImage, np.ndarray]
 REASONS = ("ok", "outside", "textureless", "lost", "target_outside", "forward_backward", "mismatch")
@@ -54,18 +54,21 @@ class FlowResult:
 
 
 def flow_at(prev: ImageLike, next: ImageLike, points: np.ndarray,
-            method: Optional[str] = None, options: FlowOptions = FlowOptions()) -> tuple[np.ndarray, np.ndarray]:
+            method: Optional[str] = None, options: Optional[OpticalFlowOptions] = None) -> tuple[np.ndarray, np.ndarray]:
     """(targets (N, 2), ok (N,)): where the motion from `prev` to `next` takes `points` (N, 2),
     and which passed every check; `method` overrides options.method."""
+    options = options if options is not None else OpticalFlowOptions()
     if method is not None and method != options.method:
-        options = replace(options, method=method)
+        options = options.replace(method=method)
     r = measure_flow(prev, next, points, options)
     return r.targets, r.ok
 
 
 def measure_flow(prev: ImageLike, next: ImageLike, points: np.ndarray,
-                 options: FlowOptions = FlowOptions()) -> FlowResult:
+                 options: Optional[OpticalFlowOptions] = None) -> FlowResult:
     """flow_at with the reason each point was dropped and what the checks measured."""
+    options = options if options is not None else OpticalFlowOptions()
+    options.check()
     a, b = as_flow_image(prev), as_flow_image(next)
     pts = _checked_points(a, b, points)
     n = len(pts)
@@ -111,7 +114,7 @@ def _judge_round_trip(r: FlowResult, pts, todo, fwd, back, status, size, thresho
     r.fb_error_px[todo] = np.where(lost, np.nan, err)
 
 
-def _judge_patches(r: FlowResult, a: FlowImage, b: FlowImage, pts, options: FlowOptions) -> None:
+def _judge_patches(r: FlowResult, a: FlowImage, b: FlowImage, pts, options: OpticalFlowOptions) -> None:
     """Drop points whose patch in `next` (at the target) does not look like theirs in `prev`: a
     point covered by an occluder can round-trip consistently through the occluder's texture.
     Compared on the pictures at half size (patches of half the side, a quarter of the samples)."""
@@ -128,7 +131,7 @@ def _half(p: np.ndarray) -> np.ndarray:
     return (p + 0.5) / 2.0 - 0.5
 
 
-def _lk(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: FlowOptions):
+def _lk(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: OpticalFlowOptions):
     """Forward targets, backward round trip and status of pyramidal Lucas-Kanade on the box."""
     origin = np.array(box[:2], dtype=np.float32)
     pa, pb = crop(a.grey, box), crop(b.grey, box)
@@ -141,7 +144,7 @@ def _lk(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: FlowOptions):
     return p1.reshape(-1, 2) + origin, p2.reshape(-1, 2) + origin, status
 
 
-def _rlof(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: FlowOptions):
+def _rlof(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: OpticalFlowOptions):
     """The same with RLOF (fixed square support, its illumination model on). Points go in as a
     (1, N, 2) row: given (N, 1, 2), opencv-contrib 5.1's binding returns uninitialised targets."""
     origin = np.array(box[:2], dtype=np.float32)
@@ -159,7 +162,7 @@ def _rlof(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: FlowOptions
     return p1.reshape(-1, 2) + origin, p2.reshape(-1, 2) + origin, status
 
 
-def _dis(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: FlowOptions):
+def _dis(a: FlowImage, b: FlowImage, pts: np.ndarray, box, options: OpticalFlowOptions):
     """The same with dense DIS on the box (of the shrunk images when downscale > 1)."""
     f = float(options.downscale)
     small_a, small_b = a.shrunk(f), b.shrunk(f)

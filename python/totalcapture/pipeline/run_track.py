@@ -1,0 +1,52 @@
+"""`totalcapture track` on a whole capture: read it (run_capture.read_capture), open its videos or
+image folders for the flow, track every frame (track_capture.py), optionally refine offline
+(refine_track.py), draw overlays."""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+from ..model.frank_model import FrankModel
+from ..tracking.image_history import ImageHistory
+from .run_capture import draw_overlays, read_capture
+from .run_folder import write_json
+from .track_capture import TrackCaptureOptions, track_capture
+
+
+def run_track(model: FrankModel, out_dir: str | os.PathLike, *, calibration: Optional[str] = None,
+              detections: Optional[str] = None, layout: Optional[str] = None, keypoints3d: Optional[str] = None,
+              frames: Optional[str] = None, videos: Optional[str] = None, overlays: int = 4,
+              options: Optional[TrackCaptureOptions] = None, triangulation_options=None,
+              exclude_cameras: Sequence[str] = (), fps: Optional[float] = None, refine: bool = False) -> dict:
+    """The whole job; returns the summary (out_dir/track.json)."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: exists and is not a folder")
+    opts = options or TrackCaptureOptions()
+    t0 = time.perf_counter()
+    capture = read_capture(calibration=calibration, detections=detections, layout=layout, keypoints3d=keypoints3d,
+                           frames=frames, videos=videos, triangulation_options=triangulation_options,
+                           exclude_cameras=exclude_cameras, progress=opts.progress)
+    rate = fps if fps is not None else (capture.frame_rate or {}).get("fps")
+    if rate is None:
+        raise ValueError("the inputs carry no frame rate: give `fps`")
+    images = None
+    if opts.track.flow and videos and capture.cameras:
+        images = ImageHistory.open(videos, capture.cameras, capture.people.frame_ids(), keep=opts.track.max_gap_frames + 1,
+                                   fps=rate)
+    summary = track_capture(model, capture.people, out, images, rate, opts,
+                            run_info={"inputs": capture.inputs, "triangulation_options": capture.triangulation_options,
+                                      "frame_rate": capture.frame_rate})
+    if refine:
+        from .refine_track import refine_track
+        summary = refine_track(model, out, capture.people, rate, opts, images=images, videos=videos)
+    if capture.triangulation is not None:
+        write_json(out / "triangulation.json", capture.triangulation, "capture_triangulation")
+        summary["triangulation"] = capture.triangulation
+    summary["seconds_total"] = time.perf_counter() - t0
+    if capture.video_files and overlays > 0:
+        summary["overlays"] = draw_overlays(model, capture.people, out, capture.video_files, overlays)
+    write_json(out / "track.json", summary, "track_summary")
+    return summary
