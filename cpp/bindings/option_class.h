@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 
 #include <functional>
+#include <type_traits>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,12 @@ namespace py = pybind11;
 /// ("FitOptions.loss") in TypeError / ValueError.
 template <class T>
 struct OptionValue;
+
+/// Whether T converts as one value (an OptionValue<T> exists); otherwise it is a nested options struct.
+template <class T, class = void>
+struct has_option_value : std::false_type {};
+template <class T>
+struct has_option_value<T, std::void_t<decltype(&OptionValue<T>::to_python)>> : std::true_type {};
 
 std::string python_repr(py::handle value);
 
@@ -108,12 +115,26 @@ class OptionClass {
     return *this;
   }
 
-  /// Defines the constructor, replace, to_dict, repr, ==, copy, pickle and the class doc. `check`
-  /// (std::invalid_argument naming the option and its range -> ValueError) runs on what the
-  /// constructor and replace() make; a fit checks its options again, attribute assignments too.
+  /// option() for plain types, nested() for options structs bound as OptionClass themselves.
+  template <class T>
+  OptionClass& any(const char* name, T Options::*member, const char* doc) {
+    if constexpr (has_option_value<T>::value) {
+      return option(name, member, doc);
+    } else {
+      return nested(name, member, doc);
+    }
+  }
+
+  /// Defines the constructor, replace, to_dict, repr, ==, copy, pickle, check() and the class doc.
+  /// `check` (std::invalid_argument naming the option and its range -> ValueError) runs on what
+  /// the constructor and replace() make; a fit checks its options again, attribute assignments too.
   void finish(void (*check)(const Options&) = nullptr) {
     class_name() = name_;
     checker() = check;
+    if (check != nullptr) {
+      cls_.def("check", [](const Options& o) { run_check(o); },
+               "Raise ValueError naming an option that is out of its range (the solver checks them too).");
+    }
     cls_.def(py::init([](const py::kwargs& kw) {
                Options o;
                apply(o, kw);
@@ -126,7 +147,7 @@ class OptionClass {
       apply(copy, kw);
       run_check(copy);
       return copy;
-    }, "A copy with the given options changed.");
+    }, "A copy with the given options changed (checked like the constructor).");
     cls_.def("to_dict", &OptionClass::to_dict, "Every option by name, as plain Python values.");
     cls_.def("__repr__", &OptionClass::repr);
     cls_.def("__eq__", [](const Options& a, py::object b) { return py::isinstance<Options>(b) && equal(a, b.cast<Options>()); });
