@@ -36,7 +36,7 @@ Int32Array face_array(py::handle faces) {
 }
 
 VisibilityOptions visibility_options(py::handle options, const py::kwargs& kw) {
-  VisibilityOptions o = options.is_none() ? VisibilityOptions{} : options.cast<VisibilityOptions>();
+  VisibilityOptions o = options.is_none() ? VisibilityOptions{} : to_instance<VisibilityOptions>(options, "options", "VisibilityOptions");
   OptionClass<VisibilityOptions>::apply(o, kw);
   check_visibility_options(o);
   return o;

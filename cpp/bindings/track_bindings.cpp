@@ -100,7 +100,7 @@ void bind_track(py::module_& m) {
           for (const Eigen::VectorXd& x : out) params.append(py::array_t<double>(x.size(), x.data()));
           return py::make_tuple(params, refine_report_dict(report));
         },
-        py::arg("model"), py::arg("frames"), py::arg("identity"), py::arg("seconds_per_frame"),
+        py::arg("model").none(false), py::arg("frames"), py::arg("identity"), py::arg("seconds_per_frame"),
         py::arg("options") = FrankFitOptions(), py::arg("track") = TrackOptions(),
         "Refine a window of consecutive tracked frames of one person (solver/sequence_refine.h): frames are "
         "dicts {keypoint_sets, flow (as track_frame's), start}; returns (per-frame parameters, report).");
@@ -136,7 +136,7 @@ void bind_track(py::module_& m) {
           if (with_cloud) out["icp"] = icp_report_dict(icp);
           return out;
         },
-        py::arg("model"), py::arg("keypoint_sets"), py::arg("previous"), py::arg("before_previous") = py::none(),
+        py::arg("model").none(false), py::arg("keypoint_sets"), py::arg("previous"), py::arg("before_previous") = py::none(),
         py::arg("seconds_since_previous") = 1.0 / 30.0, py::arg("seconds_before_previous") = 1.0 / 30.0,
         py::arg("hold_identity") = true, py::arg("flow") = py::none(), py::arg("options") = FrankFitOptions(),
         py::arg("track") = TrackOptions(), py::arg("cloud") = py::none(),
