@@ -410,6 +410,8 @@ def cheap_options(ctx: Context) -> Any:
 
 
 def gen_options(ctx, entry):
+    if entry.attr == "visible_vertices":
+        return gen_visibility(ctx)
     if ctx.clean:
         return cheap_options(ctx)
     u = ctx.rng.random()
@@ -420,6 +422,22 @@ def gen_options(ctx, entry):
     if u < 0.25:
         return None
     return cheap_options(ctx)
+
+
+def gen_visibility(ctx: Context) -> Any:
+    """VisibilityOptions for visible_vertices: the defaults, one option at a random value, or another type."""
+    if ctx.clean or ctx.rng.random() < 0.3:
+        return None if ctx.rng.random() < 0.5 else ctx.core.VisibilityOptions()
+    u = ctx.rng.random()
+    if u < 0.3:
+        return chaos(ctx.rng)
+    if u < 0.45:
+        return cheap_options(ctx)                                  # an options class of another kind
+    name = str(ctx.rng.choice(list(ctx.core.VisibilityOptions().to_dict())))
+    try:
+        return ctx.core.VisibilityOptions(**{name: option_value(ctx, "VisibilityOptions", name)})
+    except Exception:                                             # a value the constructor refuses
+        return ctx.core.VisibilityOptions()
 
 
 def gen_cloud(ctx, entry):
@@ -542,7 +560,7 @@ def gen_other(ctx, entry):
 
 def gen_state(ctx, entry):
     """__setstate__'s state: an options dict, mutated."""
-    if entry.owner not in ("FitOptions", "IcpOptions", "TrackOptions"):
+    if not (entry.owner or "").endswith("Options"):
         return chaos(ctx.rng)
     d = getattr(ctx.core, entry.owner)().to_dict()
     if ctx.rng.random() < 0.6 and d:
@@ -711,6 +729,8 @@ def instance(ctx: Context, owner: Optional[str]) -> Any:
     if owner in ("FitOptions", "IcpOptions"):
         return getattr(ctx.core, owner)() if ctx.rng.random() < 0.7 else (
             cheap_options(ctx) if owner == "FitOptions" else ctx.core.IcpOptions(searches=2))
+    if (owner or "").endswith("Options"):                        # the tracking's nested options classes
+        return getattr(ctx.core, owner)()
     return chaos(ctx.rng)
 
 
