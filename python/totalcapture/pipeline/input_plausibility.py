@@ -6,9 +6,10 @@ naming its source, instead of every frame failing or carrying the same warning:
     beyond [0, 1], a shape that is no convention's);
   * another reading of the points (BODY_25 read as BODY_25B, a hand in reverse order) whose
     bones agree far better than as given;
-  * bones that disagree with each other in most frames (the median dispersion beyond the
-    core's kMaxDispersion): points in no layout the model knows. One noisy frame says nothing
-    (webcam hands scatter to 1.0); a capture's median does (real captures: 0.07-0.21).
+and warned when most sampled frames' bones disagree with each other (the median dispersion
+beyond the core's kMaxDispersion): points in no layout the model knows, or very noisy ones (the
+hands of a rendered sequence seen by 3 cameras at 640x480: 0.42; real captures 0.07-0.21; one
+webcam frame 1.0), which the fit's own checks judge frame by frame.
 """
 from __future__ import annotations
 
@@ -49,11 +50,12 @@ def _verdicts(model: FrankModel, core, keypoints: dict) -> dict[str, dict]:
     return out
 
 
-def check_capture_keypoints(model: FrankModel, people: PeopleFrames, hint: str = "") -> None:
-    """ValueError naming `people.source` when most sampled frames share a verdict; `hint` is added
-    to the message (what to check in the reader's arguments)."""
+def check_capture_keypoints(model: FrankModel, people: PeopleFrames, hint: str = "") -> list[str]:
+    """ValueError naming `people.source` when most sampled frames share a wrong unit, a refused set
+    or a better reading; `hint` is added to the message (what to check in the reader's arguments).
+    Returns the warnings: conventions whose bones disagree in most sampled frames."""
     if not people.frame_ids():
-        return
+        return []
     core = _core_of(model)
     judged: dict[tuple[str, str], int] = {}
     found: dict[tuple[str, str], list[str]] = {}
@@ -63,9 +65,15 @@ def check_capture_keypoints(model: FrankModel, people: PeopleFrames, hint: str =
                 judged[name, kind] = judged.get((name, kind), 0) + bool(v["judged"][kind])
                 if v[kind]:
                     found.setdefault((name, kind), []).append(v[kind])
+    warnings = []
     for (name, kind), messages in sorted(found.items(), key=lambda kv: KINDS.index(kv[0][1])):
         n = judged.get((name, kind), 0)
-        if len(messages) >= MIN_AGREEING and 2 * len(messages) >= n:
-            example = sorted(messages)[len(messages) // 2] if kind == "scatter" else messages[0]
-            raise ValueError(f"{people.source}: {len(messages)} of {n} frames sampled say: {example}"
-                             + (f" ({hint})" if hint else ""))
+        if len(messages) < MIN_AGREEING or 2 * len(messages) < n:
+            continue
+        if kind == "scatter":
+            warnings.append(f"{people.source}: {len(messages)} of {n} frames sampled say: "
+                            f"{sorted(messages)[len(messages) // 2]}" + (f" ({hint})" if hint else ""))
+            continue
+        raise ValueError(f"{people.source}: {len(messages)} of {n} frames sampled say: {messages[0]}"
+                         + (f" ({hint})" if hint else ""))
+    return warnings

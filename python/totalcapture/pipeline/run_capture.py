@@ -156,15 +156,18 @@ def run_capture(model: FrankModel, out_dir: str | os.PathLike, *, calibration: O
                 exclude_cameras: Sequence[str] = ()) -> dict:
     """The whole job; returns the summary (out_dir/summary.json). The output folder is checked
     before anything is read and locked while the run writes (run_folder.locked_run_folder); a
-    capture whose sampled frames agree on a wrong unit or reading is refused before fitting."""
+    capture whose sampled frames agree on a wrong unit or reading is refused before fitting (bones
+    that scatter in most of them are warned of)."""
     with locked_run_folder(out_dir) as out:
         opts = options or CaptureFitOptions()
         t0 = time.perf_counter()
         capture = read_capture(calibration=calibration, detections=detections, layout=layout, keypoints3d=keypoints3d,
                                frames=frames, videos=videos, triangulation_options=triangulation_options,
                                exclude_cameras=exclude_cameras, progress=opts.progress)
-        check_capture_keypoints(model, capture.people,
-                                "triangulated from these detections: check `layout`" if detections else "")
+        scattered = check_capture_keypoints(model, capture.people,
+                                            "triangulated from these detections: check `layout`" if detections else "")
+        _say(scattered, opts.progress)
+        capture.people.warnings += scattered
         return _fit_and_report(model, out, capture, opts, overlays, t0)
 
 
