@@ -43,7 +43,7 @@ def main() -> None:
         if name not in SETTINGS:
             ap.error(f"--settings: unknown setting {name!r}; known: {', '.join(SETTINGS)}")
         conv, sigma, missing = SETTINGS[name]
-        mpjpe, vert, tips, face, ms, refused = [], [], [], [], [], []
+        mpjpe, vert, tips, face, ms, refused, warned = [], [], [], [], [], [], []
         seen, unseen = [], []   # per keypoint, over all frames
         for seed in range(args.frames):
             f = make_frame(model, seed, conv, sigma_m=sigma, missing=missing, ctx=ctx)
@@ -52,6 +52,7 @@ def main() -> None:
             except FitError as e:          # reported, not averaged
                 refused.append(f"seed {seed}: {e}")
                 continue
+            warned += [f"seed {seed}: {w}" for w in r.warnings]
             mpjpe.append(np.mean(np.concatenate([np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1) for c in conv])))
             for c in conv:
                 d = np.linalg.norm(r.keypoints[c] - f.clean[c], axis=1)
@@ -66,7 +67,7 @@ def main() -> None:
                                      for h in ("hand21_left", "hand21_right")]))
         report[name] = {"frames": args.frames, "mpjpe_mm": float(np.mean(mpjpe) * 1e3),
                         "vertex_mm": float(np.mean(vert) * 1e3), "median_ms": float(np.median(ms)),
-                        "refused": refused}
+                        "refused": refused, "warnings": warned}
         if unseen:
             report[name].update(mpjpe_observed_mm=float(np.mean(seen) * 1e3), mpjpe_missing_mm=float(np.mean(unseen) * 1e3))
         if face:
