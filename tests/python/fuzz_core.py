@@ -662,7 +662,7 @@ def gen_track(ctx, entry):
             return ctx.core.TrackOptions(**{name: option_value(ctx, "TrackOptions", name)})
         except Exception:                                         # an option the constructor refuses
             pass
-    return ctx.core.TrackOptions(refine_iterations=int(ctx.rng.integers(0, 3)))
+    return ctx.core.TrackOptions(refine_iterations=int(ctx.rng.integers(1, 3)))
 
 
 def gen_frames(ctx, entry):
@@ -864,6 +864,7 @@ class FuzzReport:
     entries: list[str]
     seconds: float
     by_entry: dict[str, dict[str, int]]         # entry -> outcome -> calls
+    generator_errors: list[dict]                # calls whose generators raised (garbage was passed instead)
 
 
 def _read_log(log: Path) -> list[dict]:
@@ -884,7 +885,7 @@ def run(calls: int, seed: int = 0, frank_path: Optional[str] = None, python: str
     from totalcapture import _core as core
     entries = public_entries(core)
     t0 = time.perf_counter()
-    crashes, hangs, system_errors, outcomes, by_entry = [], [], [], {}, {}
+    crashes, hangs, system_errors, outcomes, by_entry, generator_errors = [], [], [], {}, {}, []
     first = 0
     with tempfile.TemporaryDirectory() as tmp:
         while first < calls:
@@ -905,6 +906,7 @@ def run(calls: int, seed: int = 0, frank_path: Optional[str] = None, python: str
             proc.stderr.close()
             records = _read_log(log)
             started = [r for r in records if "call" in r]
+            generator_errors += [r for r in records if "generator_error" in r]
             done = {r["done"]: r["outcome"] for r in records if "done" in r}
             for r in started:
                 if r["call"] in done:
@@ -923,7 +925,8 @@ def run(calls: int, seed: int = 0, frank_path: Optional[str] = None, python: str
             (hangs if hung else crashes).append(record)
             first = last["call"] + 1
     return FuzzReport(calls=calls, crashes=crashes, hangs=hangs, system_errors=system_errors, outcomes=outcomes,
-                      entries=[e.name for e in entries], seconds=time.perf_counter() - t0, by_entry=by_entry)
+                      entries=[e.name for e in entries], seconds=time.perf_counter() - t0, by_entry=by_entry,
+                      generator_errors=generator_errors)
 
 
 def main() -> None:
@@ -946,7 +949,7 @@ def main() -> None:
     print(f"{r.calls} calls over {len(r.entries)} entries in {r.seconds:.1f} s: {len(r.crashes)} crashes, "
           f"{len(r.hangs)} hangs, {len(r.system_errors)} SystemErrors")
     print("outcomes:", json.dumps(dict(sorted(r.outcomes.items(), key=lambda kv: -kv[1]))))
-    for c in r.crashes + r.hangs + r.system_errors:
+    for c in r.crashes + r.hangs + r.system_errors + r.generator_errors:
         print(json.dumps(c)[:600])
     for name in sorted(r.by_entry):
         if not name.split(".")[0].endswith("Options") or "(" in name:

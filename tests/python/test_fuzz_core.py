@@ -35,6 +35,7 @@ def test_no_crash_in_random_calls(frank):
     assert not report.crashes, f"crashes: {report.crashes[:5]}"
     assert not report.hangs, f"hangs: {report.hangs[:5]}"
     assert not report.system_errors, f"SystemErrors: {report.system_errors[:5]}"
+    assert not report.generator_errors, f"generators that raised: {report.generator_errors[:5]}"
     assert sum(report.outcomes.values()) == CALLS - len(report.crashes) - len(report.hangs)
     # Every entry was called, and the generators' valid arguments reach past the checks.
     assert set(report.by_entry) == set(report.entries)
