@@ -86,6 +86,7 @@ def main() -> None:
             "vs_pose2sim_trc_median_mm": float(np.median(d) * 1e3) if d.size else None,
             "fit_reprojection_median_px": s["reprojection_median_px"],
             "fit_reprojection_per_camera_median_px": s["reprojection_per_camera_median_px"],
+            "fits_with_warnings": s.get("fits_with_warnings", 0), "camera_problems": s.get("cameras", {}).get("problems", []),
         }
         print("pose2sim", json.dumps(report["pose2sim"], indent=1), flush=True)
         if args.docs:
@@ -123,6 +124,7 @@ def main() -> None:
             "vs_caliscope_xyz_body_median_mm": float(np.median(d) * 1e3) if d.size else None,
             "fit_reprojection_median_px": s["reprojection_median_px"],
             "fit_reprojection_per_camera_median_px": s["reprojection_per_camera_median_px"],
+            "fits_with_warnings": s.get("fits_with_warnings", 0), "camera_problems": s.get("cameras", {}).get("problems", []),
         }
         print("caliscope", json.dumps(report["caliscope"], indent=1), flush=True)
 

@@ -580,7 +580,7 @@ def markdown_table(env: Env) -> str:
     for i, case in enumerate(CASES, 1):
         kind, text = outcome(env, case)
         verdict = {"error": "error", "warnings": "flagged", "handled": "handled"}[kind]
-        text = text.replace(str(env.tmp), "…").replace(str(REAL), "…").replace("|", "\\|")
+        text = " ".join(text.replace(str(env.tmp), "…").replace(str(REAL), "…").replace("|", "\\|").split())
         rows.append(f"| {i} | {case.group} | {case.what.replace('|', '/')} | {verdict} | {text[:400]} |")
     return "\n".join(rows)
 
