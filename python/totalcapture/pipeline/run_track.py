@@ -41,7 +41,8 @@ def run_track(model: FrankModel, out_dir: str | os.PathLike, *, calibration: Opt
                                       "frame_rate": capture.frame_rate})
     if refine:
         from .refine_track import refine_track
-        summary = refine_track(model, out, capture.people, rate, opts, images=images, videos=videos)
+        refined = refine_track(model, out, capture.people, rate, opts, images=images, videos=videos)
+        summary = {**refined, **{k: summary[k] for k in ("seconds_this_run", "frames_resumed", "views") if k in summary}}
     if capture.triangulation is not None:
         write_json(out / "triangulation.json", capture.triangulation, "capture_triangulation")
         summary["triangulation"] = capture.triangulation
