@@ -39,6 +39,7 @@ def main() -> None:
     ap.add_argument("--methods", default="cold,warm,warm_butterworth,track,track_refine,track_dropped")
     ap.add_argument("--real", action="store_true", help="also the real captures")
     ap.add_argument("--skip-synthetic", action="store_true")
+    ap.add_argument("--keep", action="store_true", help="reuse a method's finished run in --out (its time not measured)")
     args = ap.parse_args()
     from totalcapture.model.builder.build import build_models
     from totalcapture.model.frank_model import FrankModel
@@ -76,7 +77,7 @@ def synthetic(model, args) -> dict:
     for m in methods:
         if m == "warm_butterworth":
             continue
-        runs[m] = run_method(model, m, seq, truth, args.out, fps)
+        runs[m] = run_method(model, m, seq, truth, args.out, fps, args.keep)
     if "warm_butterworth" in methods and "warm" in runs:
         v, k, sec = runs["warm"]
         runs["warm_butterworth"] = (butterworth(v, fps), butterworth(k, fps), sec)
@@ -108,13 +109,16 @@ def synthetic(model, args) -> dict:
     return out
 
 
-def run_method(model, method: str, seq: Path, truth, out: Path, fps: float):
+def run_method(model, method: str, seq: Path, truth, out: Path, fps: float, keep: bool = False):
     """(vertices (T, N/STRIDE, 3), keypoints (T, K, 3), seconds per frame) of one method's fits."""
     from totalcapture.pipeline.fit_capture import CaptureFitOptions
     from totalcapture.pipeline.run_capture import run_capture
     from totalcapture.pipeline.run_track import run_track
     from totalcapture.pipeline.track_capture import TrackCaptureOptions
     folder = out / method
+    frames = [int(f) for f in truth.frames]
+    if keep and any((folder / s).is_file() for s in ("summary.json", "track.json")):
+        return trajectories(model, folder, frames, truth) + (float("nan"),)
     shutil.rmtree(folder, ignore_errors=True)
     common = dict(calibration=str(truth.path("calibration")), detections=str(truth.path("detections")),
                   layout=truth.manifest["detections"]["layout"].lower().replace("_", ""), overlays=0)
@@ -127,9 +131,9 @@ def run_method(model, method: str, seq: Path, truth, out: Path, fps: float):
         if method == "track_dropped":
             videos = dropped_frames(truth, out / "dropped_views")
         run_track(model, folder, videos=str(videos), options=TrackCaptureOptions(write_meshes=False, progress=False),
-                  refine=method == "track_refine", **common)
+                  refine=method == "track_refine", fps=fps, **common)
     seconds = (time.perf_counter() - t0) / len(truth.frames)
-    return trajectories(model, folder, [int(f) for f in truth.frames], truth) + (seconds,)
+    return trajectories(model, folder, frames, truth) + (seconds,)
 
 
 def trajectories(model, folder: Path, frames: list[int], truth):

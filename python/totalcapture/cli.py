@@ -174,8 +174,9 @@ def _track(args: argparse.Namespace) -> int:
     s = run_track(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
                   keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
                   options=opts, exclude_cameras=args.exclude_camera, fps=args.fps, refine=args.refine)
-    for cam, why in sorted(s.get("views", {}).get("left_out", {}).items()):
-        print(f"warning: {cam}: no optical flow: {why}", file=sys.stderr)
+    for view in s.get("views", {}).get("views", []):
+        for problem in view["problems"]:
+            print(f"warning: {problem['message']}", file=sys.stderr)
     rep = s.get("reprojection_median_px")
     print(f"tracked: {s['fits']} fits ({s['failed']} failed) over {s['frames']} frames at {s['fps']:g} fps"
           + (f"; median reprojection of the fitted keypoints {rep:.1f} px" if rep is not None else ""))

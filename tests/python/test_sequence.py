@@ -133,7 +133,7 @@ def test_a_body_joint_is_hidden_by_other_parts_and_the_room_not_by_its_own_limb(
 # ---- the written capture ------------------------------------------------------------------
 
 def test_the_capture_reads_back_with_the_project_readers(sequence, frank):
-    from totalcapture.pipeline.run_capture import match_videos
+    from totalcapture.tracking.frame_sources import find_frame_sources
     truth = read_sequence(sequence)
     names = truth.cameras
     assert names == [f"cam{i:02d}" for i in range(1, CAMERAS + 1)]
@@ -145,7 +145,7 @@ def test_the_capture_reads_back_with_the_project_readers(sequence, frank):
             np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
     det = read_openpose_sequence(sequence / "pose", layout="BODY_25", cameras=names)
     assert det.cameras == names and det.frame_ids() == list(range(FRAMES))
-    videos = match_videos(sequence / "videos", names)
+    videos = find_frame_sources(sequence / "videos", names)
     assert sorted(videos) == names
     for path in videos.values():
         cap = cv2.VideoCapture(str(path))

@@ -154,3 +154,38 @@ def test_track_without_videos_and_bad_input_is_named(sequence, frank, tmp_path, 
         from totalcapture.pipeline.track_capture import track_capture
         from totalcapture.pipeline.people_frames import PeopleFrames
         track_capture(frank, PeopleFrames({}, "x"), tmp_path / "fps", None, 0.0)
+
+
+def test_faulty_views_leave_their_flow_out_and_the_run_goes_on(sequence, frank, tmp_path, capsys):
+    """Image folders: cam01 at another size, cam02 missing, cam03 ending early with a broken frame."""
+    import cv2
+    from totalcapture.cli import main
+    folders = tmp_path / "images"
+    for cam in ("cam01", "cam03"):
+        cap = cv2.VideoCapture(str(sequence / "videos" / f"{cam}.mp4"))
+        (folders / cam).mkdir(parents=True)
+        for i in range(FRAMES if cam == "cam01" else 9):
+            ok, image = cap.read()
+            assert ok
+            if cam == "cam01":
+                image = cv2.resize(image, (320, 240))
+            path = folders / cam / f"{i:06d}.png"
+            if cam == "cam03" and i == 4:
+                path.write_bytes(b"not a png")
+            else:
+                cv2.imwrite(str(path), image)
+        cap.release()
+    args = _args(sequence, frank, tmp_path / "out")
+    args[args.index("--videos") + 1] = str(folders)
+    assert main(args + ["--fps", "30"]) == 0
+    err = capsys.readouterr().err
+    assert "cam01" in err and "320x240" in err                     # the size, named
+    assert "camera cam02: no video or image folder" in err
+    assert "000004.png" in err and "cam03): 9 frames" in err              # broken, short
+    s = json.loads((tmp_path / "out" / "track.json").read_text())
+    assert s["fits"] == FRAMES and s["failed"] == 0
+    assert s["views"]["used"] == ["cam03"]
+    for f in range(1, FRAMES):
+        flow = json.loads((tmp_path / "out" / "frames" / f"{f:06d}.json").read_text())["people"][0].get("flow", {})
+        expected = ["cam03"] if f < 9 and f not in (4, 5) else []     # frame 4 unreadable: pairs 3-4 and 4-5 lost
+        assert sorted(flow) == expected, (f, flow)

@@ -14,7 +14,7 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")   # what every reader of videos accepts
 
 
 def video_rate(folder: str | os.PathLike) -> Optional[float]:

@@ -16,7 +16,9 @@ DETECTED_COLOUR = (255, 0, 255)                              # the detector's po
 
 
 def read_video_frame(path: str | os.PathLike, index: int) -> np.ndarray:
-    """Frame `index` (0-based) of a video as a BGR image."""
+    """Frame `index` (0-based) of a video, or of an image folder, as a BGR image."""
+    if Path(path).is_dir():
+        return _read_folder_frame(Path(path), index)
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
@@ -29,6 +31,17 @@ def read_video_frame(path: str | os.PathLike, index: int) -> np.ndarray:
         return image
     finally:
         cap.release()
+
+
+def _read_folder_frame(folder: Path, index: int) -> np.ndarray:
+    from ..tracking.frame_sources import image_files
+    files = image_files(folder)
+    if not 0 <= index < len(files):
+        raise ValueError(f"{folder}: no frame {index} (the folder has {len(files)} images)")
+    image = cv2.imread(str(files[index]), cv2.IMREAD_COLOR)
+    if image is None:
+        raise ValueError(f"{files[index]}: cannot be read as an image")
+    return image
 
 
 def draw_mesh(image: np.ndarray, camera: Camera, vertices: np.ndarray, faces: np.ndarray,

@@ -13,30 +13,10 @@ import numpy as np
 from ..cameras import DetectionSequence
 from ..model.frank_model import FrankModel
 from ..io.detections import read_detections
+from ..tracking.frame_sources import find_frame_sources
 from .capture_input import people_from_detections, people_from_keypoints3d, triangulation_summary
 from .fit_capture import CaptureFitOptions, fit_capture, frame_name, params_from_fit, read_fit, write_json
 from .people_frames import PeopleFrames
-
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
-
-
-def match_videos(folder: str | os.PathLike, cameras: Sequence[str]) -> dict[str, Path]:
-    """camera name -> video file in `folder`, matched by name like the detection folders (cam01.mp4 ~ cam_01)."""
-    from ..io.detections_openpose import match_camera_folders
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise ValueError(f"{folder}: not a folder")
-    files = {p.stem: p for p in sorted(folder.iterdir()) if p.suffix.lower() in VIDEO_SUFFIXES}
-    if not files:
-        raise ValueError(f"{folder}: no video files ({', '.join(VIDEO_SUFFIXES)})")
-    try:
-        mapping = match_camera_folders(list(files), list(cameras))
-    except ValueError:
-        raise ValueError(f"{folder}: the videos ({', '.join(sorted(files))}) do not each match one "
-                         f"calibration camera ({', '.join(cameras)}); name them after the cameras "
-                         f"(cam01.mp4 matches cam_01)") from None
-    return {cam: files[stem] for stem, cam in mapping.items()}
-
 
 @dataclass
 class Capture:
@@ -44,7 +24,7 @@ class Capture:
     people: PeopleFrames
     inputs: dict                                # the arguments, as run.json records them
     cameras: Optional[list] = None              # list[Camera] with a calibration
-    video_files: Optional[dict[str, Path]] = None   # camera -> video, checked against the calibration's names
+    video_files: Optional[dict[str, Path]] = None   # camera -> video or image folder, checked against the calibration's names
     triangulation: Optional[dict] = None        # what triangulation did (2D input)
     triangulation_options: Optional[dict] = None
     frame_rate: Optional[dict] = None           # {fps, source}
@@ -73,7 +53,7 @@ def read_capture(*, calibration: Optional[str] = None, detections: Optional[str]
     if videos:
         if cameras is None:
             raise ValueError("`videos` needs `calibration` (overlays project the fit into the cameras)")
-        video_files = match_videos(videos, [c.name for c in cameras])   # checked before any fitting
+        video_files = find_frame_sources(videos, [c.name for c in cameras])   # checked before any fitting
     capture = Capture(people=PeopleFrames({}), inputs=inputs, cameras=cameras, video_files=video_files)
     if detections is not None:
         if cameras is None:

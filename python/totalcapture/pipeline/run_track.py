@@ -20,7 +20,16 @@ def run_track(model: FrankModel, out_dir: str | os.PathLike, *, calibration: Opt
               frames: Optional[str] = None, videos: Optional[str] = None, overlays: int = 4,
               options: Optional[TrackCaptureOptions] = None, triangulation_options=None,
               exclude_cameras: Sequence[str] = (), fps: Optional[float] = None, refine: bool = False) -> dict:
-    """The whole job; returns the summary (out_dir/track.json)."""
+    """Track a capture (`totalcapture track`; also `totalcapture.track`) into `out_dir`; returns the
+    summary written to out_dir/track.json.
+
+    model: Frank (FrankModel.load). calibration + detections (+ layout for OpenPose folders), or
+    keypoints3d: the capture, read as `totalcapture fit` reads it. frames: "A:B". videos: a folder
+    with one video or image folder per camera, for the optical flow and the overlays (None: the
+    temporal terms alone). options: the fit's and the tracker's options (TrackCaptureOptions:
+    FitOptions, TrackOptions, meshes, resume, progress). fps: the frame rate when the inputs carry
+    none. refine: afterwards solve windows of frames together (TrackOptions.refine_*).
+    """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: exists and is not a folder")

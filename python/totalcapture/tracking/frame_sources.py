@@ -19,8 +19,8 @@ import cv2
 import numpy as np
 
 from ..io.detections_openpose import match_camera_folders
+from ..io.frame_rate import VIDEO_SUFFIXES
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 
