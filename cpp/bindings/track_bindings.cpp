@@ -86,6 +86,10 @@ void bind_track(py::module_& m) {
             if (d.contains("flow")) f.flow = flow_observations(d["flow"]);
             const Float64Array start = param_vector(*model, d["start"]);
             f.start = Eigen::Map<const Eigen::VectorXd>(start.data(), start.size());
+            if (d.contains("seen_at")) {
+              const Float64Array seen = param_vector(*model, d["seen_at"]);
+              f.seen_at = Eigen::Map<const Eigen::VectorXd>(seen.data(), seen.size());
+            }
             window.push_back(std::move(f));
           }
           const Float64Array id = param_vector(*model, identity);
@@ -103,7 +107,8 @@ void bind_track(py::module_& m) {
         py::arg("model"), py::arg("frames"), py::arg("identity"), py::arg("seconds_per_frame"),
         py::arg("options") = FrankFitOptions(), py::arg("track") = TrackOptions(),
         "Refine a window of consecutive tracked frames of one person (solver/sequence_refine.h): frames are "
-        "dicts {keypoint_sets, flow (as track_frame's), start}; returns (per-frame parameters, report).");
+        "dicts {keypoint_sets, flow (as track_frame's), start, seen_at (optional: the parameters the flow's vertices "
+        "were seen at, the tracked frame before; default start)}; returns (per-frame parameters, report).");
 
   m.def("track_frame",
         [](std::shared_ptr<FrankModel> model, py::list sets, py::handle previous, py::object before_previous,

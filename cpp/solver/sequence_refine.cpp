@@ -60,7 +60,7 @@ void add_frame_terms(const std::shared_ptr<const FrankModel>& model, const Refin
   o.warm_start = true;
   o.warm_start_hold_identity = true;
   FrankProblem p = build_frank_problem(model, frame.sets, o);
-  add_flow_terms(model, frame.flow, track, &p.terms);
+  add_flow_terms(model, frame.flow, track, frame.seen_at.size() > 0 ? frame.seen_at : frame.start, &p.terms);
   for (const KeypointTerm& kt : p.terms.keypoints) {
     auto cost = std::make_shared<KeypointErrorFunction>(model, kt.regressor, kt.targets, kt.confidences, kt.options);
     if (cost->num_residuals() == 0) continue;
@@ -115,6 +115,8 @@ KeypointRegressor body_vertices(const FrankModel& model, int count) {
 
 /// Differences of `points` over every run of coefficients.size() consecutive frames, sigma per
 /// frame^K (the per-second sigma times dt^K), all of them weighing like `points_equivalent` points.
+/// They read the identity as it is at the start: one identity for all frames cancels from a
+/// difference to first order, so a solved identity moving a little changes them too little to track.
 void add_point_differences(const std::shared_ptr<const FrankModel>& model, const KeypointRegressor& points,
                            const std::vector<double>& coefficients, double sigma, double points_equivalent, Window* w,
                            ceres::Problem* problem) {
@@ -166,10 +168,21 @@ void hold_identity(const FrankModel& model, Window* w, ceres::Problem* problem) 
   }
 }
 
-/// Only the blocks named `free` of every frame vary (the identity is always held).
-void free_only(const FrankModel& model, const std::vector<std::string>& free, Window* w, ceres::Problem* problem) {
+/// Only the blocks named `free` of every frame vary, and of the shared identity those named in
+/// `free_identity` (the others held).
+void free_only(const FrankModel& model, const std::vector<std::string>& free, const std::vector<std::string>& free_identity,
+               Window* w, ceres::Problem* problem) {
   for (const ParameterBlock& b : model.blocks()) {
-    if (is_identity_block(b.name)) continue;
+    if (is_identity_block(b.name)) {
+      double* p = w->identity.data() + b.offset;
+      if (!problem->HasParameterBlock(p)) continue;
+      if (std::find(free_identity.begin(), free_identity.end(), b.name) != free_identity.end()) {
+        problem->SetParameterBlockVariable(p);
+      } else {
+        problem->SetParameterBlockConstant(p);
+      }
+      continue;
+    }
     const bool varies = std::find(free.begin(), free.end(), b.name) != free.end();
     for (Eigen::VectorXd& x : w->x) {
       double* p = x.data() + b.offset;
@@ -228,12 +241,18 @@ std::vector<Eigen::VectorXd> refine_window(const std::shared_ptr<const FrankMode
                         track.refine_vertex_acceleration_sigma * dt2, track.refine_vertex_points_per_frame, &w, &problem);
   add_part_accelerations(*model, track, dt, &w, &problem);
   hold_identity(*model, &w, &problem);
-  // The body first, the parts held; then the parts on it: each stage's band of frames is narrow.
+  // The body first, the parts held; then the parts on it: each stage's band of frames is narrow
+  // (the shared identity, when solved, couples them all through a few dense columns).
   ceres::Solver::Summary summary;
   RefineReport stages;
-  for (const std::vector<std::string>& free : {std::vector<std::string>{"translation", "body_pose"},
-                                               std::vector<std::string>{"left_hand_pose", "right_hand_pose", "face_pose", "expression"}}) {
-    free_only(*model, free, &w, &problem);
+  using Names = std::vector<std::string>;
+  const Names no_identity;
+  const std::vector<std::pair<Names, Names>> plan = {
+      {{"translation", "body_pose"}, track.refine_identity ? Names{"body_identity"} : no_identity},
+      {{"left_hand_pose", "right_hand_pose", "face_pose", "expression"},
+       track.refine_identity ? Names{"hand_identity", "face_identity"} : no_identity}};
+  for (const auto& [free, free_identity] : plan) {
+    free_only(*model, free, free_identity, &w, &problem);
     ceres::Solve(solver_options(fit, track), &problem, &summary);
     if (fit.log_progress) std::printf("%s\n", summary.FullReport().c_str());
     stages.iterations += summary.num_successful_steps + summary.num_unsuccessful_steps;
@@ -249,7 +268,7 @@ std::vector<Eigen::VectorXd> refine_window(const std::shared_ptr<const FrankMode
   }
   for (Eigen::VectorXd& x : w.x) {
     for (const ParameterBlock& b : model->blocks()) {
-      if (is_identity_block(b.name)) x.segment(b.offset, b.size) = identity.segment(b.offset, b.size);
+      if (is_identity_block(b.name)) x.segment(b.offset, b.size) = w.identity.segment(b.offset, b.size);
     }
   }
   return w.x;

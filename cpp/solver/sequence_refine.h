@@ -25,6 +25,7 @@ struct RefineFrame {
   std::vector<FrankKeypointSet> sets;
   FlowObservations flow;
   Eigen::VectorXd start;
+  Eigen::VectorXd seen_at;  // where the flow's vertices were seen (the tracked frame before); empty: start
 };
 
 struct RefineReport {

@@ -1,5 +1,6 @@
 #include "solver/track_frame.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <stdexcept>
@@ -30,9 +31,33 @@ void check_input(const FrankModel& model, const TrackInput& in) {
 
 }  // namespace
 
+std::vector<double> flow_sigmas_px(const FrankModel& model, const FlowObservations& flow, const TrackOptions& o,
+                                   const Eigen::VectorXd& seen_at) {
+  const int views = static_cast<int>(flow.cameras.size());
+  std::vector<double> sigma(views, o.flow_sigma_px);
+  if (!(o.flow_sigma_mm > 0.0) || flow.pairs.empty()) return sigma;
+  std::vector<std::int32_t> ids;
+  for (const FlowPair& p : flow.pairs) ids.push_back(p.point);
+  std::vector<double> positions(3 * ids.size());
+  model.evaluate(seen_at.data(), ids, positions.data(), nullptr);
+  std::vector<std::vector<double>> depths(views);
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    const PinholeCamera& c = flow.cameras[flow.pairs[i].camera];
+    const double z = c.rotation.row(2).dot(Eigen::Map<const Eigen::Vector3d>(positions.data() + 3 * i)) + c.translation.z();
+    if (z > 0.0) depths[flow.pairs[i].camera].push_back(z);
+  }
+  for (int v = 0; v < views; ++v) {
+    if (depths[v].empty()) continue;
+    std::nth_element(depths[v].begin(), depths[v].begin() + depths[v].size() / 2, depths[v].end());
+    const double metric_px = 0.5 * (flow.cameras[v].fx + flow.cameras[v].fy) * 1e-3 * o.flow_sigma_mm / depths[v][depths[v].size() / 2];
+    sigma[v] = std::hypot(o.flow_sigma_px, metric_px);
+  }
+  return sigma;
+}
+
 std::vector<std::shared_ptr<FlowErrorFunction>> add_flow_terms(const std::shared_ptr<const FrankModel>& model,
                                                                 const FlowObservations& flow, const TrackOptions& o,
-                                                                FrameTerms* terms) {
+                                                                const Eigen::VectorXd& seen_at, FrameTerms* terms) {
   std::vector<int> per_view(flow.cameras.size(), 0);
   for (const FlowPair& p : flow.pairs) {
     if (p.point < 0 || p.point >= model->num_unified()) {
@@ -45,9 +70,9 @@ std::vector<std::shared_ptr<FlowErrorFunction>> add_flow_terms(const std::shared
   }
   const std::vector<std::uint64_t> signature = vertex_signatures(*model, model->num_unified());
   std::map<std::uint64_t, std::vector<FlowPair>> groups;
-  const double inverse_variance = 1.0 / (o.flow_sigma_px * o.flow_sigma_px);
+  const std::vector<double> sigma = flow_sigmas_px(*model, flow, o, seen_at);
   for (FlowPair p : flow.pairs) {
-    p.weight = inverse_variance * o.flow_points_per_view / per_view[p.camera];
+    p.weight = o.flow_points_per_view / (per_view[p.camera] * sigma[p.camera] * sigma[p.camera]);
     groups[signature[p.point]].push_back(p);
   }
   std::vector<std::shared_ptr<FlowErrorFunction>> costs;
@@ -130,7 +155,7 @@ FrameResult track_frame(const std::shared_ptr<const FrankModel>& model, const st
   o.warm_start = true;
   o.warm_start_hold_identity = input.hold_identity;
   FrameTerms extra;
-  const auto flow = add_flow_terms(model, input.flow, track, &extra);
+  const auto flow = add_flow_terms(model, input.flow, track, input.previous, &extra);
   add_acceleration_priors(*model, input, track, &extra);
   const int views = static_cast<int>(input.flow.cameras.size());
   if (flow_report != nullptr) {

@@ -44,11 +44,17 @@ struct FlowReport {
 };
 
 /// The flow residuals of `flow` added to `terms`, each view weighted to count like
-/// flow_points_per_view targets, grouped by the parameters that move their vertices (one term
-/// per group: "flow_<key>"). Returns the costs, for reporting.
+/// flow_points_per_view targets with the view's spread (flow_sigma_px and flow_sigma_mm at the
+/// median depth of its vertices posed at `seen_at`, the parameters they were seen at), grouped
+/// by the parameters that move their vertices (one term per group: "flow_<key>"). Returns the
+/// costs, for reporting.
 std::vector<std::shared_ptr<FlowErrorFunction>> add_flow_terms(const std::shared_ptr<const FrankModel>& model,
                                                                 const FlowObservations& flow, const TrackOptions& o,
-                                                                FrameTerms* terms);
+                                                                const Eigen::VectorXd& seen_at, FrameTerms* terms);
+
+/// Per view of `flow`, the spread of its targets in pixels (see add_flow_terms).
+std::vector<double> flow_sigmas_px(const FrankModel& model, const FlowObservations& flow, const TrackOptions& o,
+                                   const Eigen::VectorXd& seen_at);
 
 /// Throws std::invalid_argument (bad input or options) and FitError (the keypoint fit's).
 FrameResult track_frame(const std::shared_ptr<const FrankModel>& model, const std::vector<FrankKeypointSet>& sets,

@@ -59,6 +59,7 @@ void check_track_options(const TrackOptions& o) {
   check_optical_flow_options(o.optical_flow);
   check_image_input_options(o.image_input);
   positive(o.flow_sigma_px, "flow_sigma_px");
+  non_negative(o.flow_sigma_mm, "flow_sigma_mm");
   positive(o.flow_points_per_view, "flow_points_per_view");
   positive(o.flow_loss_scale_sigmas, "flow_loss_scale_sigmas");
   positive(o.flow_cell_px, "flow_cell_px");

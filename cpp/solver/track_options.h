@@ -50,7 +50,9 @@ struct ImageInputOptions {
 
 #define TC_TRACK_FLOW_OPTIONS(X)                                                                           \
   X(bool, flow, true, "Use the image motion between frames (needs the capture's videos or images).")      \
-  X(double, flow_sigma_px, 2.0, "Expected error of a flow target, pixels.")                                \
+  X(double, flow_sigma_px, 2.0, "Expected error of a flow target from the flow itself, pixels.")           \
+  X(double, flow_sigma_mm, 10.0,                                                                           \
+    "Expected error of a flow target from the fitted surface lying off the person's (shape, clothes): mm at the view's median depth, added to flow_sigma_px in quadrature per view (0: off).") \
   X(double, flow_points_per_view, 100.0,                                                                   \
     "A view's flow term weighs like this many independent targets, however many it has (N targets: each weighted this / N).") \
   X(RobustLoss, flow_loss, RobustLoss::kCauchy, "Robust loss of the flow term: none, huber or cauchy.")    \
@@ -81,7 +83,9 @@ struct ImageInputOptions {
   X(int, refine_vertices, 50, "Surface vertices the refinement's acceleration term follows (an even spread).") \
   X(double, refine_vertex_points_per_frame, 20.0,                                                          \
     "The vertices' acceleration weighs like this many independent points, however many there are (they move together).") \
-  X(int, refine_iterations, 20, "Levenberg-Marquardt iterations of each refinement window.")
+  X(int, refine_iterations, 20, "Levenberg-Marquardt iterations of each refinement window.")              \
+  X(bool, refine_identity, true,                                                                           \
+    "The window's one identity is solved with its frames (every frame sees the same person); false: held at the tracker's.")
 
 /// Every tracking option, grouped by concern (X-lists above).
 struct TrackOptions {

@@ -1,6 +1,10 @@
 """Shared fixtures: a small random skinned model and (when the assets can be had) the real parts."""
 from __future__ import annotations
 
+import os
+
+os.environ["TOTALCAPTURE_CHECK_WRITES"] = "1"   # every file we write is validated against its schema (schemas.validate_written)
+
 
 import numpy as np
 import pytest

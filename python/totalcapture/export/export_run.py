@@ -21,7 +21,7 @@ from ..io.atomic_file import write_text
 from ..model.frank_model import FrankModel
 from ..model.model_key import model_key
 from ..progress import ProgressBar
-from ..schemas import validate
+from ..schemas import validate_written
 from .bvh import held_rows, sidecar, write_bvh
 from .frank_forward import core_model
 from .glb import write_glb
@@ -69,7 +69,7 @@ def _write_bvh(job: _Job, motion: PersonMotion, stage: Path) -> list[Path]:
     side = stage / f"p{motion.person}.bvh.json"
     data = sidecar(motion.frames, motion.fitted, motion.frame_rate, job.units,
                    {**job.info(motion), "joints": skeleton.names, "frame_rate_source": motion.frame_rate_source})
-    validate(data, "export_bvh_sidecar", f"{side} (being written)")
+    validate_written(data, "export_bvh_sidecar", f"{side} (being written)")
     write_text(side, json.dumps(data, indent=1))
     return [path, side]
 

@@ -22,7 +22,7 @@ import numpy as np
 from ..io.atomic_file import atomic_path
 from ..model.frank_model import FrankModel
 from ..model.model_key import model_key
-from ..schemas import validate
+from ..schemas import validate, validate_written
 from .motion import PersonMotion
 
 NPZ_VERSION = (1, 0)
@@ -50,7 +50,7 @@ def npz_arrays(model: FrankModel, motion: PersonMotion, run_info: dict) -> dict[
             "blocks": [{"name": b["name"], "offset": b["offset"], "size": b["size"]} for b in model.blocks],
             "term_names": terms, "cameras": cams, "conventions": sorted(motion.keypoints),
             "status": list(motion.status), "notes": {str(k): v for k, v in motion.notes.items()}}
-    validate(meta, "export_npz", "npz metadata (being written)")
+    validate_written(meta, "export_npz", "npz metadata (being written)")
     out["metadata"] = np.array(json.dumps(meta))
     return out
 

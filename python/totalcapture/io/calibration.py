@@ -17,7 +17,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from ..cameras.camera import Camera, cameras_by_name
-from ..schemas import validate
+from ..schemas import validate, validate_written
 from .calibration_opencv import INTRI_FILE, read_opencv_calibration
 from .calibration_panoptic import read_panoptic_calibration
 from .calibration_toml import read_caliscope_toml, read_pose2sim_toml, toml_calibration_kind
@@ -125,5 +125,5 @@ def write_calibration_json(path: str | os.PathLike, cameras: Sequence[Camera],
                            source: Optional[str] = None) -> None:
     """Write cameras as our calibration JSON (full float precision, so they read back exactly)."""
     data = calibration_dict(cameras, source)
-    validate(data, SCHEMA, f"{path} (being written)")
+    validate_written(data, SCHEMA, f"{path} (being written)")
     _atomic_write_text(Path(path), json.dumps(data, indent=1))

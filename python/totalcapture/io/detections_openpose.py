@@ -20,7 +20,7 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 
 from ..cameras.detections import DetectionSequence, Person2D
-from ..schemas import validate
+from ..schemas import validate, validate_written
 from .atomic_file import write_text
 from .keypoint_mapping import convention_size, load_keypoint_mapping
 from .text_files import read_json
@@ -256,5 +256,5 @@ def openpose_dict(people: Sequence[Person2D], layout: str = "BODY_25") -> dict:
 def write_openpose_json(path: str | os.PathLike, people: Sequence[Person2D], layout: str = "BODY_25") -> None:
     """Write one image's people as OpenPose JSON (validated, whole or not at all)."""
     data = openpose_dict(people, layout)
-    validate(data, SCHEMA, f"{path} (being written)")
+    validate_written(data, SCHEMA, f"{path} (being written)")
     write_text(path, json.dumps(data, separators=(",", ":")))

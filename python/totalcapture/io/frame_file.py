@@ -14,7 +14,7 @@ from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
-from ..schemas import validate
+from ..schemas import validate_written
 from .atomic_file import write_text
 from .text_files import read_versioned_json
 
@@ -96,7 +96,7 @@ def write_frame(path: str | os.PathLike, keypoints: Mapping[str, np.ndarray], fr
         data["frame"] = int(frame)
     data["keypoints"] = {conv: [None if not np.isfinite(r).all() else [float(x) for x in r] for r in np.asarray(a)]
                          for conv, a in keypoints.items()}
-    validate(data, "frame", f"{path} (being written)")
+    validate_written(data, "frame", f"{path} (being written)")
     _atomic_write_text(Path(path), json.dumps(data))
 
 
@@ -119,5 +119,5 @@ def fit_result_dict(result, model, model_path: str, frame: Optional[str] = None)
 
 
 def write_fit_result(path: str | os.PathLike, data: dict[str, Any]) -> None:
-    validate(data, "fit_result", f"{path} (being written)")
+    validate_written(data, "fit_result", f"{path} (being written)")
     _atomic_write_text(Path(path), json.dumps(data, indent=1))

@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..schemas import validate
+from ..schemas import validate, validate_written
 
 MAGIC = b"TCMODEL\0"
 FORMAT_VERSION = (1, 0)
@@ -61,7 +61,7 @@ def write_model_file(path: str | os.PathLike, manifest: Mapping[str, Any],
     full["format"] = "totalcapture-model"
     full["format_version"] = list(FORMAT_VERSION)
     full["arrays"] = table
-    validate(full, "model_manifest", f"{path} (manifest being written)")
+    validate_written(full, "model_manifest", f"{path} (manifest being written)")
     text = json.dumps(full, indent=1, sort_keys=False).encode("utf-8")
     text += b" " * (-len(text) % 8)
     path.parent.mkdir(parents=True, exist_ok=True)

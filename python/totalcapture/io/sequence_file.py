@@ -25,7 +25,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..schemas import validate
+from ..schemas import validate_written
 from .atomic_file import atomic_path, write_text
 from .text_files import read_versioned_json
 
@@ -49,7 +49,7 @@ def write_manifest(folder: str | os.PathLike, manifest: Mapping[str, Any]) -> No
     """Validated, then written whole (it is the last file a render writes: its presence says done)."""
     path = Path(folder) / MANIFEST
     data = json.loads(json.dumps(manifest))
-    validate(data, SCHEMA, f"{path} (being written)")
+    validate_written(data, SCHEMA, f"{path} (being written)")
     write_text(path, json.dumps(data, indent=1))
 
 

@@ -46,12 +46,9 @@ def windows(count: int, size: int, overlap: int) -> list[tuple[int, int]]:
 def blend_weights(frames: int, spans: list[tuple[int, int]]) -> list[np.ndarray]:
     """Per window, the weight of each of its frames: 1 inside, ramping across every overlap so that
     the weights of all windows sum to 1 at each frame."""
-    raw = []
-    for a, b in spans:
-        w = np.ones(b - a)
-        raw.append(w)
+    raw = [np.ones(b - a) for a, b in spans]
     for i in range(len(spans) - 1):
-        (a0, b0), (a1, b1) = spans[i], spans[i + 1]
+        (a0, b0), (a1, _) = spans[i], spans[i + 1]
         lo, hi = a1, b0                              # the overlap [a1, b0)
         if hi <= lo:
             continue
@@ -120,7 +117,7 @@ def refine_track(model: FrankModel, out: Path, people: PeopleFrames, fps: float,
             starts = {f: params_from_fit(model, read_fit(tracked / f"{frame_name(f)}_p{pid}.json")) for f in run}
             identity = starts[run[-1]]
             for (a, b), weight in zip(spans, blend_weights(len(run), spans)):
-                window = [refine_frame(model, people, out, f, pid, starts[f]) for f in run[a:b]]
+                window = [refine_frame(model, people, out, f, pid, starts[f], starts.get(f - 1)) for f in run[a:b]]
                 params, report = _core.refine_window(core, window, identity, 1.0 / fps, opts.fit, track)
                 reports.append({"person": pid, "frames": [run[a], run[b - 1]], **report})
                 for f, x, w in zip(run[a:b], params, weight):
@@ -138,15 +135,19 @@ def refine_track(model: FrankModel, out: Path, people: PeopleFrames, fps: float,
     return summary
 
 
-def refine_frame(model: FrankModel, people: PeopleFrames, out: Path, frame: int, pid: int, start: np.ndarray) -> dict:
+def refine_frame(model: FrankModel, people: PeopleFrames, out: Path, frame: int, pid: int, start: np.ndarray,
+                 seen_at: Optional[np.ndarray]) -> dict:
     """One frame of a window: the person's keypoints (as the tracker fitted them), the flow
-    targets the tracker found into this frame, where the tracker left it."""
+    targets the tracker found into this frame (their vertices seen at `seen_at`, the tracked
+    frame before), where the tracker left it."""
     pf = next(p for p in people.frames[frame] if p.person == pid)
     keypoints = _check_keypoints(model, {c: a for c, a in pf.keypoints.items() if c in model.keypoint_info})
     d = {"keypoint_sets": _core_sets(model, keypoints), "start": start}
     flow = read_flow(out, frame, pid)
     if flow is not None:
         d["flow"] = flow
+        if seen_at is not None:
+            d["seen_at"] = seen_at
     return d
 
 

@@ -26,7 +26,7 @@ from ..io.frame_file import _atomic_write_text, fit_result_dict, write_fit_resul
 from ..io.mesh_file import write_mesh
 from ..model.frank_model import FrankModel
 from ..progress import ProgressBar
-from ..schemas import validate
+from ..schemas import validate, validate_written
 from .people_frames import PeopleFrames, PersonFrame
 from .person_tracks import PersonTracks
 from .reprojection import reprojection_errors, summarize_errors
@@ -50,7 +50,7 @@ def write_json(path: Path, data: dict, schema: Optional[str] = None) -> None:
     """Validated (when a schema is named) and written whole or not at all."""
     text = json.dumps(data, indent=1, default=_json_default)
     if schema:
-        validate(json.loads(text), schema, f"{path} (being written)")
+        validate_written(json.loads(text), schema, f"{path} (being written)")
     _atomic_write_text(path, text)
 
 
