@@ -75,6 +75,7 @@ if(TC_PYTHON_MODULE)
     cpp/bindings/lbs_model_bindings.cpp
     cpp/bindings/model_file_bindings.cpp
     cpp/bindings/frank_model_bindings.cpp
+    cpp/bindings/adam_model_bindings.cpp
     cpp/bindings/option_class.cpp
     cpp/bindings/options_bindings.cpp)
   target_link_libraries(_core PRIVATE tc_core tc_compile_options)

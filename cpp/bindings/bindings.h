@@ -9,5 +9,6 @@ void bind_lbs_model(pybind11::module_& m);
 void bind_model_file(pybind11::module_& m);
 void bind_options(pybind11::module_& m);
 void bind_frank_model(pybind11::module_& m);
+void bind_adam_model(pybind11::module_& m);
 
 }  // namespace tc::bindings

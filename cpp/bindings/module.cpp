@@ -9,4 +9,5 @@ PYBIND11_MODULE(_core, m) {
   tc::bindings::bind_lbs_model(m);
   tc::bindings::bind_options(m);
   tc::bindings::bind_frank_model(m);
+  tc::bindings::bind_adam_model(m);
 }

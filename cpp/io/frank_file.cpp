@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/fit_tables_file.h"
 #include "io/model_file.h"
 #include "io/tcm_container.h"
 #include "model/frank_model.h"
@@ -17,18 +18,6 @@ using Json = nlohmann::json;
 
 [[noreturn]] void fail(const std::string& path, const std::string& field, const std::string& what) {
   throw_model_file_error(path, field, what);
-}
-
-const StoredArray& need(const ModelContainer& c, const std::string& name, ArrayDType dtype,
-                        std::int64_t size, const std::string& path) {
-  const StoredArray* a = c.find(name);
-  if (a == nullptr) fail(path, "arrays/" + name, "missing");
-  if (a->dtype != dtype) fail(path, "arrays/" + name, std::string("expected dtype ") + dtype_name(dtype));
-  if (size >= 0 && a->num_elements() != size) {
-    fail(path, "arrays/" + name, "expected " + std::to_string(size) + " values, got " +
-                                     std::to_string(a->num_elements()));
-  }
-  return *a;
 }
 
 const Json& key(const Json& object, const std::string& name, const std::string& where,
@@ -95,34 +84,34 @@ FrankModel read_frank(const std::string& path) {
     if (jt == body_joints.end()) fail(path, "attachments/body_joint", "no body joint \"" + joint + "\"");
     PartAttachment& a = frank.attachments[p];
     a.body_joint = static_cast<int>(jt - body_joints.begin());
-    const StoredArray& g = need(container, "attach." + part + ".gamma", ArrayDType::kFloat64, 16, path);
-    const StoredArray& d = need(container, "attach." + part + ".offset", ArrayDType::kFloat64, 3, path);
+    const StoredArray& g = required_array(container, "attach." + part + ".gamma", ArrayDType::kFloat64, 16, path);
+    const StoredArray& d = required_array(container, "attach." + part + ".offset", ArrayDType::kFloat64, 3, path);
     for (int r = 0; r < 3; ++r) {
       for (int c = 0; c < 3; ++c) a.gamma_rotation(r, c) = g.f64[4 * r + c];
       a.offset[r] = d.f64[r];
     }
     // Files stitched before the attachment skin ride rigidly (empty arrays).
     if (container.find("attach." + part + ".skin_indptr") != nullptr) {
-      a.skin_indptr = need(container, "attach." + part + ".skin_indptr", ArrayDType::kInt32, -1, path).i32;
-      a.skin_joints = need(container, "attach." + part + ".skin_joints", ArrayDType::kInt32, -1, path).i32;
-      a.skin_weights = need(container, "attach." + part + ".skin_weights", ArrayDType::kFloat64,
+      a.skin_indptr = required_array(container, "attach." + part + ".skin_indptr", ArrayDType::kInt32, -1, path).i32;
+      a.skin_joints = required_array(container, "attach." + part + ".skin_joints", ArrayDType::kInt32, -1, path).i32;
+      a.skin_weights = required_array(container, "attach." + part + ".skin_weights", ArrayDType::kFloat64,
                             static_cast<std::int64_t>(a.skin_joints.size()), path).f64;
     }
-    const StoredArray& sb = need(container, "seam." + part + ".body", ArrayDType::kInt32, -1, path);
-    const StoredArray& sp = need(container, "seam." + part + ".part", ArrayDType::kInt32,
+    const StoredArray& sb = required_array(container, "seam." + part + ".body", ArrayDType::kInt32, -1, path);
+    const StoredArray& sp = required_array(container, "seam." + part + ".part", ArrayDType::kInt32,
                                  sb.num_elements(), path);
     for (std::size_t i = 0; i < sb.i32.size(); ++i) frank.seams.push_back({p, sb.i32[i], sp.i32[i]});
   }
   {
     // Unified triangles: the ICP needs posed vertex normals.
-    const StoredArray& f = need(container, "faces", ArrayDType::kInt32, -1, path);
+    const StoredArray& f = required_array(container, "faces", ArrayDType::kInt32, -1, path);
     if (f.num_elements() % 3 != 0) fail(path, "faces", "expected (F, 3) triangles");
     frank.faces.resize(f.num_elements() / 3, 3);
     for (std::int64_t i = 0; i < f.num_elements(); ++i) frank.faces.data()[i] = f.i32[i];
   }
-  frank.blend_indptr = need(container, "blend_indptr", ArrayDType::kInt32, -1, path).i32;
-  frank.blend_sources = need(container, "blend_sources", ArrayDType::kInt32, -1, path).i32;
-  frank.blend_weights = need(container, "blend_weights", ArrayDType::kFloat64,
+  frank.blend_indptr = required_array(container, "blend_indptr", ArrayDType::kInt32, -1, path).i32;
+  frank.blend_sources = required_array(container, "blend_sources", ArrayDType::kInt32, -1, path).i32;
+  frank.blend_weights = required_array(container, "blend_weights", ArrayDType::kFloat64,
                              static_cast<std::int64_t>(frank.blend_sources.size()), path).f64;
   for (const Json& b : key(manifest, "parameter_blocks", "", path)) {
     ParameterBlock block{b.at("name").get<std::string>(), b.at("offset").get<int>(), b.at("size").get<int>()};
@@ -140,35 +129,8 @@ FrankModel read_frank(const std::string& path) {
     }
     frank.parameter_blocks.push_back(block);
   }
-  if (manifest.contains("keypoints")) {
-    for (const auto& item : manifest["keypoints"].items()) {
-      FrankModel::KeypointConvention c;
-      c.name = item.key();
-      const std::string pre = "keypoints." + c.name + ".";
-      c.group = item.value().value("group", std::string("body"));
-      if (item.value().contains("torso")) c.torso = item.value()["torso"].get<std::vector<int>>();
-      if (item.value().contains("joints")) c.joints = item.value()["joints"].get<std::vector<std::string>>();
-      if (item.value().contains("extent_m")) {
-        c.extent_lo = item.value()["extent_m"][0].get<double>();
-        c.extent_hi = item.value()["extent_m"][1].get<double>();
-      }
-      c.indptr = need(container, pre + "indptr", ArrayDType::kInt32, -1, path).i32;
-      c.ids = need(container, pre + "ids", ArrayDType::kInt32, -1, path).i32;
-      c.weights = need(container, pre + "weights", ArrayDType::kFloat64, static_cast<std::int64_t>(c.ids.size()), path).f64;
-      frank.keypoint_conventions.push_back(std::move(c));
-    }
-  }
-  for (const ParameterBlock& b : frank.parameter_blocks) {
-    const std::string pre = "limits." + b.name + ".";
-    if (container.find(pre + "frames") == nullptr) continue;
-    const std::int64_t n = b.size / 3;
-    FrankModel::BlockLimits l;
-    l.block = b.name;
-    l.frames = need(container, pre + "frames", ArrayDType::kFloat64, 9 * n, path).f64;
-    l.lower = need(container, pre + "lower", ArrayDType::kFloat64, 3 * n, path).f64;
-    l.upper = need(container, pre + "upper", ArrayDType::kFloat64, 3 * n, path).f64;
-    frank.limits.push_back(std::move(l));
-  }
+  frank.keypoint_conventions = read_keypoint_conventions(manifest, container, path);
+  frank.limits = read_block_limits(frank.parameter_blocks, container, path);
   try {
     frank.finalize();
   } catch (const std::invalid_argument& error) {

@@ -172,25 +172,15 @@ std::vector<std::pair<std::int32_t, std::int32_t>> FrankModel::seam_point_pairs(
   return out;
 }
 
-const FrankModel::KeypointConvention* FrankModel::convention(const std::string& name) const {
-  for (const KeypointConvention& c : keypoint_conventions) {
-    if (c.name == name) return &c;
+std::vector<std::string> FrankModel::pose_block_joints(const std::string& name) const {
+  std::vector<std::string> out;
+  const ParameterBlock& b = block(name);
+  for (const ParameterMap& m : maps) {
+    if (m.target != PartTarget::kPose || m.block_offset != b.offset || m.count != b.size) continue;
+    for (int j = m.part_offset / 3; j < (m.part_offset + m.count) / 3; ++j) out.push_back(joint_names[m.part][j]);
+    return out;
   }
-  return nullptr;
-}
-
-const FrankModel::BlockLimits* FrankModel::limits_of(const std::string& block) const {
-  for (const BlockLimits& bl : limits) {
-    if (bl.block == block) return &bl;
-  }
-  return nullptr;
-}
-
-const ParameterBlock& FrankModel::block(const std::string& name) const {
-  for (const ParameterBlock& b : parameter_blocks) {
-    if (b.name == name) return b;
-  }
-  throw std::invalid_argument("no parameter block \"" + name + "\"");
+  return out;
 }
 
 namespace {

@@ -18,8 +18,8 @@
 #include <Eigen/Core>
 
 #include "model/forward_kinematics.h"
+#include "model/fit_model.h"
 #include "model/lbs_model.h"
-#include "model/skinned_points.h"
 
 namespace tc {
 
@@ -50,7 +50,7 @@ struct PartAttachment {
   std::vector<double> skin_weights;
 };
 
-class FrankModel : public SkinnedPoints {
+class FrankModel : public FitModel {
  public:
   static constexpr int kBody = 0;
   static constexpr int kNumParts = 4;  // body, face, left_hand, right_hand
@@ -71,29 +71,7 @@ class FrankModel : public SkinnedPoints {
     std::int32_t body_vertex = 0, part_vertex = 0;
   };
   std::vector<Seam> seams;
-  // Keypoint regressors per convention, over unified vertex ids (CSR), with
-  // the group (body, hands, face) and the torso keypoints for the rigid start.
-  struct KeypointConvention {
-    std::string name, group;
-    std::vector<std::int32_t> indptr, ids;
-    std::vector<double> weights;
-    std::vector<int> torso;
-    double extent_lo = 0.0, extent_hi = 1e9;  // plausible spread (m): outside means wrong units
-    std::vector<std::string> joints;          // per keypoint: rig joint, "tip:<finger>" or ""
-  };
-  std::vector<KeypointConvention> keypoint_conventions;
-  // Joint limits per pose block: frames (n,3,3) row-major, lower/upper (n,3), radians.
-  struct BlockLimits {
-    std::string block;
-    std::vector<double> frames, lower, upper;
-    /// Axis `a` of joint `j`'s limit frame (its column a).
-    Eigen::Vector3d axis(std::size_t j, int a) const {
-      return Eigen::Vector3d(frames[9 * j + a], frames[9 * j + 3 + a], frames[9 * j + 6 + a]);
-    }
-  };
-  std::vector<BlockLimits> limits;
-  const BlockLimits* limits_of(const std::string& block) const;  // nullptr: none in the model file
-  const KeypointConvention* convention(const std::string& name) const;
+  // Keypoint conventions and joint limits: FitModel's (over unified vertex ids).
   /// The seams as point ids (N_U + stacked source id) for the seam term.
   std::vector<std::pair<std::int32_t, std::int32_t>> seam_point_pairs() const;
   /// Whether every seam vertex of `part` rides on the body joints of its body vertex with that
@@ -121,7 +99,12 @@ class FrankModel : public SkinnedPoints {
   int source_offset(int part) const { return source_offset_[part]; }
   /// Each part's parameters as driven by `params` (parts' own layout).
   std::array<ModelParameters, kNumParts> part_parameters(const double* params) const;
-  const ParameterBlock& block(const std::string& name) const;
+  // FitModel: the body part is the skeleton; the unified mesh is the mesh.
+  const LbsModel& skeleton() const override { return parts[kBody]; }
+  const std::vector<std::string>& skeleton_joint_names() const override { return joint_names[kBody]; }
+  std::vector<std::string> pose_block_joints(const std::string& block) const override;
+  int num_mesh_vertices() const override { return num_unified(); }
+  const RowMatrixX3i& mesh_faces() const override { return faces; }
 
  private:
   /// Forward kinematics of one part, reused while the part's pose, identity and translation stay

@@ -105,9 +105,9 @@ struct Joints {
 };
 
 // Adds the named keypoints `s` sees: their rest positions, and their targets to `obs` (summed).
-void add_seen_keypoints(const FrankModel& model, const FrankKeypointSet& s, const Eigen::VectorXd& zero, Joints* joints,
+void add_seen_keypoints(const FitModel& model, const KeypointSet& s, const Eigen::VectorXd& zero, Joints* joints,
                         std::map<std::string, int>* count) {
-  const FrankModel::KeypointConvention* conv = model.convention(s.name);
+  const FitModel::KeypointConvention* conv = model.convention(s.name);
   if (conv == nullptr || conv->joints.empty()) return;
   std::map<std::string, Vec3>& rest = joints->rest;
   std::map<std::string, Vec3>& obs = joints->obs;
@@ -132,11 +132,11 @@ void add_seen_keypoints(const FrankModel& model, const FrankKeypointSet& s, cons
 }
 
 // Rest and observed positions of every named joint / fingertip the frame sees.
-Joints gather_joints(const FrankModel& model, const std::vector<FrankKeypointSet>& sets) {
+Joints gather_joints(const FitModel& model, const std::vector<KeypointSet>& sets) {
   Joints joints;
   std::map<std::string, int> count;
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.num_params());
-  for (const FrankKeypointSet& s : sets) add_seen_keypoints(model, s, zero, &joints, &count);
+  for (const KeypointSet& s : sets) add_seen_keypoints(model, s, zero, &joints, &count);
   for (auto& kv : joints.obs) kv.second /= count[kv.first];
   return joints;
 }
@@ -151,10 +151,10 @@ struct BodyPose {
   std::vector<Mat3> world;
   std::vector<bool> known;
 
-  explicit BodyPose(const FrankModel& model)
-      : body(model.parts[FrankModel::kBody]),
-        names(model.joint_names[FrankModel::kBody]),
-        nj(body.num_joints()),
+  explicit BodyPose(const FitModel& model)
+      : body(model.skeleton()),
+        names(model.skeleton_joint_names()),
+        nj(model.block("body_pose").size / 3),
         pose(nj, Vec3::Zero()),
         world(nj),
         known(nj, false) {}
@@ -197,8 +197,8 @@ bool place_torso(const Joints& joints, BodyPose* p, Vec3* translation) {
 }
 
 // The body's joint limits when the model has them for every joint (else none).
-const FrankModel::BlockLimits* body_limits(const FrankModel& model, int nj) {
-  const FrankModel::BlockLimits* limits = model.limits_of("body_pose");
+const FitModel::BlockLimits* body_limits(const FitModel& model, int nj) {
+  const FitModel::BlockLimits* limits = model.limits_of("body_pose");
   if (limits != nullptr && static_cast<int>(limits->lower.size()) != 3 * nj) return nullptr;
   return limits;
 }
@@ -207,7 +207,7 @@ const FrankModel::BlockLimits* body_limits(const FrankModel& model, int nj) {
 // upper arm twists and the elbow bends about its hinge (arm_ik). Elbow hinges come from the body's
 // joint limits: the forearm's third axis is minus its flexion axis, and its range there, negated,
 // the bend (docs/DESIGN.md, model/joint_limits.py).
-void bend_arm(const Joints& joints, const FrankModel::BlockLimits& limits, const std::string& upper,
+void bend_arm(const Joints& joints, const FitModel::BlockLimits& limits, const std::string& upper,
               const std::string& elbow, int j, const Mat3& wp, const Mat3& local, BodyPose* p) {
   const std::string wrist = "hand_" + upper.substr(upper.size() - 1);
   const int l = p->index(elbow);
@@ -228,7 +228,7 @@ void bend_arm(const Joints& joints, const FrankModel::BlockLimits& limits, const
 
 // Each limb bone, parent before child, turned so that it points from its joint's keypoint to its
 // child's (twist left at zero); the arms then by two-bone IK.
-void aim_limbs(const Joints& joints, const FrankModel::BlockLimits* limits, BodyPose* p) {
+void aim_limbs(const Joints& joints, const FitModel::BlockLimits* limits, BodyPose* p) {
   const std::map<std::string, Vec3>& rest = joints.rest;
   const std::map<std::string, Vec3>& obs = joints.obs;
   for (const auto& limb : kLimbs) {
@@ -265,7 +265,7 @@ bool hand_rotation(const Joints& joints, const std::string& side, Mat3* rh) {
 // Pronation is the forearm's: the hand's turn about the forearm goes to the forearm (within its
 // twist range), which keeps the bone where it is, and the wrist keeps flexion and deviation (its
 // own twist range is +-20 degrees). Returns the forearm's world rotation, changed or not.
-Mat3 pronate_forearm(const FrankModel::BlockLimits* limits, bool forearm_seen, int fj, const Mat3& rh,
+Mat3 pronate_forearm(const FitModel::BlockLimits* limits, bool forearm_seen, int fj, const Mat3& rh,
                      const Mat3& wp, BodyPose* p) {
   if (limits == nullptr || fj <= 0 || fj >= p->nj || !p->known[fj] || !forearm_seen) return wp;
   // About the forearm frame's own twist axis (along the bone; the right arm's points back up it),
@@ -281,12 +281,13 @@ Mat3 pronate_forearm(const FrankModel::BlockLimits* limits, bool forearm_seen, i
 
 // One finger's bones, knuckle to tip, aimed like the limbs from the hand's world rotation `rh`,
 // into that hand's pose block of `x`; stops at the first bone whose ends are not both seen.
-void aim_finger(const FrankModel& model, const Joints& joints, const std::string& finger, const std::string& side,
+void aim_finger(const FitModel& model, const Joints& joints, const std::string& finger, const std::string& side,
                 const Mat3& rh, Eigen::VectorXd* x) {
   const std::map<std::string, Vec3>& rest = joints.rest;
   const std::map<std::string, Vec3>& obs = joints.obs;
-  const std::vector<std::string>& hnames = model.joint_names[side == "l" ? 2 : 3];
-  const ParameterBlock& block = model.block(side == "l" ? "left_hand_pose" : "right_hand_pose");
+  const std::string hand_block = side == "l" ? "left_hand_pose" : "right_hand_pose";
+  const std::vector<std::string> hnames = model.pose_block_joints(hand_block);
+  const ParameterBlock& block = model.block(hand_block);
   Mat3 w = rh;
   std::vector<std::string> chain;
   for (int k = 1; k <= 3; ++k) chain.push_back(finger + "_0" + std::to_string(k) + "_" + side);
@@ -295,15 +296,15 @@ void aim_finger(const FrankModel& model, const Joints& joints, const std::string
     if (!joints.seen(chain[k]) || !joints.seen(chain[k + 1])) break;
     const Mat3 local = aim(rest.at(chain[k + 1]) - rest.at(chain[k]), w.transpose() * (obs.at(chain[k + 1]) - obs.at(chain[k])));
     const int hjoint = static_cast<int>(std::find(hnames.begin(), hnames.end(), chain[k]) - hnames.begin());
-    if (hjoint <= 0 || hjoint >= static_cast<int>(hnames.size())) break;
-    x->segment<3>(block.offset + 3 * (hjoint - 1)) = log_rotation(local);
+    if (hjoint >= static_cast<int>(hnames.size())) break;
+    x->segment<3>(block.offset + 3 * hjoint) = log_rotation(local);
     w = w * local;
   }
 }
 
 // One hand ("l" or "r"), when its wrist and 3 knuckles are seen: the wrist's rotation (Kabsch),
 // its turn about the forearm given to the forearm, then the fingers.
-void place_hand(const FrankModel& model, const Joints& joints, const FrankModel::BlockLimits* limits,
+void place_hand(const FitModel& model, const Joints& joints, const FitModel::BlockLimits* limits,
                 const std::string& side, BodyPose* p, Eigen::VectorXd* x) {
   const std::string wrist = "hand_" + side;
   Mat3 rh;
@@ -317,7 +318,7 @@ void place_hand(const FrankModel& model, const Joints& joints, const FrankModel:
 }
 
 // The body pose and translation into their blocks of `x`.
-void write_body(const FrankModel& model, const BodyPose& p, const Vec3& translation, Eigen::VectorXd* x) {
+void write_body(const FitModel& model, const BodyPose& p, const Vec3& translation, Eigen::VectorXd* x) {
   const ParameterBlock& bp = model.block("body_pose");
   for (int j = 0; j < p.nj; ++j) x->segment<3>(bp.offset + 3 * j) = p.pose[j];
   x->segment<3>(model.block("translation").offset) = translation;
@@ -325,13 +326,13 @@ void write_body(const FrankModel& model, const BodyPose& p, const Vec3& translat
 
 }  // namespace
 
-bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+bool closed_form_start(const FitModel& model, const std::vector<KeypointSet>& sets,
                        Eigen::VectorXd* params) {
   const Joints joints = gather_joints(model, sets);
   BodyPose pose(model);
   Vec3 translation;
   if (!place_torso(joints, &pose, &translation)) return false;
-  const FrankModel::BlockLimits* limits = body_limits(model, pose.nj);
+  const FitModel::BlockLimits* limits = body_limits(model, pose.nj);
   aim_limbs(joints, limits, &pose);
   for (const std::string side : {"l", "r"}) place_hand(model, joints, limits, side, &pose, params);
   write_body(model, pose, translation, params);

@@ -12,15 +12,15 @@
 
 #include <Eigen/Core>
 
-#include "model/frank_model.h"
-#include "solver/frank_fit.h"
+#include "model/fit_model.h"
+#include "solver/keypoint_set.h"
 
 namespace tc {
 
 /// Writes body_pose, translation and the hand pose blocks of `params` (others
 /// untouched). Returns false, leaving `params` as it was, when fewer than 3 of
 /// the 4 torso joints (shoulders, hips) are seen.
-bool closed_form_start(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+bool closed_form_start(const FitModel& model, const std::vector<KeypointSet>& sets,
                        Eigen::VectorXd* params);
 
 }  // namespace tc

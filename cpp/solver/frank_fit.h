@@ -14,27 +14,18 @@
 #include "model/frank_model.h"
 #include "solver/fit_options.h"
 #include "solver/frame_solver.h"
+#include "solver/fit_problem.h"
 #include "solver/frank_priors.h"
+#include "solver/keypoint_set.h"
 
 namespace tc {
 
-/// One keypoint convention's detections for this frame.
-struct FrankKeypointSet {
-  std::string name;                  // e.g. "body25", "hand21_left", "face70"
-  std::string group = "body";        // body, hands or face: selects stage and weight
-  KeypointRegressor regressor;       // over unified vertex ids
-  KeypointErrorFunction::Targets targets;  // (K, 3) metres
-  Eigen::VectorXd confidences;       // (K,), 0 or NaN = missing
-  std::vector<int> torso;            // keypoints used for the rigid start (body sets)
-};
+/// One keypoint convention's detections for this frame (solver/keypoint_set.h).
+using FrankKeypointSet = KeypointSet;
 
 /// Frank's terms (keypoints, seams, priors) and stages (rigid, body, [parts,]
 /// all) for these keypoints; the last stage is the full refinement.
-struct FrankProblem {
-  FrameTerms terms;
-  SolverOptions solver;
-  std::set<int> seen_blocks;  // model blocks some seen keypoint depends on (the rest are held)
-};
+using FrankProblem = FitProblem;
 FrankProblem build_frank_problem(const std::shared_ptr<const FrankModel>& model,
                                  const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options);
 

@@ -15,7 +15,7 @@
 namespace tc {
 namespace {
 
-constexpr const char* kIdentityBlocks[] = {"body_identity", "face_identity", "hand_identity"};
+constexpr const char* kIdentityBlocks[] = {"body_identity", "face_identity", "hand_identity", "identity"};
 
 std::shared_ptr<ceres::CostFunction> pull(int size, double sigma) {
   return std::make_shared<PosePriorErrorFunction>(size, PosePriorErrorFunction::uniform(size, 1.0 / sigma, -1e9, 1e9, 0.0));
@@ -31,10 +31,10 @@ LinearPriorErrorFunction::Row axis_row(int joint, const Eigen::Vector3d& axis, d
 bool is_hand_block(const std::string& block) { return block == "left_hand_pose" || block == "right_hand_pose"; }
 
 /// The model's own joint limits (from its file) unless the options give others.
-PoseBlockLimits joint_limits(const FrankModel& model, const FrankFitOptions& o) {
+PoseBlockLimits joint_limits(const FitModel& model, const FrankFitOptions& o) {
   PoseBlockLimits limits = o.limits;
   if (!limits.empty()) return limits;
-  for (const FrankModel::BlockLimits& bl : model.limits) {
+  for (const FitModel::BlockLimits& bl : model.limits) {
     std::vector<JointLimit> joints(bl.lower.size() / 3);
     for (std::size_t j = 0; j < joints.size(); ++j) {
       for (int r = 0; r < 3; ++r) {
@@ -51,7 +51,7 @@ PoseBlockLimits joint_limits(const FrankModel& model, const FrankFitOptions& o) 
 /// Each axis of a body joint (in its joint-limit frame) spreads by body_pose_range_fraction of its
 /// range of motion (the shoulder swings more than the spine); an axis without finite limits keeps
 /// body_pose_sigma_rad, a (nearly) locked one 1 mrad; the root has no pull. No limits: a uniform pull.
-void add_body_pose_prior(const FrankModel& model, const PoseBlockLimits& limits, const FrankFitOptions& o,
+void add_body_pose_prior(const FitModel& model, const PoseBlockLimits& limits, const FrankFitOptions& o,
                          FrameTerms* terms) {
   const int size = model.block("body_pose").size;
   std::vector<LinearPriorErrorFunction::Row> rows;
@@ -80,7 +80,7 @@ void add_body_pose_prior(const FrankModel& model, const PoseBlockLimits& limits,
 
 /// The jaw and eyes pulled to rest; the hands to a relaxed hand, so that a finger whose last
 /// keypoints are missing curls like a hand at ease rather than pointing straight out.
-void add_part_pose_priors(const FrankModel& model, const FrankFitOptions& o, FrameTerms* terms) {
+void add_part_pose_priors(const FitModel& model, const FrankFitOptions& o, FrameTerms* terms) {
   terms->priors.push_back({"face_pose_prior", "face_pose", pull(model.block("face_pose").size, o.face_pose_sigma_rad)});
   for (const char* hand : {"left_hand_pose", "right_hand_pose"}) {
     const int size = model.block(hand).size;
@@ -99,9 +99,9 @@ void add_limit_priors(const PoseBlockLimits& limits, const FrankFitOptions& o, F
 
 /// The last joint of each finger (not the thumb) bends like finger_coupling_ratio x the middle
 /// one, along the flexion axes of the joint-limit frames.
-void add_finger_coupling(const FrankModel& model, const FrankFitOptions& o, FrameTerms* terms) {
+void add_finger_coupling(const FitModel& model, const FrankFitOptions& o, FrameTerms* terms) {
   if (!(o.finger_coupling_sigma_rad > 0)) return;
-  for (const FrankModel::BlockLimits& bl : model.limits) {
+  for (const FitModel::BlockLimits& bl : model.limits) {
     if (!is_hand_block(bl.block)) continue;
     std::vector<LinearPriorErrorFunction::Row> rows;
     const int fingers = static_cast<int>(bl.lower.size() / 9);
@@ -124,9 +124,9 @@ void add_finger_coupling(const FrankModel& model, const FrankFitOptions& o, Fram
 /// The middle and last finger joints are hinges: their two off-axis joint-limit axes are pulled
 /// to 0 with hand_hinge_range_fraction of that half-range, so noisy keypoints do not twist them.
 /// The knuckles (the thumb's base too) keep their sideways freedom.
-void add_finger_hinges(const FrankModel& model, const FrankFitOptions& o, FrameTerms* terms) {
+void add_finger_hinges(const FitModel& model, const FrankFitOptions& o, FrameTerms* terms) {
   if (!(o.hand_hinge_range_fraction > 0)) return;
-  for (const FrankModel::BlockLimits& bl : model.limits) {
+  for (const FitModel::BlockLimits& bl : model.limits) {
     if (!is_hand_block(bl.block)) continue;
     std::vector<LinearPriorErrorFunction::Row> rows;
     for (std::size_t j = 0; j < bl.lower.size() / 3; ++j) {
@@ -144,8 +144,9 @@ void add_finger_hinges(const FrankModel& model, const FrankFitOptions& o, FrameT
 }
 
 /// Standard-normal identities; expressions pulled to neutral and kept in [0, 1].
-void add_shape_priors(const FrankModel& model, const FrankFitOptions& o, FrameTerms* terms) {
+void add_shape_priors(const FitModel& model, const FrankFitOptions& o, FrameTerms* terms) {
   for (const char* id : kIdentityBlocks) {
+    if (!model.has_block(id)) continue;
     terms->priors.push_back({std::string(id) + "_prior", id,
                              std::make_shared<IdentityPriorErrorFunction>(model.block(id).size, 1.0 / o.identity_sigma)});
   }
@@ -161,10 +162,10 @@ bool is_identity_block(const std::string& name) {
   return std::find(std::begin(kIdentityBlocks), std::end(kIdentityBlocks), name) != std::end(kIdentityBlocks);
 }
 
-Eigen::VectorXd relaxed_hand(const FrankModel& model, const std::string& block, double curl) {
+Eigen::VectorXd relaxed_hand(const FitModel& model, const std::string& block, double curl) {
   const int size = model.block(block).size;
   Eigen::VectorXd pose = Eigen::VectorXd::Zero(size);
-  for (const FrankModel::BlockLimits& bl : model.limits) {
+  for (const FitModel::BlockLimits& bl : model.limits) {
     if (bl.block != block || static_cast<int>(bl.lower.size()) != size) continue;
     for (int j = 0; j < size / 3; ++j) {
       const double lo = bl.lower[3 * j], hi = bl.upper[3 * j];
@@ -176,7 +177,7 @@ Eigen::VectorXd relaxed_hand(const FrankModel& model, const std::string& block, 
   return pose;
 }
 
-void add_frank_priors(const FrankModel& model, const FrankFitOptions& o, FrameTerms* terms) {
+void add_frank_priors(const FitModel& model, const FrankFitOptions& o, FrameTerms* terms) {
   const PoseBlockLimits limits = joint_limits(model, o);
   add_body_pose_prior(model, limits, o, terms);
   add_part_pose_priors(model, o, terms);
@@ -186,7 +187,7 @@ void add_frank_priors(const FrankModel& model, const FrankFitOptions& o, FrameTe
   add_shape_priors(model, o, terms);
 }
 
-void add_temporal_priors(const FrankModel& model, const Eigen::VectorXd& previous, const FrankFitOptions& o,
+void add_temporal_priors(const FitModel& model, const Eigen::VectorXd& previous, const FrankFitOptions& o,
                          FrameTerms* terms) {
   if (previous.size() != model.num_params() || !previous.allFinite()) {
     throw std::invalid_argument("initial: expected " + std::to_string(model.num_params()) +

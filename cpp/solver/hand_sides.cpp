@@ -21,7 +21,7 @@ int side_of(const std::string& joint, const char* const (&names)[2]) {
   return joint == names[0] ? 0 : joint == names[1] ? 1 : -1;
 }
 
-bool seen(const FrankKeypointSet& s, int k) {
+bool seen(const KeypointSet& s, int k) {
   return k >= 0 && k < s.confidences.size() && s.confidences[k] > 0 && s.targets.row(k).allFinite();
 }
 
@@ -58,8 +58,8 @@ struct HandSet {
 
 // The frame's hand sets judged against the body, and what has been changed so far.
 struct HandSides {
-  const FrankModel& model;
-  std::vector<FrankKeypointSet>& sets;
+  const FitModel& model;
+  std::vector<KeypointSet>& sets;
   const HandSideOptions& options;
   BodyJoints body;
   Anchor anchor[2];
@@ -77,7 +77,7 @@ std::string where(const HandSet& h, const std::string& name, const Anchor (&anch
 }
 
 // A body set's first n keypoints: each seen wrist and elbow into the sums of its side.
-void add_body_set(const FrankModel::KeypointConvention& conv, const FrankKeypointSet& s, int n, BodyJoints* body) {
+void add_body_set(const FitModel::KeypointConvention& conv, const KeypointSet& s, int n, BodyJoints* body) {
   for (int k = 0; k < n; ++k) {
     if (!seen(s, k)) continue;
     for (int kind = 0; kind < 2; ++kind) {
@@ -91,7 +91,7 @@ void add_body_set(const FrankModel::KeypointConvention& conv, const FrankKeypoin
 
 // Set i, a hand set over its first n keypoints: its side and where its wrist is (none for a
 // convention without a wrist).
-std::optional<HandSet> hand_set(const FrankModel::KeypointConvention& conv, const FrankKeypointSet& s, int i, int n) {
+std::optional<HandSet> hand_set(const FitModel::KeypointConvention& conv, const KeypointSet& s, int i, int n) {
   HandSet h;
   h.set = i;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -121,8 +121,8 @@ std::optional<HandSet> hand_set(const FrankModel::KeypointConvention& conv, cons
 // The body's wrists and elbows and the hand sets, from every set of a known convention.
 void gather(HandSides* f) {
   for (std::size_t i = 0; i < f->sets.size(); ++i) {
-    const FrankKeypointSet& s = f->sets[i];
-    const FrankModel::KeypointConvention* conv = f->model.convention(s.name);
+    const KeypointSet& s = f->sets[i];
+    const FitModel::KeypointConvention* conv = f->model.convention(s.name);
     if (conv == nullptr) continue;
     const int n = std::min<int>(static_cast<int>(conv->joints.size()), static_cast<int>(s.targets.rows()));
     if (s.group == "body") {
@@ -191,8 +191,8 @@ const HandSet* other_hand(const HandSides& f, const HandSet& h) {
 
 // a's and b's keypoints trade sets.
 void swap_pair(HandSides* f, const HandSet& a, const HandSet& b, const std::string& why) {
-  FrankKeypointSet& sa = f->sets[a.set];
-  FrankKeypointSet& sb = f->sets[b.set];
+  KeypointSet& sa = f->sets[a.set];
+  KeypointSet& sb = f->sets[b.set];
   std::swap(sa.targets, sb.targets);
   std::swap(sa.confidences, sb.confidences);
   f->changes.fitted_as[sa.name] = sb.name;
@@ -204,8 +204,8 @@ void swap_pair(HandSides* f, const HandSet& a, const HandSet& b, const std::stri
 // detector's duplicate, median gap of their seen keypoints within duplicate_m) is left out; two
 // different hands there are left as given.
 void drop_second_copy(HandSides* f, const HandSet& h, const HandSet& other) {
-  FrankKeypointSet& s = f->sets[h.set];
-  const FrankKeypointSet& o = f->sets[other.set];
+  KeypointSet& s = f->sets[h.set];
+  const KeypointSet& o = f->sets[other.set];
   std::vector<double> gaps;
   for (int k = 0; k < s.targets.rows(); ++k) {
     if (seen(s, k) && seen(o, k)) gaps.push_back((s.targets.row(k) - o.targets.row(k)).norm());
@@ -236,13 +236,13 @@ void swap_or_keep(HandSides* f, const HandSet& h, const HandSet& other) {
 // A lone wrong hand h, fitted as the other side's hand: the model's hand convention of the same
 // layout whose wrist is that side's, when no set of it is given.
 void relabel(HandSides* f, const HandSet& h) {
-  FrankKeypointSet& s = f->sets[h.set];
-  const FrankModel::KeypointConvention* partner = nullptr;
-  for (const FrankModel::KeypointConvention& c : f->model.keypoint_conventions) {
+  KeypointSet& s = f->sets[h.set];
+  const FitModel::KeypointConvention* partner = nullptr;
+  for (const FitModel::KeypointConvention& c : f->model.keypoint_conventions) {
     if (c.group != "hands" || static_cast<int>(c.indptr.size()) - 1 != s.targets.rows()) continue;
     bool other_wrist = false, given = false;
     for (const std::string& j : c.joints) other_wrist |= side_of(j, kWrist) == 1 - h.side;
-    for (const FrankKeypointSet& t : f->sets) given |= t.name == c.name;
+    for (const KeypointSet& t : f->sets) given |= t.name == c.name;
     if (other_wrist && !given) partner = &c;
   }
   if (partner == nullptr) return;
@@ -269,7 +269,7 @@ void settle(HandSides* f, const HandSet& h) {
 
 }  // namespace
 
-HandSideChanges fix_hand_sides(const FrankModel& model, std::vector<FrankKeypointSet>* sets,
+HandSideChanges fix_hand_sides(const FitModel& model, std::vector<KeypointSet>* sets,
                                const HandSideOptions& options) {
   HandSides f{model, *sets, options, {}, {}, {}, {}};
   gather(&f);

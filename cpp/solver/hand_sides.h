@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "model/frank_model.h"
+#include "model/fit_model.h"
 #include "solver/frame_solver.h"
-#include "solver/frank_fit.h"
+#include "solver/keypoint_set.h"
 
 namespace tc {
 
@@ -48,7 +48,7 @@ struct HandSideChanges {
 ///  - else (two hands on one side): left as given, with a message.
 /// Hands near both body wrists (hands together), sets with fewer than 3 seen keypoints, and
 /// frames whose body keypoints see neither wrists nor elbows are left as they are.
-HandSideChanges fix_hand_sides(const FrankModel& model, std::vector<FrankKeypointSet>* sets,
+HandSideChanges fix_hand_sides(const FitModel& model, std::vector<KeypointSet>* sets,
                                const HandSideOptions& options = HandSideOptions());
 
 /// The result's per-keypoint reports (positions, distances, missing counts) under the names the

@@ -147,30 +147,14 @@ std::vector<std::uint64_t> vertex_signatures(const FrankModel& model, int skin) 
   return signature;
 }
 
-/// ICP's problem: the keypoint fit's cold final stage (every block the keypoints free, the
+/// Frank's ICP problem: the keypoint fit's cold final stage (every block the keypoints free, the
 /// identities too: the surface tells girth), less what ICP holds, run for lm_iterations.
 FrankProblem icp_problem(const std::shared_ptr<const FrankModel>& model, const std::vector<FrankKeypointSet>& sets,
                          const Eigen::VectorXd& initial, const FrankFitOptions& options) {
   FrankFitOptions cold = options;
   cold.warm_start = false;
   FrankProblem problem = build_frank_problem(model, sets, cold);
-  SolverStage stage = problem.solver.stages.back();
-  const IcpOptions& icp = options.icp;
-  if (icp.body_only) {
-    stage.free = {BlockRange{"translation"}, BlockRange{"body_pose"}, BlockRange{"body_identity"}};
-    stage.all_free = false;
-  } else if (icp.hold_hands) {
-    std::vector<BlockRange> kept;
-    for (const BlockRange& r : stage.free) {
-      if (r.block != "left_hand_pose" && r.block != "right_hand_pose" && r.block != "hand_identity") kept.push_back(r);
-    }
-    stage.free = kept;
-  }
-  stage.name = "icp";
-  stage.max_iterations = icp.lm_iterations;  // keeps the cold final stage's linear solver
-  stage.cold_start_only = false;
-  problem.solver.stages = {stage};
-  problem.solver.rigid_init.enabled = false;
+  as_icp_problem(options.icp, BodyBlocks{{"translation", "body_pose", "body_identity"}}, &problem);
   // Tracking with a cloud: the ICP stage keeps the warm start's pull to the previous frame.
   if (options.warm_start) add_temporal_priors(*model, initial, options, &problem.terms);
   return problem;
@@ -178,7 +162,7 @@ FrankProblem icp_problem(const std::shared_ptr<const FrankModel>& model, const s
 
 /// What the searches share: the cloud, its tree and normals, and per skin vertex its part and signature.
 struct IcpScene {
-  const FrankModel& model;
+  const FitModel& model;
   const IcpOptions& icp;
   const PointCloud& cloud;
   const KdTree& tree;
@@ -199,11 +183,11 @@ struct PosedMesh {
 
 PosedMesh pose_mesh(const IcpScene& scene, const Eigen::VectorXd& params) {
   PosedMesh m;
-  m.vertices.resize(scene.model.num_unified(), 3);
-  std::vector<std::int32_t> all_ids(scene.model.num_unified());
-  for (int i = 0; i < scene.model.num_unified(); ++i) all_ids[i] = i;
+  m.vertices.resize(scene.model.num_mesh_vertices(), 3);
+  std::vector<std::int32_t> all_ids(scene.model.num_mesh_vertices());
+  for (int i = 0; i < scene.model.num_mesh_vertices(); ++i) all_ids[i] = i;
   scene.model.evaluate(params.data(), all_ids, m.vertices.data(), nullptr);
-  m.normals = vertex_normals(m.vertices, scene.model.faces, scene.skin);
+  m.normals = vertex_normals(m.vertices, scene.model.mesh_faces(), scene.skin);
   return m;
 }
 
@@ -307,7 +291,7 @@ void add_reverse_pairs(IcpScene& scene, const PosedMesh& mesh, double threshold,
 }
 
 /// One robust point-to-plane term per vertex signature.
-std::vector<std::shared_ptr<PointToPlaneErrorFunction>> plane_terms(const std::shared_ptr<const FrankModel>& model,
+std::vector<std::shared_ptr<PointToPlaneErrorFunction>> plane_terms(const std::shared_ptr<const SkinnedPoints>& model,
                                                                     const IcpOptions& icp, SearchPairs* pairs,
                                                                     FrameTerms* terms) {
   std::vector<std::shared_ptr<PointToPlaneErrorFunction>> costs;
@@ -331,19 +315,31 @@ FrameResult keypoint_fit(const std::shared_ptr<const FrankModel>& model, std::ve
 
 }  // namespace
 
-FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
-                          const Eigen::VectorXd& initial, const FrankFitOptions& given_options,
-                          const PointCloud& input_cloud, IcpReport* report) {
-  const IcpOptions& icp = given_options.icp;
-  check_icp_options(icp);
-  input_cloud.check();
-  IcpReport local_report;
-  IcpReport& rep = report != nullptr ? *report : local_report;
-  rep = IcpReport{};
-  std::vector<FrankKeypointSet> sets = given;
-  FrankFitOptions options = given_options;
-  HandSideChanges changes;
-  FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes);
+void as_icp_problem(const IcpOptions& icp, const BodyBlocks& body, FitProblem* problem) {
+  SolverStage stage = problem->solver.stages.back();
+  if (icp.body_only) {
+    stage.free.clear();
+    for (const std::string& b : body.names) stage.free.push_back(BlockRange{b});
+    stage.all_free = false;
+  } else if (icp.hold_hands) {
+    std::vector<BlockRange> kept;
+    for (const BlockRange& r : stage.free) {
+      if (r.block != "left_hand_pose" && r.block != "right_hand_pose" && r.block != "hand_identity") kept.push_back(r);
+    }
+    stage.free = kept;
+  }
+  stage.name = "icp";
+  stage.max_iterations = icp.lm_iterations;  // keeps the cold final stage's linear solver
+  stage.cold_start_only = false;
+  problem->solver.stages = {stage};
+  problem->solver.rigid_init.enabled = false;
+}
+
+FrameResult refine_with_icp(const IcpModel& m, const FitProblem& problem, const std::vector<KeypointSet>& sets,
+                            const FrankFitOptions& options, const PointCloud& input_cloud, FrameResult result,
+                            IcpReport* report) {
+  const IcpOptions& icp = options.icp;
+  IcpReport& rep = *report;
   const PreparedCloud prepared = prepare_cloud(input_cloud, usable_keypoints(sets), icp.preparation());
   rep.warnings = prepared.warnings;
   rep.points_in = prepared.points_in;
@@ -351,19 +347,16 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   const PointCloud& cloud = prepared.cloud;
   if (cloud.size() == 0) {
     rep.skipped_reason = prepared.warnings.empty() ? "empty cloud" : prepared.warnings.back();
-    report_as_given(changes, &result);
     return result;
   }
   const Clock::time_point t_tree = Clock::now();
   const KdTree tree(cloud.points);
   rep.kd_tree_seconds = since(t_tree);
   CloudNormals cloud_normals(cloud, tree, icp.normals());
-  const int skin = model->parts[FrankModel::kBody].num_vertices();  // skin vertices only
-  IcpScene scene{*model, icp, cloud, tree, cloud_normals, cloud.has_normals() || !cloud.sensor_centres.empty(),
-                 skin, options.num_threads, std::cos(icp.max_normal_angle_deg * M_PI / 180.0),
-                 dominant_part(*model), vertex_signatures(*model, skin), {}};
-  const FrankProblem problem = icp_problem(model, sets, initial, options);
-  FrameSolver solver(model);
+  IcpScene scene{*m.model, icp, cloud, tree, cloud_normals, cloud.has_normals() || !cloud.sensor_centres.empty(),
+                 m.skin, options.num_threads, std::cos(icp.max_normal_angle_deg * M_PI / 180.0),
+                 m.part, m.signature, {}};
+  FrameSolver solver(m.model);
   Eigen::VectorXd params = result.params;
   std::vector<StageReport> stages = result.stages;
   for (int s = 0; s < icp.searches; ++s) {
@@ -379,7 +372,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     if (icp.reverse_points > 0) add_reverse_pairs(scene, mesh, sr.threshold_m, &pairs);
     sr.reverse_pairs = pairs.reverse;
     FrameTerms terms = problem.terms;
-    const auto costs = plane_terms(model, icp, &pairs, &terms);
+    const auto costs = plane_terms(m.model, icp, &pairs, &terms);
     rep.query_seconds += since(t_q);
     sr.pairs = pairs.kept;
     if (pairs.kept == 0) {
@@ -411,6 +404,25 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     rep.skipped_reason = "no model vertex found a cloud point within the distance thresholds";
   }
   result.stages = stages;
+  return result;
+}
+
+FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
+                          const Eigen::VectorXd& initial, const FrankFitOptions& given_options,
+                          const PointCloud& input_cloud, IcpReport* report) {
+  check_icp_options(given_options.icp);
+  input_cloud.check();
+  IcpReport local_report;
+  IcpReport& rep = report != nullptr ? *report : local_report;
+  rep = IcpReport{};
+  std::vector<FrankKeypointSet> sets = given;
+  FrankFitOptions options = given_options;
+  HandSideChanges changes;
+  FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes);
+  const int skin = model->parts[FrankModel::kBody].num_vertices();  // skin vertices only
+  const IcpModel view{model, skin, dominant_part(*model), vertex_signatures(*model, skin)};
+  result = refine_with_icp(view, icp_problem(model, sets, initial, options), sets, options, input_cloud,
+                           std::move(result), &rep);
   report_as_given(changes, &result);
   return result;
 }

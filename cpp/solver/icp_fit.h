@@ -14,6 +14,8 @@
 #include "pointcloud/normal_estimation.h"
 #include "costs/point_to_plane_error_function.h"
 #include "pointcloud/point_cloud.h"
+#include "solver/fit_problem.h"
+#include "solver/fit_stages.h"
 #include "solver/frank_fit.h"
 #include "solver/icp_options.h"
 
@@ -37,6 +39,29 @@ struct IcpReport {
   int normals_computed = 0;  // cloud normals estimated (on demand, for matched points only)
   std::vector<IcpSearchReport> searches;
 };
+
+/// The model ICP refines, as the searches see it.
+struct IcpModel {
+  std::shared_ptr<const FitModel> model;
+  int skin = 0;                            // mesh vertices 0..skin-1 may pair (not eyes, teeth, tongue)
+  std::vector<int> part;                   // per skin vertex: its part (IcpOptions::part_weights)
+  /// Per skin vertex: the blocks that move it (bits) and the joint that moves it most; pairs with
+  /// one signature share a point-to-plane term, which so spans one limb's chain of joints and
+  /// keeps the problem block sparse.
+  std::vector<std::uint64_t> signature;
+};
+
+/// A keypoint problem's final stage turned into ICP's: every block it frees (the identities too:
+/// the surface tells girth), less what `icp` holds (the hands; all but the `body` blocks with
+/// body_only), for lm_iterations, no rigid start.
+void as_icp_problem(const IcpOptions& icp, const BodyBlocks& body, FitProblem* problem);
+
+/// ICP from the keypoint fit `result` (problem: as_icp_problem's, its keypoint terms those of
+/// `sets`): alternate searches (options.icp) and LM steps; the result with ICP's stages appended.
+/// A cloud that cannot be used leaves `result`, with the reason in `report`.
+FrameResult refine_with_icp(const IcpModel& model, const FitProblem& problem, const std::vector<KeypointSet>& sets,
+                            const FrankFitOptions& options, const PointCloud& cloud, FrameResult result,
+                            IcpReport* report);
 
 /// The keypoint fit, then ICP against `cloud` with options.icp (prepared by prepare_cloud: a
 /// cloud that cannot be used leaves the keypoint fit, with a warning).

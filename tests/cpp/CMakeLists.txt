@@ -1,5 +1,5 @@
 # C++ unit tests: one executable per area, each registered with ctest.
-add_library(tc_test_support STATIC test_harness.cpp random_model.cpp small_frank.cpp)
+add_library(tc_test_support STATIC test_harness.cpp random_model.cpp small_frank.cpp small_adam.cpp)
 target_include_directories(tc_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tc_test_support PUBLIC tc_core PRIVATE tc_compile_options)
 
