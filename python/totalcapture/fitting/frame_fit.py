@@ -1,4 +1,4 @@
-"""`fit_frame`: fit the stitched model (Frank) to one frame of 3D keypoints.
+"""`fit_frame`: fit a model, Frank (stitched) or Adam (learned), to one frame of 3D keypoints.
 
 Keypoints come per convention as an (N, 4) array of x, y, z (metres), confidence; NaN or a
 confidence of 0 marks a missing point. The C++ core does the fitting (Ceres, analytic
@@ -13,6 +13,7 @@ from typing import Callable, Mapping, Optional
 
 import numpy as np
 
+from ..model.adam_model import AdamModel
 from ..model.frank_model import FrankModel
 from .._core import FitOptions
 from .cloud_input import cloud_arrays
@@ -110,14 +111,15 @@ def _check_keypoints(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> 
     return out
 
 
-def _core_of(model: FrankModel):
-    """The C++ model behind `model`, loaded once from its file."""
+def _core_of(model: FrankModel | AdamModel):
+    """The C++ model behind `model` (Frank's or Adam's), loaded once from its file."""
     from .. import _core
     core = getattr(model, "_core_model", None)
     if core is None:
         if not model.metadata.get("path"):
-            raise ValueError("model: load the stitched model with FrankModel.load(path) to fit it")
-        core = _core.FrankModel.load(str(model.metadata["path"]))
+            raise ValueError("model: load the model with FrankModel.load(path) or AdamModel.load(path) to fit it")
+        load = _core.AdamModel.load if isinstance(model, AdamModel) else _core.FrankModel.load
+        core = load(str(model.metadata["path"]))
         model._core_model = core
     return core
 
@@ -146,9 +148,9 @@ def start_pose(model: FrankModel, keypoints: Mapping[str, np.ndarray]) -> Option
     return None if x is None else np.asarray(x)
 
 
-def fit_frame(model: FrankModel, keypoints: Mapping[str, np.ndarray], options: Optional[FitOptions] = None,
+def fit_frame(model: FrankModel | AdamModel, keypoints: Mapping[str, np.ndarray], options: Optional[FitOptions] = None,
               initial: Optional[np.ndarray] = None, cloud=None) -> FitResult:
-    """Fit one frame. `initial` (a previous frame's params) makes a warm start when
+    """Fit one frame with Frank or Adam (the same staged solver; Adam has no seams). `initial` (a previous frame's params) makes a warm start when
     options.warm_start is set; otherwise the fit starts from the rest pose. `cloud` (a
     `PointCloud` or an (N, 3) array, metres) adds ICP after the keypoint stages (options.icp);
     a cloud that cannot be used leaves the keypoint fit, with a warning in result.warnings."""

@@ -334,6 +334,18 @@ class DressedPerson:
         skin, posed, vertices = self.surfaces(x)
         return self._person(np.array(x, dtype=np.float64), skin, posed, vertices)
 
+    def standing(self, x: np.ndarray, upright: bool = True) -> GroundTruthPerson:
+        """The person at the pose of `x` (its identity blocks replaced by this person's), turned
+        upright (neck over the feet) when asked and lifted so that the lowest point is on the floor."""
+        x = self.with_params(x)
+        if upright:
+            x = stand_upright(self.model, x)
+        skin, posed, vertices = self.surfaces(x)
+        # Stand on the floor: a rigid shift, so it goes into the translation parameters exactly.
+        lift = np.array([0.0, 0.0, -vertices[:, 2].min()])
+        x[self.model.block("translation")] += lift
+        return self._person(x, skin + lift, posed + lift, vertices + lift)
+
     def _person(self, x, skin, posed, vertices) -> GroundTruthPerson:
         regs = keypoint_regressors(self.model)
         keypoints = {conv: regress(r, skin) for conv, r in regs.items()}
@@ -440,11 +452,4 @@ def make_person(model: FrankModel, ctx: AssetContext, seed: int,
     tsl = model.block("translation")
     x[tsl] = [rng.uniform(-o.area_m / 2, o.area_m / 2), rng.uniform(-o.area_m / 2, o.area_m / 2), 0.0]
     person = dress_person(model, ctx, seed, o, rng)
-    x = person.with_params(x)
-    if o.upright:
-        x = stand_upright(model, x)
-    skin, posed, vertices = person.surfaces(x)
-    # Stand on the floor: a rigid shift, so it goes into the translation parameters exactly.
-    lift = np.array([0.0, 0.0, -vertices[:, 2].min()])
-    x[tsl] += lift
-    return person._person(x, skin + lift, posed + lift, vertices + lift)
+    return person.standing(x, o.upright)
