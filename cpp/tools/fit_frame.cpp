@@ -1,4 +1,4 @@
-// fit_frame: fit the stitched model to one frame file of 3D keypoints, no
+// fit_frame: fit a model (Frank, stitched, or Adam, learned) to one frame file of 3D keypoints, no
 // Python needed. Same core and defaults as totalcapture.fit_frame, so both
 // give the same result on the same file.
 //
@@ -24,11 +24,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/fit_model_file.h"
 #include "io/model_file.h"
 #include "io/ply_reader.h"
 #include "model/frank_model.h"
 #include "solver/frank_fit.h"
 #include "solver/icp_fit.h"
+#include "solver/model_fit.h"
 
 namespace {
 
@@ -41,7 +43,7 @@ struct InputError : std::runtime_error {
 int usage(const std::string& why) {
   std::cerr << "fit_frame: " << why << "\n"
             << "usage: fit_frame --model M.tcm --frame F.json [--cloud C.ply] [--out R.json] [--mesh OUT.obj] [--threads N]\n"
-            << "Fits the stitched model to the frame's 3D keypoints (data_schema/frame.schema.json) and\n"
+            << "Fits the model (Frank or Adam, by the file's kind) to the frame's 3D keypoints (data_schema/frame.schema.json) and\n"
             << "writes the fit result (data_schema/fit_result.schema.json), by default to F.fit.json.\n"
             << "--cloud adds ICP against a PLY point cloud (metres; normals, sensor centres optional).\n";
   return 2;
@@ -57,7 +59,7 @@ void write_atomic(const std::string& path, const std::string& text) {
   std::filesystem::rename(tmp, path);
 }
 
-std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::FrankModel& model) {
+std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::FitModel& model) {
   std::ifstream in(path);
   if (!in) throw InputError(path + ": cannot be opened");
   Json frame;
@@ -78,7 +80,7 @@ std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::
   if (!kps.is_object() || kps.empty()) throw InputError(path + ": keypoints: expected an object of conventions");
   std::vector<tc::FrankKeypointSet> sets;
   for (const auto& item : kps.items()) {
-    const tc::FrankModel::KeypointConvention* conv = model.convention(item.key());
+    const tc::FitModel::KeypointConvention* conv = model.convention(item.key());
     if (conv == nullptr) {
       std::string known;
       for (const auto& c : model.keypoint_conventions) known += (known.empty() ? "" : ", ") + c.name;
@@ -133,7 +135,7 @@ std::vector<tc::FrankKeypointSet> read_frame(const std::string& path, const tc::
   return sets;
 }
 
-Json result_json(const tc::FrankModel& model, const tc::FrameResult& r,
+Json result_json(const tc::FitModel& model, const tc::FrameResult& r,
                  const std::string& model_path, const std::string& frame_path, std::vector<double>* vertices) {
   Json out = {{"format", "totalcapture-fit-result"}, {"format_version", {1, 0}}, {"units", "metre"},
               {"model", model_path}, {"frame", frame_path}};
@@ -143,8 +145,8 @@ Json result_json(const tc::FrankModel& model, const tc::FrameResult& r,
   }
   out["parameters"] = params;
   out["term_costs"] = r.term_costs;
-  std::vector<std::int32_t> all(model.num_unified());
-  for (int i = 0; i < model.num_unified(); ++i) all[i] = i;
+  std::vector<std::int32_t> all(model.num_mesh_vertices());
+  for (int i = 0; i < model.num_mesh_vertices(); ++i) all[i] = i;
   vertices->assign(3 * all.size(), 0.0);
   model.evaluate(r.params.data(), all, vertices->data(), nullptr);
   // The solver's own keypoints and distances, under the names they were given under (a hand given
@@ -174,7 +176,7 @@ Json result_json(const tc::FrankModel& model, const tc::FrameResult& r,
   return out;
 }
 
-void write_obj(const std::string& path, const std::vector<double>& v, const tc::FrankModel& model,
+void write_obj(const std::string& path, const std::vector<double>& v, const tc::FitModel& model,
                const std::vector<std::int32_t>& faces) {
   std::ostringstream o;
   o.precision(9);
@@ -217,17 +219,15 @@ int main(int argc, char** argv) {
     if (options.num_threads < 1) return usage("--threads: expected >= 1");
   }
   try {
-    auto model = std::make_shared<tc::FrankModel>(tc::load_frank_model(args["--model"]));
+    const std::shared_ptr<const tc::FitModel> model = tc::load_fit_model(args["--model"]);
     const std::vector<tc::FrankKeypointSet> sets = read_frame(frame_path, *model);
     tc::FrameResult r;
     tc::IcpReport icp;
     const bool with_cloud = args.count("--cloud") > 0;
-    if (with_cloud) {
-      tc::PointCloud cloud = tc::read_ply_cloud(args["--cloud"]);
-      r = tc::fit_frank_icp(model, sets, Eigen::VectorXd::Zero(model->num_params()), options, cloud, &icp);
-    } else {
-      r = tc::fit_frank(model, sets, Eigen::VectorXd::Zero(model->num_params()), options);
-    }
+    tc::PointCloud cloud;
+    if (with_cloud) cloud = tc::read_ply_cloud(args["--cloud"]);
+    r = tc::fit_model(model, sets, Eigen::VectorXd::Zero(model->num_params()), options, with_cloud ? &cloud : nullptr,
+                      &icp);
     std::vector<double> vertices;
     Json out = result_json(*model, r, args["--model"], frame_path, &vertices);
     if (with_cloud) {
@@ -248,12 +248,8 @@ int main(int argc, char** argv) {
     std::cout << frame_path << ": fitted in " << static_cast<int>(r.total_seconds * 1000) << " ms; result "
               << out_path << "\n";
     if (args.count("--mesh")) {
-      std::vector<std::int32_t> faces;
-      const tc::LbsModel& body = model->parts[tc::FrankModel::kBody];
-      (void)body;
-      // Unified faces are stored in the model file as "faces".
-      const tc::ModelContainer c = tc::read_model_container(args["--model"]);
-      faces = c.find("faces")->i32;
+      const tc::RowMatrixX3i& f = model->mesh_faces();
+      const std::vector<std::int32_t> faces(f.data(), f.data() + f.size());
       write_obj(args["--mesh"], vertices, *model, faces);
       std::cout << "  mesh " << args["--mesh"] << "\n";
     }

@@ -51,6 +51,12 @@ def _add_build_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=d.samples, metavar="S", help=f"phenotype samples the PCA learns from (default {d.samples})")
     p.add_argument("--seed", type=int, default=d.seed, help=f"random seed for the phenotype samples (default {d.seed})")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache has these models")
+    p.add_argument("--adam", choices=("full", "quick", "none"), default="full",
+                   help="also learn Adam from Frank's fits (docs/adam.md): full (70 people x 5 frames, K=40, "
+                        "about 15 min on 2 cores, cached), quick (12 x 2, K=8: tests and CI) or none (default full)")
+    p.add_argument("--real-data", metavar="DIR", type=Path,
+                   help="the real captures Adam's keypoint regressors learn from (default $TOTALCAPTURE_REAL_DATA "
+                        "or ../shared/data/real when there; none found: the studio's detections teach them all)")
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -59,9 +65,20 @@ def _build(args: argparse.Namespace) -> int:
     opts = BuildOptions(identity_body=args.identity_body, identity_face=args.identity_face,
                         identity_hand=args.identity_hand, samples=args.samples, seed=args.seed)
     paths = build_models(opts, assets=args.assets, out_dir=args.out, force=args.force, progress=True)
+    if args.adam != "none":
+        paths["adam"] = _build_adam(args, paths["frank"])
     for name, path in paths.items():
         print(f"{name}: {path}")
     return 0
+
+
+def _build_adam(args: argparse.Namespace, frank_path: Path) -> Path:
+    from .adam.build import build_adam
+    from .adam.options import AdamOptions
+    from .adam.real_captures import default_real_data
+    options = AdamOptions.quick() if args.adam == "quick" else AdamOptions()
+    real = args.real_data if args.real_data is not None else default_real_data()
+    return build_adam(frank_path, options, real_data=real, assets=args.assets, force=args.force, progress=True)
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -69,6 +86,14 @@ def _info(args: argparse.Namespace) -> int:
     for path in args.paths:
         print(describe_model_file(path))
     return 0
+
+
+def _load_fit_model(args: argparse.Namespace):
+    """--model, Frank or Adam (by the file's kind), else the built Frank."""
+    if args.model is None:
+        return _load_frank(args)
+    from .model.adam_model import load_fit_model
+    return load_fit_model(args.model), args.model
 
 
 def _load_frank(args: argparse.Namespace):
@@ -85,7 +110,7 @@ def _fit(args: argparse.Namespace) -> int:
         return _fit_capture(args)
     from .fitting import FitOptions, fit_frame
     from .io.frame_file import fit_result_dict, read_frame, write_fit_result
-    model, model_path = _load_frank(args)
+    model, model_path = _load_fit_model(args)
     keypoints = read_frame(args.frame)
     cloud = None
     if args.cloud is not None:
@@ -131,7 +156,7 @@ def _fit_capture(args: argparse.Namespace) -> int:
         raise ValueError("--cloud is for --frame (one frame and its cloud)")
     if args.detections is not None and args.calibration is None:
         raise ValueError("--detections needs --calibration (the cameras the detections come from)")
-    model, _ = _load_frank(args)
+    model, _ = _load_fit_model(args)
     if args.identity_frames < 0:
         raise ValueError(f"--identity-frames: must be >= 0, got {args.identity_frames}")
     opts = CaptureFitOptions(fit=FitOptions(num_threads=args.threads), resume=not args.restart,
@@ -287,7 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
     fit.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
     fit.add_argument("--quiet", action="store_true", help="no progress lines")
-    fit.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
+    fit.add_argument("--model", type=Path, metavar="M.tcm",
+                     help="the model: Frank (frank.tcm, stitched) or Adam (adam.tcm, learned) (default: build or reuse frank.tcm)")
     fit.add_argument("--out", type=Path, metavar="PATH", help="--frame: result file (default F.fit.json); a capture: output folder (required)")
     fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="--frame: also write the fitted mesh (.obj, .ply or .glb)")
     fit.add_argument("--threads", type=int, default=capture_defaults.fit.num_threads,

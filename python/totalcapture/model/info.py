@@ -23,10 +23,36 @@ def describe_stitched(path: str | os.PathLike) -> str:
     return "\n".join(lines)
 
 
+def describe_learned(path: str | os.PathLike) -> str:
+    from .adam_model import AdamModel
+    a = AdamModel.load(path)
+    meta, info = a.metadata, a.metadata.get("adam", {})
+    ident = meta.get("identity", {})
+    ev = np.asarray(ident.get("explained_variance", []))
+    held = info.get("heldout_mean_vertex_error_m", {})
+    regs = info.get("regressors", {})
+    lines = [f"{path}", f"  name adam (learned), {Path(path).stat().st_size / 1e6:.1f} MB",
+             f"  vertices {a.num_vertices} ({a.skin_vertices} skin), triangles {len(a.faces)}, joints {a.lbs.num_joints}, "
+             f"identity {a.num_identity}, expressions {a.lbs.num_expressions}, parameters {a.num_params}",
+             "  blocks: " + ", ".join(f"{b['name']} {b['size']}" for b in a.blocks),
+             f"  skinning: {len(a.lbs.skin_weights)} weights, {np.diff(a.lbs.skin_indptr).max()} influences at most",
+             f"  identity PCA: {ident.get('training_samples')} registered people, variance kept {ev.sum():.4f}"
+             + (f"; held-out error at K={list(held)[-1]}: {list(held.values())[-1] * 1e3:.1f} mm" if held else ""),
+             "  keypoints: " + ", ".join(f"{c} {len(r[0]) - 1}" + (f" ({regs[c]})" if c in regs else "")
+                                         for c, r in a.keypoint_regressors.items()),
+             f"  learned from Frank {str(info.get('frank_sha256', '?'))[:12]}, real captures "
+             f"{str(info.get('real_data_sha256', 'none'))[:12]}",
+             f"  source: {meta['source']['assets']}, licence {meta['source']['licence']}"]
+    return "\n".join(lines)
+
+
 def describe_model_file(path: str | os.PathLike) -> str:
     from ..io.model_file import read_model_file
-    if read_model_file(path)[0].get("kind") == "stitched":
+    kind = read_model_file(path)[0].get("kind")
+    if kind == "stitched":
         return describe_stitched(path)
+    if kind == "learned":
+        return describe_learned(path)
     m = PartModel.load(path)
     meta = m.metadata
     size = Path(path).stat().st_size

@@ -369,9 +369,24 @@ def folded_body_weights(model: FrankModel, ctx: AssetContext, base_ids: np.ndarr
 
 
 def _dense_helper_weights(model: FrankModel, ctx: AssetContext) -> tuple[np.ndarray, np.ndarray]:
-    """(helper vertex ids, (n, J) weights): the helper vertices' weights on the body's joints."""
-    helper_ids = np.unique(np.concatenate([ctx.group_vertices(g) for g in HELPER_GROUPS]))
-    return helper_ids, folded_body_weights(model, ctx, helper_ids)
+    """(helper vertex ids, (n, J) weights): the helper vertices' weights on the body's joints (the
+    same for every person: worked out once per asset context)."""
+    body = model.parts["body"]
+    kept = ctx.derived.get("studio_helper_weights")
+    if kept is None or kept[0] is not body:
+        helper_ids = np.unique(np.concatenate([ctx.group_vertices(g) for g in HELPER_GROUPS]))
+        kept = ctx.derived["studio_helper_weights"] = (body, (helper_ids, folded_body_weights(model, ctx, helper_ids)))
+    return kept[1]
+
+
+def _unified_skin_weights(model: FrankModel, ctx: AssetContext, base_ids: np.ndarray) -> np.ndarray:
+    """(N_U, J) the body weights of every unified vertex's base-mesh vertex (once per context)."""
+    body = model.parts["body"]
+    kept = ctx.derived.get("studio_skin_weights")
+    if kept is None or kept[0] is not body:
+        unique_ids, where = np.unique(base_ids, return_inverse=True)
+        kept = ctx.derived["studio_skin_weights"] = (body, folded_body_weights(model, ctx, unique_ids)[where])
+    return kept[1]
 
 
 def face_body_joints(faces: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -429,8 +444,7 @@ def dress_person(model: FrankModel, ctx: AssetContext, seed: int, options: Perso
     all_faces = np.concatenate(faces).astype(np.int32)
     covered = np.zeros(len(all_faces), dtype=bool)
     covered[:len(body.faces)] = covered_skin_faces(ctx, body.faces, chosen, nb)
-    unique_ids, where = np.unique(base_ids, return_inverse=True)
-    skin_weights = folded_body_weights(model, ctx, unique_ids)[where]
+    skin_weights = _unified_skin_weights(model, ctx, base_ids)
     face_joints = np.concatenate([face_body_joints(model.faces, skin_weights)]
                                  + [face_body_joints(g.faces, g.weights) for g in garments])
     meta = {"seed": seed, "phenotype": pheno.as_dict(),
