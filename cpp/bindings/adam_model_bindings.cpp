@@ -21,9 +21,9 @@ namespace {
 
 std::vector<std::int32_t> point_list(const AdamModel& model, py::object ids) {
   std::vector<std::int32_t> out;
-  if (ids.is_none()) {
-    out.resize(model.num_points());
-    for (int i = 0; i < model.num_points(); ++i) out[i] = i;
+  if (ids.is_none()) {  // the mesh (keypoint points by id only)
+    out.resize(model.num_mesh_vertices());
+    for (int i = 0; i < model.num_mesh_vertices(); ++i) out[i] = i;
     return out;
   }
   const Int32Array a = to_int32(ids, "point_ids");
@@ -88,7 +88,7 @@ void bind_adam_model(py::module_& m) {
           s.evaluate(pp, ids, o, nullptr);
         }
         return out;
-      }, py::arg("params"), py::arg("point_ids") = py::none(), "Positions (n, 3) of mesh vertices (all by default).")
+      }, py::arg("params"), py::arg("point_ids") = py::none(), "Positions (n, 3) of mesh vertices (all by default) or of keypoint points (ids from N on).")
       .def("forward_with_jacobian", [](const AdamModel& s, py::handle params, py::object point_ids) {
         const Float64Array p = adam_params(s, params);
         const std::vector<std::int32_t> ids = point_list(s, point_ids);

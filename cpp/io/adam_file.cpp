@@ -67,13 +67,13 @@ AdamModel read_adam(const std::string& path) {
   adam.pose_block_sizes = pose_block_sizes(info, path);
   adam.skin_vertices = key(info, "skin_vertices", "adam/", path).get<int>();
   adam.vertex_part = required_array(container, "vertex_part", ArrayDType::kInt32, adam.lbs.num_vertices(), path).i32;
+  adam.keypoint_conventions = read_keypoint_conventions(manifest, container, path);
   try {
     adam.finalize();
   } catch (const std::invalid_argument& error) {
     throw ModelFileError(path + ": " + error.what());
   }
   check_parameter_blocks(manifest, adam, path);
-  adam.keypoint_conventions = read_keypoint_conventions(manifest, container, path);
   adam.limits = read_block_limits(adam.blocks(), container, path);
   return adam;
 }

@@ -79,6 +79,7 @@ void AdamModel::finalize() {
   }
   const bool identity_everywhere = identity_moves_joints(lbs);
   vertex_blocks_.assign(n, std::uint64_t{1} << translation_block);
+  add_keypoint_points(joint_chain, identity_block, expression_block, translation_block);
   for (int i = 0; i < n; ++i) {
     std::uint64_t& bits = vertex_blocks_[i];
     for (int e = lbs.skin_indptr[i]; e < lbs.skin_indptr[i + 1]; ++e) {
@@ -93,6 +94,44 @@ void AdamModel::finalize() {
       bits |= std::uint64_t{1} << expression_block;
     }
   }
+}
+
+void AdamModel::add_keypoint_points(const std::vector<std::uint64_t>& joint_chain, int identity_block,
+                                    int expression_block, int translation_block) {
+  keypoint_points_.clear();
+  convention_first_point_.clear();
+  for (const KeypointConvention& c : keypoint_conventions) {
+    convention_first_point_.push_back(lbs.num_vertices() + static_cast<int>(keypoint_points_.size()));
+    const int count = static_cast<int>(c.indptr.size()) - 1;
+    if (count < 0 || c.indptr[0] != 0 || c.indptr.back() != static_cast<int>(c.ids.size()) ||
+        c.weights.size() != c.ids.size()) {
+      throw std::invalid_argument("keypoints." + c.name + ": not a CSR regressor");
+    }
+    for (std::int32_t id : c.ids) {
+      if (id < 0 || id >= lbs.num_vertices()) throw std::invalid_argument("keypoints." + c.name + ".ids: outside the mesh");
+    }
+    for (int k = 0; k < count; ++k) {
+      KeypointPoint p = keypoint_point(lbs, c.ids.data() + c.indptr[k], c.weights.data() + c.indptr[k],
+                                       c.indptr[k + 1] - c.indptr[k]);
+      std::uint64_t bits = std::uint64_t{1} << translation_block;
+      for (int j : p.joints) bits |= joint_chain[j];
+      if (identity_block >= 0 && lbs.num_identity() > 0) bits |= std::uint64_t{1} << identity_block;
+      if (expression_block >= 0 && p.expression.size() > 0 && any_nonzero(p.expression.data(), p.expression.size())) {
+        bits |= std::uint64_t{1} << expression_block;
+      }
+      vertex_blocks_.push_back(bits);
+      keypoint_points_.push_back(std::move(p));
+    }
+  }
+}
+
+int AdamModel::keypoint_point_id(const std::string& convention, int k) const {
+  for (std::size_t c = 0; c < keypoint_conventions.size(); ++c) {
+    const KeypointConvention& conv = keypoint_conventions[c];
+    if (conv.name != convention) continue;
+    return k >= 0 && k < static_cast<int>(conv.indptr.size()) - 1 ? convention_first_point_[c] + k : -1;
+  }
+  return -1;
 }
 
 std::vector<std::string> AdamModel::pose_block_joints(const std::string& name) const {
@@ -116,25 +155,29 @@ std::vector<int> AdamModel::blocks_moving(const std::vector<std::int32_t>& point
   return out;
 }
 
-const KinematicState& AdamModel::kinematics(const ModelParameters& params, bool derivatives) const {
+const KinematicState& AdamModel::kinematics(const ModelParameters& params, bool derivatives,
+                                            int identity_columns) const {
   struct Entry {
     std::uint64_t model = 0;
     bool derivatives = false;
+    int identity_columns = 0;
     Eigen::VectorXd pose, identity;
     Eigen::Vector3d translation = Eigen::Vector3d::Zero();
     KinematicState state;
   };
   thread_local Entry e;
-  const bool hit = e.model == instance_ && (e.derivatives || !derivatives) && e.pose.size() == params.pose.size() &&
+  const bool hit = e.model == instance_ && (!derivatives || (e.derivatives && e.identity_columns >= identity_columns)) &&
+                   e.pose.size() == params.pose.size() &&
                    e.identity.size() == params.identity.size() && (e.pose.array() == params.pose.array()).all() &&
                    (e.identity.array() == params.identity.array()).all() && e.translation == params.translation;
   if (!hit) {
     e.model = 0;  // invalid until the new state is in (forward_kinematics may throw)
-    e.state = forward_kinematics(lbs, params, derivatives);
+    e.state = forward_kinematics(lbs, params, derivatives, identity_columns);
     e.pose = params.pose;
     e.identity = params.identity;
     e.translation = params.translation;
     e.derivatives = derivatives;
+    e.identity_columns = identity_columns;
     e.model = instance_;
   }
   return e.state;
@@ -201,36 +244,60 @@ void AdamModel::evaluate(const double* params, const std::vector<std::int32_t>& 
 void AdamModel::evaluate_columns(const double* params, const std::vector<std::int32_t>& point_ids,
                                  const std::vector<int>& columns, double* positions, double* jacobian) const {
   check_points(params, point_ids);
-  const int np = num_params();
   ModelParameters p;
   p.pose = Eigen::Map<const Eigen::VectorXd>(params + lbs.pose_offset(), 3 * lbs.num_joints());
   p.identity = Eigen::Map<const Eigen::VectorXd>(params + lbs.identity_offset(), lbs.num_identity());
   p.expression = Eigen::Map<const Eigen::VectorXd>(params + lbs.expression_offset(), lbs.num_expressions());
   p.translation = Eigen::Map<const Eigen::Vector3d>(params + lbs.translation_offset());
-  const VertexSelection selection = VertexSelection::of(point_ids);
-  const double* rest = identity_rest(p, point_ids);
-  const KinematicState& state = kinematics(p, jacobian != nullptr);
-  if (jacobian == nullptr) {
-    skin_vertices_into(lbs, state, p, selection, positions, 1, rest);
-    return;
+  const int nv = lbs.num_vertices();
+  // Mesh vertices go through the skinning in one batch; keypoint points one by one.
+  thread_local std::vector<std::int32_t> vertex_ids;
+  thread_local std::vector<std::size_t> vertex_rows;
+  vertex_ids.clear();
+  vertex_rows.clear();
+  for (std::size_t i = 0; i < point_ids.size(); ++i) {
+    if (point_ids[i] < nv) {
+      vertex_ids.push_back(point_ids[i]);
+      vertex_rows.push_back(i);
+    }
   }
-  // Only the identity and expression columns asked for are skinned (a warm start holds the
-  // identity); the full rows are gathered into the asked-for columns.
-  JacobianColumns wanted{0, false};
+  const bool all_vertices = vertex_ids.size() == point_ids.size();
+  const double* rest = identity_rest(p, vertex_ids);
+  int identity_columns = 0;  // the identity derivatives the asked columns need
   for (int c : columns) {
-    if (c < 0 || c >= np) throw std::invalid_argument("columns: outside the parameters");
-    const int k = c - lbs.identity_offset(), e = c - lbs.expression_offset();
-    if (k >= 0 && k < lbs.num_identity()) wanted.identity = std::max(wanted.identity, k + 1);
-    if (e >= 0 && e < lbs.num_expressions()) wanted.expression = true;
+    const int k = c - lbs.identity_offset();
+    if (k >= 0 && k < lbs.num_identity()) identity_columns = std::max(identity_columns, k + 1);
   }
-  thread_local std::vector<double> full;
-  full.resize(3 * point_ids.size() * static_cast<std::size_t>(np));
-  skin_vertices_with_jacobian_into(lbs, state, p, selection, positions, full.data(), 1, wanted, rest);
+  const KinematicState& state = kinematics(p, jacobian != nullptr, identity_columns);
   const std::size_t nc = columns.size();
-  for (std::size_t r = 0; r < 3 * point_ids.size(); ++r) {
-    const double* src = full.data() + r * np;
-    double* dst = jacobian + r * nc;
-    for (std::size_t c = 0; c < nc; ++c) dst[c] = src[columns[c]];
+  thread_local std::vector<double> vpos, vjac;
+  double* pos_out = all_vertices ? positions : (vpos.resize(3 * vertex_ids.size()), vpos.data());
+  double* jac_out = jacobian == nullptr ? nullptr
+                    : all_vertices ? jacobian : (vjac.resize(3 * vertex_ids.size() * nc), vjac.data());
+  const VertexSelection selection = VertexSelection::of(vertex_ids);
+  if (!vertex_ids.empty()) {
+    // Only the asked columns are formed (a cost on a finger needs that hand's chain, the shape and
+    // the translation, not the whole parameter vector at every vertex).
+    if (jacobian == nullptr) {
+      skin_vertices_into(lbs, state, p, selection, pos_out, 1, rest);
+    } else {
+      skin_vertices_with_column_jacobian_into(lbs, state, p, selection, columns, pos_out, jac_out, rest);
+    }
+  }
+  if (all_vertices) return;
+  for (std::size_t r = 0; r < vertex_rows.size(); ++r) {
+    std::copy(pos_out + 3 * r, pos_out + 3 * r + 3, positions + 3 * vertex_rows[r]);
+    if (jacobian != nullptr) std::copy(jac_out + 3 * r * nc, jac_out + 3 * (r + 1) * nc, jacobian + 3 * vertex_rows[r] * nc);
+  }
+  thread_local std::vector<int> column_of;
+  if (jacobian != nullptr) {
+    column_of.assign(num_params(), -1);
+    for (std::size_t c = 0; c < nc; ++c) column_of[columns[c]] = static_cast<int>(c);
+  }
+  for (std::size_t i = 0; i < point_ids.size(); ++i) {
+    if (point_ids[i] < nv) continue;
+    skin_keypoint_point(lbs, state, p, keypoint_points_[point_ids[i] - nv], column_of, static_cast<int>(nc),
+                        positions + 3 * i, jacobian == nullptr ? nullptr : jacobian + 3 * i * nc);
   }
 }
 

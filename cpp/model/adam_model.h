@@ -16,6 +16,7 @@
 
 #include "model/fit_model.h"
 #include "model/forward_kinematics.h"
+#include "model/keypoint_points.h"
 #include "model/lbs_model.h"
 
 namespace tc {
@@ -37,13 +38,18 @@ class AdamModel final : public FitModel {
   /// teeth and tongue.
   int skin_vertices = 0;
 
-  /// Call after filling the fields: checks them (std::invalid_argument naming the field) and
-  /// precomputes the blocks and which of them move each vertex.
+  /// Call after filling the fields (keypoint conventions included): checks them
+  /// (std::invalid_argument naming the field) and precomputes the blocks, which of them move each
+  /// point and each convention's keypoints as skinned points.
   void finalize();
 
   int num_params() const override { return lbs.num_params(); }
   const std::vector<ParameterBlock>& blocks() const override { return blocks_; }
-  int num_points() const override { return lbs.num_vertices(); }
+  /// Points: the mesh vertices, then every keypoint of every convention as one skinned point
+  /// (model/keypoint_points.h), in the order of keypoint_conventions.
+  int num_points() const override { return lbs.num_vertices() + static_cast<int>(keypoint_points_.size()); }
+  /// The point of keypoint `k` of `convention`, or -1.
+  int keypoint_point_id(const std::string& convention, int k) const;
   void evaluate(const double* params, const std::vector<std::int32_t>& point_ids, double* positions,
                 double* jacobian) const override;
   std::vector<int> blocks_moving(const std::vector<std::int32_t>& point_ids) const override;
@@ -59,14 +65,19 @@ class AdamModel final : public FitModel {
  private:
   /// Forward kinematics, reused on this thread while pose, identity and translation stay the same
   /// (every residual block of one solver evaluation poses the model at the same parameters).
-  const KinematicState& kinematics(const ModelParameters& params, bool derivatives) const;
+  /// With derivatives, the identity's of the first `identity_columns` components at least.
+  const KinematicState& kinematics(const ModelParameters& params, bool derivatives, int identity_columns) const;
   /// v0 + B phi of every vertex ((N, 3)), with at least `ids` filled in; kept on this thread while
   /// the identity stays the same (a tracked person's identity is held).
   const double* identity_rest(const ModelParameters& params, const std::vector<std::int32_t>& ids) const;
   void check_points(const double* params, const std::vector<std::int32_t>& point_ids) const;
+  void add_keypoint_points(const std::vector<std::uint64_t>& joint_chain, int identity_block, int expression_block,
+                           int translation_block);
 
   std::vector<ParameterBlock> blocks_;
-  std::vector<std::uint64_t> vertex_blocks_;  // per vertex: bit b set when block b moves it
+  std::vector<std::uint64_t> vertex_blocks_;  // per point: bit b set when block b moves it
+  std::vector<KeypointPoint> keypoint_points_;
+  std::vector<int> convention_first_point_;   // per keypoint convention: its first point id
   std::uint64_t instance_ = 0;               // what this thread's caches are keyed on
 };
 

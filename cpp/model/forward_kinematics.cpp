@@ -1,5 +1,7 @@
 #include "model/forward_kinematics.h"
 
+#include <algorithm>
+
 #include "model/rotation.h"
 
 namespace tc {
@@ -12,10 +14,11 @@ Eigen::Matrix4d KinematicState::world_transform(int joint) const {
 }
 
 KinematicState forward_kinematics(const LbsModel& model, const ModelParameters& params,
-                                  bool with_derivatives) {
+                                  bool with_derivatives, int identity_columns) {
   params.validate(model);
   const int num_joints = model.num_joints();
   const int k = model.num_identity();
+  const int kd = identity_columns < 0 ? k : std::min(identity_columns, k);  // derivative columns formed
 
   KinematicState state;
   state.rotations.resize(num_joints);
@@ -34,6 +37,10 @@ KinematicState forward_kinematics(const LbsModel& model, const ModelParameters& 
     state.pose_axes.resize(num_joints);
     state.position_identity_jacobian.resize(3 * num_joints, k);
     state.skinning_identity_offset.resize(3 * num_joints, k);
+    if (kd < k) {
+      state.position_identity_jacobian.rightCols(k - kd).setZero();
+      state.skinning_identity_offset.rightCols(k - kd).setZero();
+    }
   }
 
   for (int j = 0; j < num_joints; ++j) {
@@ -55,17 +62,31 @@ KinematicState forward_kinematics(const LbsModel& model, const ModelParameters& 
 
     if (!with_derivatives) continue;
     state.pose_axes[j] = p < 0 ? left_jacobian : Eigen::Matrix3d(state.rotations[p] * left_jacobian);
-    if (k == 0) continue;
-    auto dc = state.position_identity_jacobian.middleRows<3>(3 * j);
-    const auto joint_basis = model.identity_joint_basis.middleRows<3>(3 * j);
+    if (kd == 0) continue;
+    if (kd == k) {  // every column: the same arithmetic as ever
+      auto dc = state.position_identity_jacobian.middleRows<3>(3 * j);
+      const auto joint_basis = model.identity_joint_basis.middleRows<3>(3 * j);
+      if (p < 0) {
+        dc = joint_basis;
+      } else {
+        dc = state.position_identity_jacobian.middleRows<3>(3 * p);
+        dc.noalias() += state.rotations[p] *
+                        (joint_basis - model.identity_joint_basis.middleRows<3>(3 * p));
+      }
+      auto offset = state.skinning_identity_offset.middleRows<3>(3 * j);
+      offset = dc;
+      offset.noalias() -= state.rotations[j] * joint_basis;
+      continue;
+    }
+    auto dc = state.position_identity_jacobian.block(3 * j, 0, 3, kd);
+    const auto joint_basis = model.identity_joint_basis.block(3 * j, 0, 3, kd);
     if (p < 0) {
       dc = joint_basis;
     } else {
-      dc = state.position_identity_jacobian.middleRows<3>(3 * p);
-      dc.noalias() += state.rotations[p] *
-                      (joint_basis - model.identity_joint_basis.middleRows<3>(3 * p));
+      dc = state.position_identity_jacobian.block(3 * p, 0, 3, kd);
+      dc.noalias() += state.rotations[p] * (joint_basis - model.identity_joint_basis.block(3 * p, 0, 3, kd));
     }
-    auto offset = state.skinning_identity_offset.middleRows<3>(3 * j);
+    auto offset = state.skinning_identity_offset.block(3 * j, 0, 3, kd);
     offset = dc;
     offset.noalias() -= state.rotations[j] * joint_basis;
   }

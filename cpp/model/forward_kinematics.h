@@ -33,8 +33,11 @@ struct KinematicState {
 
 /// Runs forward kinematics. Uses params.pose, params.identity and
 /// params.translation (the expression does not move joints). Validates the
-/// parameters (std::invalid_argument naming the field).
+/// parameters (std::invalid_argument naming the field). With derivatives,
+/// `identity_columns` (>= 0) forms the identity derivatives of only the first
+/// that many components (the others are zero): a fit that holds the identity,
+/// or frees its first components, does not pay for the rest.
 KinematicState forward_kinematics(const LbsModel& model, const ModelParameters& params,
-                                  bool with_derivatives);
+                                  bool with_derivatives, int identity_columns = -1);
 
 }  // namespace tc

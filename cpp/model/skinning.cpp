@@ -455,6 +455,135 @@ void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicStat
   });
 }
 
+namespace {
+
+/// Where each parameter goes in a compact Jacobian row (-1: not asked), and the asked identity
+/// and expression ranges.
+struct CompactColumns {
+  std::vector<int> of;   // parameter -> compact column or -1
+  int identity_end = 0;  // identity columns [0, identity_end) are formed (some asked)
+  bool expression = false;
+};
+
+CompactColumns compact_columns(const LbsModel& model, const std::vector<int>& columns) {
+  CompactColumns c;
+  c.of.assign(model.num_params(), -1);
+  for (std::size_t i = 0; i < columns.size(); ++i) {
+    const int g = columns[i];
+    if (g < 0 || g >= model.num_params() || c.of[g] >= 0) {
+      throw std::invalid_argument("columns: outside the parameters or repeated");
+    }
+    c.of[g] = static_cast<int>(i);
+    const int k = g - model.identity_offset(), e = g - model.expression_offset();
+    if (k >= 0 && k < model.num_identity()) c.identity_end = std::max(c.identity_end, k + 1);
+    if (e >= 0 && e < model.num_expressions()) c.expression = true;
+  }
+  return c;
+}
+
+/// Scatters a formed run of columns (three rows of `n`, stride `stride`) into the compact rows.
+void scatter(double* const rows[3], const double* formed, int stride, int n, const int* compact) {
+  for (int c = 0; c < n; ++c) {
+    if (compact[c] < 0) continue;
+    for (int r = 0; r < 3; ++r) rows[r][compact[c]] = formed[r * stride + c];
+  }
+}
+
+}  // namespace
+
+void skin_vertices_with_column_jacobian_into(const LbsModel& model, const KinematicState& state,
+                                             const ModelParameters& params, VertexSelection selection,
+                                             const std::vector<int>& columns, double* out_vertices,
+                                             double* out_jacobian, const double* identity_rest) {
+  check_state(model, state, true);
+  const CompactColumns cc = compact_columns(model, columns);
+  const std::ptrdiff_t nc = static_cast<std::ptrdiff_t>(columns.size());
+  const int num_joints = model.num_joints(), k = model.num_identity(), num_expr = model.num_expressions();
+  const int* parents = model.parents.data();
+  const int* indptr = model.skin_indptr.data();
+  const int* joints = model.skin_joints.data();
+  const double* weights = model.skin_weights.data();
+  const std::vector<double> transforms = skinning_transforms(state);
+  const ActiveBlend active = active_blend(params);
+  std::vector<double> subtree_position(3 * static_cast<std::size_t>(num_joints), 0.0);
+  std::vector<double> subtree_weight(num_joints, 0.0);
+  std::vector<char> touched(num_joints, 0);
+  std::vector<const double*> offset_blocks(8);
+  std::vector<double> formed(3 * static_cast<std::size_t>(std::max(k, num_expr)));
+  const int* pose_of = cc.of.data() + model.pose_offset();
+  for (std::size_t n = 0; n < selection.size(model); ++n) {
+    const int vertex = vertex_at(selection, n);
+    const int first = indptr[vertex], last = indptr[vertex + 1];
+    double rest[3];
+    rest_vertex(model, params, active, vertex, rest, identity_rest);
+    const BlendedTransform blend = blend_transforms(transforms.data(), joints, weights, first, last);
+    blend.apply(rest, out_vertices + 3 * n);
+    double* const rows[3] = {out_jacobian + (3 * static_cast<std::ptrdiff_t>(n)) * nc,
+                             out_jacobian + (3 * static_cast<std::ptrdiff_t>(n) + 1) * nc,
+                             out_jacobian + (3 * static_cast<std::ptrdiff_t>(n) + 2) * nc};
+    std::fill(rows[0], rows[0] + 3 * nc, 0.0);
+    // Pose: -[S_ij - Omega_ij c_j]_x W_j along the vertex's chains, as skin_vertices_with_jacobian_into().
+    int deepest = -1;
+    for (int e = first; e < last; ++e) {
+      const int m = joints[e];
+      const Eigen::Vector3d p = transform_point(transforms.data() + 12 * m, rest);
+      double* sp = subtree_position.data() + 3 * m;
+      for (int c = 0; c < 3; ++c) sp[c] += weights[e] * p[c];
+      subtree_weight[m] += weights[e];
+      touched[m] = 1;
+      deepest = std::max(deepest, m);
+    }
+    for (int j = deepest; j >= 0; --j) {
+      if (!touched[j]) continue;
+      double* sj = subtree_position.data() + 3 * j;
+      const double omega = subtree_weight[j];
+      const Eigen::Vector3d& cj = state.positions[j];
+      const double a0 = sj[0] - omega * cj[0], a1 = sj[1] - omega * cj[1], a2 = sj[2] - omega * cj[2];
+      const Eigen::Matrix3d& w_axes = state.pose_axes[j];
+      for (int c = 0; c < 3; ++c) {
+        const int col = pose_of[3 * j + c];
+        if (col < 0) continue;
+        rows[0][col] = a2 * w_axes(1, c) - a1 * w_axes(2, c);
+        rows[1][col] = a0 * w_axes(2, c) - a2 * w_axes(0, c);
+        rows[2][col] = a1 * w_axes(0, c) - a0 * w_axes(1, c);
+      }
+      const int p = parents[j];
+      if (p >= 0) {
+        double* sp = subtree_position.data() + 3 * p;
+        for (int c = 0; c < 3; ++c) sp[c] += sj[c];
+        subtree_weight[p] += omega;
+        touched[p] = 1;
+      }
+      sj[0] = sj[1] = sj[2] = 0.0;
+      subtree_weight[j] = 0.0;
+      touched[j] = 0;
+    }
+    if (cc.identity_end > 0) {   // d v / d phi = M_i B_i + sum_m w_im D_m
+      const double* basis = model.identity_basis.data() + 3 * static_cast<std::ptrdiff_t>(vertex) * k;
+      const int count = last - first;
+      if (offset_blocks.size() < static_cast<std::size_t>(count)) offset_blocks.resize(count);
+      for (int e = 0; e < count; ++e) {
+        offset_blocks[e] = state.skinning_identity_offset.data() + 3 * static_cast<std::ptrdiff_t>(joints[first + e]) * k;
+      }
+      double* const dst[3] = {formed.data(), formed.data() + k, formed.data() + 2 * k};
+      identity_block(dst, basis, k, cc.identity_end, blend, offset_blocks.data(), weights + first, count);
+      scatter(rows, formed.data(), k, cc.identity_end, cc.of.data() + model.identity_offset());
+    }
+    if (cc.expression && num_expr > 0) {   // d v / d psi = M_i E_i
+      const double* basis = model.expression_basis.data() + 3 * static_cast<std::ptrdiff_t>(vertex) * num_expr;
+      for (int r = 0; r < 3; ++r) {
+        combine3(formed.data() + r * num_expr, basis, basis + num_expr, basis + 2 * num_expr, blend.rotation(r, 0),
+                 blend.rotation(r, 1), blend.rotation(r, 2), num_expr);
+      }
+      scatter(rows, formed.data(), num_expr, num_expr, cc.of.data() + model.expression_offset());
+    }
+    for (int r = 0; r < 3; ++r) {   // translation: identity
+      const int col = cc.of[model.translation_offset() + r];
+      if (col >= 0) rows[r][col] = 1.0;
+    }
+  }
+}
+
 RowMatrixX3d rest_shape(const LbsModel& model, const ModelParameters& params,
                         VertexSelection selection, int threads) {
   params.validate(model);

@@ -87,6 +87,17 @@ void skin_vertices_with_jacobian_into(const LbsModel& model, const KinematicStat
                                       int threads = 1, const JacobianColumns& columns = {},
                                       const double* identity_rest = nullptr);
 
+/// Low level: as skin_vertices_with_jacobian_into(), but the Jacobian holds only `columns`
+/// (ascending parameter indices): (size(selection) x 3 x columns.size()), every entry written.
+/// Only the asked pose columns of each vertex's joint chain, the asked identity and expression
+/// columns and the asked translation columns are formed: a cost that needs one limb's chain and
+/// the shape does not pay for the whole parameter vector per vertex. Positions are those of
+/// skin_vertices_into(), bit for bit.
+void skin_vertices_with_column_jacobian_into(const LbsModel& model, const KinematicState& state,
+                                             const ModelParameters& params, VertexSelection selection,
+                                             const std::vector<int>& columns, double* out_vertices,
+                                             double* out_jacobian, const double* identity_rest = nullptr);
+
 /// Rest shape v-hat of the selected vertices, (n, 3). Validates params and ids.
 RowMatrixX3d rest_shape(const LbsModel& model, const ModelParameters& params,
                         VertexSelection selection = VertexSelection::all(), int threads = 1);

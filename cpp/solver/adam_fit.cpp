@@ -36,6 +36,22 @@ std::vector<std::uint64_t> icp_signatures(const AdamModel& model) {
 
 }  // namespace
 
+void use_keypoint_points(const AdamModel& model, std::vector<KeypointSet>* sets) {
+  for (KeypointSet& s : *sets) {
+    const FitModel::KeypointConvention* c = model.convention(s.name);
+    if (c == nullptr || s.regressor.row_begin != c->indptr || s.regressor.point_ids != c->ids ||
+        s.regressor.weights != c->weights) {
+      continue;  // another regressor: over the vertices as given
+    }
+    const int k = static_cast<int>(c->indptr.size()) - 1;
+    s.regressor.row_begin.resize(k + 1);
+    s.regressor.point_ids.resize(k);
+    s.regressor.weights.assign(k, 1.0);
+    for (int r = 0; r <= k; ++r) s.regressor.row_begin[r] = r;
+    for (int r = 0; r < k; ++r) s.regressor.point_ids[r] = model.keypoint_point_id(s.name, r);
+  }
+}
+
 FitProblem build_adam_problem(const std::shared_ptr<const AdamModel>& model, const std::vector<KeypointSet>& sets,
                               const FrankFitOptions& o) {
   check_fit_options(o);
@@ -54,6 +70,7 @@ FrameResult fit_adam(std::shared_ptr<const AdamModel> model, const std::vector<K
   std::vector<KeypointSet> sets = given;
   HandSideChanges changes;
   if (o.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
+  use_keypoint_points(*model, &sets);
   const FitProblem problem = build_adam_problem(model, sets, o);
   check_initial(*model, initial);
   const Eigen::VectorXd start = o.warm_start ? initial : cold_start(*model, sets, problem.seen_blocks, o, initial);
@@ -81,9 +98,11 @@ FrameResult fit_adam_icp(std::shared_ptr<const AdamModel> model, const std::vect
   HandSideChanges changes;
   if (options.fix_hand_sides) changes = fix_hand_sides(*model, &sets);
   options.fix_hand_sides = false;  // settled once, for the keypoint fit and the ICP stages alike
+  use_keypoint_points(*model, &sets);
   FrameResult result = fit_adam(model, sets, initial, options);
   FrankFitOptions cold = options;
   cold.warm_start = false;
+  cold.adam_identity_components = -1;  // the surface tells every component
   FitProblem problem = build_adam_problem(model, sets, cold);
   as_icp_problem(options.icp, adam_body(), &problem);
   if (options.warm_start) add_temporal_priors(*model, initial, options, &problem.terms);

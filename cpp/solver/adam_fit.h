@@ -25,6 +25,10 @@ FitProblem build_adam_problem(const std::shared_ptr<const AdamModel>& model, con
 FrameResult fit_adam(std::shared_ptr<const AdamModel> model, const std::vector<KeypointSet>& sets,
                      const Eigen::VectorXd& initial, const FrankFitOptions& options);
 
+/// The keypoint sets whose regressor is the model's own for their convention regress its keypoint
+/// point instead (one skinned point each: the same keypoint, a fraction of the work); others stay.
+void use_keypoint_points(const AdamModel& model, std::vector<KeypointSet>* sets);
+
 /// The keypoint fit, then ICP against `cloud` (options.icp), as fit_frank_icp does for Frank.
 FrameResult fit_adam_icp(std::shared_ptr<const AdamModel> model, const std::vector<KeypointSet>& sets,
                          const Eigen::VectorXd& initial, const FrankFitOptions& options, const PointCloud& cloud,

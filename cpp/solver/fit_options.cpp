@@ -43,6 +43,9 @@ void check_fit_options(const FrankFitOptions& o) {
   non_negative(o.warm_function_tolerance, "warm_function_tolerance");
   non_negative(o.min_cost_change, "min_cost_change");
   if (o.seam_pair_step < 1) throw std::invalid_argument("options.seam_pair_step: must be >= 1");
+  if (o.adam_identity_components < -1) {
+    throw std::invalid_argument("options.adam_identity_components: must be >= 0, or -1 for all");
+  }
   non_negative(o.temporal_pose_sigma_rad, "temporal_pose_sigma_rad");
   non_negative(o.temporal_expression_sigma, "temporal_expression_sigma");
   non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");

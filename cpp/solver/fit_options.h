@@ -66,7 +66,9 @@ using PoseBlockLimits = std::vector<std::pair<std::string, std::vector<JointLimi
   X(bool, closed_form_start, true, "Cold start: torso by Kabsch, limbs and fingers from the keypoints' bones.") \
   X(bool, fix_hand_sides, true,                                                                           \
     "Hands given on the wrong side are swapped, relabelled or left out (result input_changes).")         \
-  X(int, face_identity_components, 40, "Free face identity components (-1: all).")
+  X(int, face_identity_components, 40, "Free face identity components (-1: all).")                      \
+  X(int, adam_identity_components, 20,                                                                     \
+    "Adam: free identity components in a keypoint fit (-1: all); ICP frees every one.")
 
 #define TC_FIT_WARM_START_OPTIONS(X)                                                                       \
   X(bool, warm_start, false, "Start from the given parameters (the previous frame's): tracking.")        \

@@ -21,13 +21,24 @@ void leave_out(SolverStage* stage, const std::vector<std::string>& names) {
   for (const std::string& t : names) stage->weight_multipliers[t] = 0.0;
 }
 
-/// Block `b` freed, the face identity only up to face_identity_components (the prior keeps the
-/// components beyond those that 70 landmarks can tell apart at the mean).
+/// The leading components of an identity block a keypoint fit frees: Frank's face up to
+/// face_identity_components (the prior keeps the components beyond those that 70 landmarks can
+/// tell apart at the mean), Adam's one identity up to adam_identity_components (its later
+/// components are the clothes' and hair's finer shapes, which keypoints do not see); all of others.
+int free_components(const ParameterBlock& b, const FrankFitOptions& o) {
+  const int limit = b.name == "face_identity" ? o.face_identity_components
+                    : b.name == "identity"    ? o.adam_identity_components
+                                              : -1;
+  return limit >= 0 && limit < b.size ? limit : b.size;
+}
+
+/// Block `b` freed, an identity only up to its free_components.
 void free_block(const ParameterBlock& b, const FrankFitOptions& o, SolverStage* stage) {
-  if (b.name == "face_identity" && o.face_identity_components >= 0 && o.face_identity_components < b.size) {
-    if (o.face_identity_components > 0) stage->free.push_back(BlockRange{b.name, 0, o.face_identity_components});
-  } else {
+  const int n = free_components(b, o);
+  if (n == b.size) {
     stage->free.push_back(BlockRange{b.name});
+  } else if (n > 0) {
+    stage->free.push_back(BlockRange{b.name, 0, n});
   }
 }
 
@@ -49,11 +60,12 @@ SolverStage rigid_stage(const FrankFitOptions& o, const TermRoles& roles) {
 }
 
 /// Cold: the body's pose, shape and translation on the body's keypoints.
-SolverStage body_stage(const FrankFitOptions& o, const TermRoles& roles, const BodyBlocks& blocks) {
+SolverStage body_stage(const FitModel& model, const FrankFitOptions& o, const TermRoles& roles,
+                       const BodyBlocks& blocks) {
   SolverStage body;
   body.name = "body";
   for (const char* name : {"body_pose", "body_identity", "identity", "translation"}) {  // Frank's order
-    if (blocks.contains(name)) body.free.push_back(BlockRange{name});
+    if (blocks.contains(name)) free_block(model.block(name), o, &body);
   }
   body.max_iterations = o.body_iterations;
   body.function_tolerance = o.body_function_tolerance;
@@ -171,7 +183,7 @@ std::set<int> seen_part_blocks(const FitModel& model, const std::vector<Keypoint
 
 std::vector<SolverStage> make_stages(const FitModel& model, const FrankFitOptions& o, const TermRoles& roles,
                                      const std::set<int>& seen_blocks, const BodyBlocks& body_blocks) {
-  SolverStage rigid = rigid_stage(o, roles), body = body_stage(o, roles, body_blocks);
+  SolverStage rigid = rigid_stage(o, roles), body = body_stage(model, o, roles, body_blocks);
   SolverStage parts = parts_stage(model, o, seen_blocks, body_blocks), all = final_stage(model, o, seen_blocks, body_blocks);
   SolverStage poses = poses_stage(all, o, roles);
   for (SolverStage* st : {&rigid, &body, &parts, &poses, &all}) st->min_cost_change = o.min_cost_change;

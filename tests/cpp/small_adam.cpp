@@ -187,8 +187,8 @@ tc::AdamModel make_small_adam() {
     adam.vertex_part[u] = part_of(f, f.blend_sources[best]);
   }
   adam.skin_vertices = f.parts[0].num_vertices();
-  adam.finalize();
   adam.keypoint_conventions = f.keypoint_conventions;
+  adam.finalize();
   adam.limits = f.limits;
   return adam;
 }

@@ -13,6 +13,7 @@
 
 #include <Eigen/Geometry>
 
+#include "model/lbs_skinned_points.h"
 #include "small_adam.h"
 #include "solver/adam_fit.h"
 #include "test_harness.h"
@@ -94,27 +95,34 @@ TC_TEST(jacobian_matches_central_differences) {
   TC_CHECK_LE(worst, 1e-6);
 }
 
-TC_TEST(asked_columns_are_the_full_jacobians_columns) {
+TC_TEST(asked_columns_are_the_lbs_models_jacobian_columns) {
+  // Adam's parameter vector is its LBS model's: the plain LBS Jacobian (every column formed, then
+  // picked) is the reference for the columns Adam forms alone.
   const tc::AdamModel& m = *small_adam();
+  const tc::LbsSkinnedPoints plain(m.lbs);
   const Eigen::VectorXd x = person(4);
   const std::vector<std::int32_t> ids = every_other_vertex();
   const int n = static_cast<int>(ids.size()), p = m.num_params();
   std::vector<double> pos(3 * n), full(3 * n * p);
-  m.evaluate(x.data(), ids, pos.data(), full.data());
-  // A pose block's columns, the first identity component and one expression.
-  std::vector<int> cols;
+  plain.evaluate(x.data(), ids, pos.data(), full.data());
+  std::vector<int> cols;  // a pose block, the first identity component, one expression, the translation
   const tc::ParameterBlock& hand = m.block("left_hand_pose");
   for (int c = hand.offset; c < hand.offset + hand.size; ++c) cols.push_back(c);
   cols.push_back(m.block("identity").offset);
   cols.push_back(m.block("expression").offset + 1);
+  for (int c = 0; c < 3; ++c) cols.push_back(m.block("translation").offset + c);
   std::vector<double> pos2(3 * n), part(3 * n * cols.size());
   m.evaluate_columns(x.data(), ids, cols, pos2.data(), part.data());
-  TC_CHECK(pos == pos2);
-  bool same = true;
+  TC_CHECK(pos == pos2);  // bit for bit
+  double worst = 0.0;
   for (int r = 0; r < 3 * n; ++r) {
-    for (std::size_t k = 0; k < cols.size(); ++k) same &= part[r * cols.size() + k] == full[r * p + cols[k]];
+    for (std::size_t k = 0; k < cols.size(); ++k) worst = std::max(worst, std::abs(part[r * cols.size() + k] - full[r * p + cols[k]]));
   }
-  TC_CHECK(same);
+  TC_CHECK_LE(worst, 1e-12);
+  std::vector<double> all(3 * n * p);
+  m.evaluate(x.data(), ids, pos2.data(), all.data());
+  for (std::size_t i = 0; i < all.size(); ++i) worst = std::max(worst, std::abs(all[i] - full[i]));
+  TC_CHECK_LE(worst, 1e-12);
 }
 
 TC_TEST(blocks_that_do_not_move_a_point_have_zero_columns) {
