@@ -15,7 +15,6 @@ interrupted build goes on where it stopped. The same inputs give the same file, 
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import sys
@@ -30,13 +29,12 @@ import numpy as np
 
 from .. import __version__
 from ..io.atomic_file import write_text
-from ..io.model_file import ModelFileError, read_model_file
-from ..model.adam_model import AdamModel
+from ..model.adam_model import AdamModel, check_adam_source, file_sha256
 from ..model.builder.adam_assembly import assemble_adam
 from ..model.builder.adam_template import AdamTemplate, adam_template
 from ..model.builder.identity_pca import IdentityPCA, fit_identity_pca
 from ..model.frank_model import FrankModel
-from .keypoint_regression import learn_all
+from .keypoint_regression import learn_all, skinning_joints
 from .options import ADAM_REVISION, AdamOptions
 from .person import RegisteredPerson, cached_person, register_person
 from .real_captures import (REAL_CAPTURES, fit_people, learnable, read_real_capture, real_data_digest,
@@ -49,14 +47,6 @@ MAX_FAILED_FRACTION = 0.1      # more registrations than this failing stops the 
 HELDOUT_KS = (0, 1, 2, 5, 10, 20, 30, 40)
 GROUPS = {"body25": "body", "body25b": "body", "coco19": "body", "mediapipe33": "body",
           "hand21_left": "hands", "hand21_right": "hands", "face70": "face"}
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 22), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _say(progress: bool, t0: float) -> Callable[[str], None]:
@@ -179,6 +169,10 @@ def identity_space(train: list[RegisteredPerson], held: list[RegisteredPerson], 
 
 
 # ---- 3. keypoint regressors -----------------------------------------------------------------
+def _joints_of(adam: AdamModel) -> list[frozenset]:
+    return skinning_joints(adam.lbs.skin_indptr, adam.lbs.skin_joints, adam.lbs.skin_weights)
+
+
 def studio_regressors(adam: AdamModel, train: list[RegisteredPerson], skip: set[str]) -> tuple[dict, list[dict]]:
     """The conventions the real detectors do not teach, from the registered meshes and the studio's
     detections (the true skin's keypoints, with noise)."""
@@ -186,7 +180,7 @@ def studio_regressors(adam: AdamModel, train: list[RegisteredPerson], skip: set[
     targets = {c: np.concatenate([p.keypoints[c] for p in train]) for c in train[0].keypoints}
     conventions = {c: GROUPS.get(c, adam.keypoint_info[c]["group"]) for c in adam.keypoint_regressors if c not in skip}
     regs, reports = learn_all(conventions, adam.keypoint_regressors, meshes, targets, adam.lbs.vertices,
-                              adam.vertex_part, adam.skin_vertices)
+                              _joints_of(adam), adam.skin_vertices)
     return regs, [dict(r.as_dict(), source="studio") for r in reports]
 
 
@@ -206,7 +200,7 @@ def real_regressors(adam_path: Path, real_data: Path, rounds: int, frank: FrankM
             fits = fit_people(adam, people, train)
             targets = stacked_targets(fits, cap.learn)
             learned, reps = learn_all({c: GROUPS[c] for c in cap.learn}, adam.keypoint_regressors,
-                                      np.stack(fits.vertices), targets, adam.lbs.vertices, adam.vertex_part,
+                                      np.stack(fits.vertices), targets, adam.lbs.vertices, _joints_of(adam),
                                       adam.skin_vertices)
             regressors.update(learned)
             for rep in reps:
@@ -297,14 +291,3 @@ def adam_metadata(frank: FrankModel, frank_path: Path, options: AdamOptions, rea
             "adam": {"frank_sha256": file_sha256(frank_path), "options": options.as_dict(), "real_data_sha256": real,
                      "training_people": [p.seed for p in train],
                      "heldout_mean_vertex_error_m": identity_report.get("heldout_mean_vertex_error_m", {})}}
-
-
-def check_adam_source(adam_path: os.PathLike, frank_path: os.PathLike) -> None:
-    """Refuse an Adam learned from another Frank (other assets, options or stitching), naming the file."""
-    manifest, _ = read_model_file(adam_path)
-    stored = (manifest.get("adam") or {}).get("frank_sha256")
-    current = file_sha256(Path(frank_path))
-    if stored != current:
-        raise ModelFileError(adam_path, "adam/frank_sha256",
-                             f"learned from another Frank ({str(stored)[:12]}) than {frank_path} ({current[:12]}): "
-                             "built from other assets or options; rebuild it with `totalcapture model build`")

@@ -7,8 +7,9 @@ V_f (registered people, or fits of real captures) and the detector's keypoints y
 
     w = argmin Σ_f |Σ_i w_i (v_fi − c_f) − (y_f − c_f)|² + λ |w − w⁰|²,   w ≥ 0, Σ w = 1,
 
-over the vertices near the hand-built keypoint (support radius by group, the same Frank part: local
-to its body region), with c_f the hand-built keypoint of frame f (the problem is then centred, so
+over the vertices near the hand-built keypoint (support radius by group) that are skinned by no
+joint the hand-built keypoint's own vertices are not (local to its body region: the keypoint keeps
+the bones that move it, so a fit's problem keeps its sparsity), with c_f the hand-built keypoint of frame f (the problem is then centred, so
 the sum-to-one row only has to keep the scale) and w⁰ the hand-built weights (the pull λ keeps
 what the data cannot tell). Non-negative least squares keeps the weights sparse; those below
 MIN_WEIGHT are dropped and the rest renormalised. Frames whose detection is missing, or further
@@ -50,16 +51,21 @@ def _row(regressor, k: int) -> tuple[np.ndarray, np.ndarray]:
     return ids[indptr[k]:indptr[k + 1]], w[indptr[k]:indptr[k + 1]]
 
 
-def support(rest: np.ndarray, vertex_part: np.ndarray, skin: int, ids: np.ndarray, w: np.ndarray,
+def support(rest: np.ndarray, joints_of: list[frozenset], skin: int, ids: np.ndarray, w: np.ndarray,
             radius: float, tree: cKDTree) -> np.ndarray:
-    """Skin vertices within `radius` of the hand-built keypoint at rest, in the part most of its
-    weight is in, and the hand-built vertices themselves."""
+    """Skin vertices within `radius` of the hand-built keypoint at rest whose skinning joints are
+    among those of the hand-built vertices, and the hand-built vertices themselves."""
     centre = w @ rest[ids]
     near = np.asarray(tree.query_ball_point(centre, radius), dtype=np.int64)
     near = near[near < skin]
-    parts = np.bincount(vertex_part[ids], weights=w, minlength=4)
-    near = near[vertex_part[near] == int(np.argmax(parts))]
-    return np.union1d(near, ids)
+    allowed = frozenset().union(*(joints_of[i] for i in ids))
+    near = np.array([i for i in near if joints_of[i] <= allowed], dtype=np.int64)
+    return np.union1d(near, ids).astype(np.int64)
+
+
+def skinning_joints(skin_indptr: np.ndarray, skin_joints: np.ndarray, skin_weights: np.ndarray) -> list[frozenset]:
+    """Per vertex the joints that skin it (weight above 1e-6)."""
+    return [frozenset(skin_joints[a:b][skin_weights[a:b] > 1e-6].tolist()) for a, b in zip(skin_indptr[:-1], skin_indptr[1:])]
 
 
 def learn_row(v: np.ndarray, y: np.ndarray, w0: np.ndarray, radius: float) -> np.ndarray:
@@ -83,7 +89,7 @@ def learn_row(v: np.ndarray, y: np.ndarray, w0: np.ndarray, radius: float) -> np
 
 
 def learn_regressor(name: str, group: str, base, meshes: np.ndarray, targets: np.ndarray, rest: np.ndarray,
-                    vertex_part: np.ndarray, skin: int) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], RegressionReport]:
+                    joints_of: list[frozenset], skin: int) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], RegressionReport]:
     """A convention's regressor (CSR like `base`, the hand-built one) from meshes (F, N, 3) and the
     detector's keypoints targets (F, K, 4) (x, y, z, confidence; NaN or 0 confidence missing)."""
     radius, outlier = SUPPORT_M[group], OUTLIER_M[group]
@@ -93,7 +99,7 @@ def learn_regressor(name: str, group: str, base, meshes: np.ndarray, targets: np
     k_count = len(base[0]) - 1
     for k in range(k_count):
         ids0, w0 = _row(base, k)
-        sup = support(rest, vertex_part, skin, ids0, w0, radius, tree)
+        sup = support(rest, joints_of, skin, ids0, w0, radius, tree)
         w0_sup = np.zeros(len(sup))
         w0_sup[np.searchsorted(sup, ids0)] = w0
         v = meshes[:, sup]
@@ -118,14 +124,15 @@ def learn_regressor(name: str, group: str, base, meshes: np.ndarray, targets: np
 
 
 def learn_all(conventions: Mapping[str, str], base: Mapping[str, tuple], meshes: np.ndarray,
-              targets: Mapping[str, np.ndarray], rest: np.ndarray, vertex_part: np.ndarray, skin: int,
+              targets: Mapping[str, np.ndarray], rest: np.ndarray, joints_of: list[frozenset], skin: int,
               only: Optional[set[str]] = None) -> tuple[dict[str, tuple], list[RegressionReport]]:
-    """Regressors of every convention in `conventions` (name -> group) that `targets` has."""
+    """Regressors of every convention in `conventions` (name -> group) that `targets` has;
+    joints_of: skinning_joints() of the model."""
     out, reports = {}, []
     for name, group in conventions.items():
         if name not in targets or (only is not None and name not in only):
             continue
-        reg, rep = learn_regressor(name, group, base[name], meshes, targets[name], rest, vertex_part, skin)
+        reg, rep = learn_regressor(name, group, base[name], meshes, targets[name], rest, joints_of, skin)
         out[name] = reg
         reports.append(rep)
     return out, reports

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 
 @dataclass(frozen=True)
 class RegistrationOptions:
-    max_displacement_m: float = 0.15     # along the normal, outwards (a skirt, long hair)
+    max_displacement_m: float = 0.25     # along the normal, outwards (a skirt, long hair)
     max_inward_m: float = 0.02           # inwards: the keypoint + ICP fit is seldom inflated more
     cylinder_radius_m: float = 0.012     # cloud points this close to a vertex's normal line vote for its offset
     min_votes: int = 3                   # fewer: no data term at that vertex (the smoothing fills it in)
@@ -55,6 +55,11 @@ class AdamOptions:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "AdamOptions":
+        """The options as_dict() gave (an Adam file's manifest records them)."""
+        return cls(**{**d, "registration": RegistrationOptions(**d.get("registration", {}))})
 
     @classmethod
     def quick(cls) -> "AdamOptions":

@@ -76,7 +76,7 @@ def register_person(frank: FrankModel, tmpl: AdamTemplate, studio: TrainingStudi
         reg = register_frame(frank, tmpl, frame, options.registration)
         registered.append(reg)
         s = dict(reg.stats)
-        s.update({f"distance_{k}": v for k, v in registration_distance(frame, reg, frank.faces, tmpl.skin_vertices).items()})
+        s.update(registration_distance(frame, reg, frank.faces, tmpl.skin_vertices))
         s["noise_floor_m"] = noise_floor(frame, frank.faces)
         stats.append(s)
         for c, k in frame.keypoints.items():

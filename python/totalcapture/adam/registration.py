@@ -127,6 +127,21 @@ def normal_offsets(tree: cKDTree, points: np.ndarray, at: np.ndarray, base: np.n
     return np.where(votes > 0, d, 0.0), votes
 
 
+def ray_hits(tree: cKDTree, base: np.ndarray, normals: np.ndarray, o: RegistrationOptions) -> np.ndarray:
+    """Per vertex the offset along its normal line, within [-max_inward_m, max_displacement_m], of
+    the nearest place where the line passes within cylinder_radius_m of a cloud point (0 where it
+    passes none): where a garment far off the body (a skirt, long hair) starts to be searched for,
+    which the cloud points nearest the vertex would never show."""
+    step = o.cylinder_radius_m
+    ts = np.arange(-o.max_inward_m, o.max_displacement_m + 1e-9, step)
+    ts = ts[np.argsort(np.abs(ts), kind="stable")]                     # nearest first
+    samples = base[:, None, :] + ts[None, :, None] * normals[:, None, :]  # (n, S, 3)
+    dist, _ = tree.query(samples.reshape(-1, 3), distance_upper_bound=step)
+    hit = np.isfinite(dist).reshape(len(base), len(ts))
+    first = np.argmax(hit, axis=1)
+    return np.where(hit.any(axis=1), ts[first], 0.0)
+
+
 def solve_displacement(smooth: sp.csr_matrix, d: np.ndarray, weights: np.ndarray, o: RegistrationOptions,
                        extra_smoothing: np.ndarray) -> np.ndarray:
     """Δ of (C + s Sᵀ S + μ I) Δ = C d, with each vertex's smoothing raised by `extra_smoothing`."""
@@ -150,8 +165,10 @@ def displace(mesh: np.ndarray, faces: np.ndarray, skin: int, cloud: np.ndarray, 
     extra = np.ones(skin)
     before = face_normals(v, skin_faces)
     votes = np.zeros(skin, dtype=int)
-    for _ in range(o.rounds):
-        d, votes = normal_offsets(tree, cloud, v + delta[:, None] * normals, v, normals, o)
+    start = ray_hits(tree, v, normals, o)      # the first round searches where each normal meets the cloud
+    for r in range(o.rounds):
+        at = v + (start if r == 0 else delta)[:, None] * normals
+        d, votes = normal_offsets(tree, cloud, at, v, normals, o)
         weights = np.where(votes >= o.min_votes, np.minimum(votes, 10) / 10.0, 0.0)
         delta = solve_displacement(smooth, d, weights, o, extra)
     flipped = 0
@@ -218,12 +235,27 @@ def register_frame(frank: FrankModel, tmpl: AdamTemplate, frame: TrainingFrame,
     return RegisteredFrame(frame.seed, frame.frame, fit.params, posed, rest, joints, observed, stats)
 
 
+def mesh_to_cloud(mesh: np.ndarray, normals: np.ndarray, observed: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Per observed vertex the distance from its nearest cloud point's position to the vertex's
+    tangent plane: how far the displaced mesh lies from the cloud where the cloud sees it."""
+    _, idx = cKDTree(points).query(mesh[observed])
+    return np.abs(np.einsum("ij,ij->i", points[idx] - mesh[observed], normals[observed]))
+
+
 def registration_distance(frame: TrainingFrame, reg: RegisteredFrame, faces: np.ndarray, skin: int) -> dict:
-    """The displaced mesh against the person's cloud points (noisy, and before the noise when
-    the frame has them): mean distance of the points to the mesh, metres (the build report's)."""
+    """The displaced mesh against the person's cloud points, noisy and (when the frame has them)
+    before the noise, metres (the build report's): mean distance of the points to the mesh
+    (cloud_*), and of the observed mesh vertices to the points (mesh_*). A skirt's panel between
+    the legs is cloud no displacement of the legs reaches: it counts in cloud_*, not in mesh_*."""
     skin_faces = faces[(faces < skin).all(axis=1)]
-    normals = vertex_normals(reg.posed[:skin], skin_faces)
-    out = {"noisy_m": float(cloud_to_mesh(frame.truth.meta["person_points"], reg.posed[:skin], normals).mean())}
-    if frame.clean_cloud is not None:
-        out["clean_m"] = float(cloud_to_mesh(frame.clean_cloud, reg.posed[:skin], normals).mean())
+    mesh = reg.posed[:skin]
+    normals = vertex_normals(mesh, skin_faces)
+    observed = reg.observed[:skin]
+    out = {}
+    clouds = {"noisy": frame.truth.meta["person_points"], "clean": frame.clean_cloud}
+    for name, points in clouds.items():
+        if points is None:
+            continue
+        out[f"cloud_{name}_m"] = float(cloud_to_mesh(points, mesh, normals).mean())
+        out[f"mesh_{name}_m"] = float(mesh_to_cloud(mesh, normals, observed, points).mean())
     return out

@@ -1,5 +1,5 @@
-"""The paper's silhouette comparison on the synthetic studio: body-only vs Frank vs Frank + ICP
-(used by bench/bench_silhouettes.py, the demo and the tests).
+"""The paper's silhouette comparison on the synthetic studio: body-only vs Frank vs Frank + ICP vs
+Adam + ICP (used by bench/bench_silhouettes.py, the demo and the tests).
 
 Every frame is a studio capture of a ground-truth person (studio.ground_truth.make_person, seed =
 config.seed + frame): a skin outside the model's basis, clothes and hair. The fits get that
@@ -8,6 +8,8 @@ frame see the same noisy keypoints. Rows: (i) body only: BODY_25, hands and face
 SMPL-like baseline); (ii) Frank: BODY_25 + both hands + face 70; (iii) Frank + ICP: the same and
 the merged depth cloud. Per row: silhouette IoU against the captured silhouettes, recall,
 precision, the distance from the ground-truth surface (skin and clothed) to the fit, fit time.
+(iv) Adam, keypoints and (v) Adam + ICP fit the learned model (adam.tcm) to the same inputs; the
+studio people here (seeds from config.seed) are never among Adam's training people (seeds 100000..).
 """
 from __future__ import annotations
 
@@ -23,8 +25,13 @@ import numpy as np
 ALL_CONVENTIONS = ("body25", "hand21_left", "hand21_right", "face70")
 ROWS = {"body_only": ("(i) body only (BODY_25; hands, face at rest)", ("body25",)),
         "frank": ("(ii) Frank, keypoints", ALL_CONVENTIONS),
-        "frank_icp": ("(iii) Frank, keypoints + ICP", ALL_CONVENTIONS)}
-PAPER_IOU = {"body_only": (84.79, 4.55), "frank": (85.91, 4.57), "frank_icp": (87.68, 4.53)}
+        "frank_icp": ("(iii) Frank, keypoints + ICP", ALL_CONVENTIONS),
+        "adam": ("(iv) Adam, keypoints", ALL_CONVENTIONS),
+        "adam_icp": ("(v) Adam, keypoints + ICP", ALL_CONVENTIONS)}
+FRANK_ROWS = ("body_only", "frank", "frank_icp")
+ADAM_ROWS = ("adam", "adam_icp")
+ICP_ROWS = ("frank_icp", "adam_icp")
+PAPER_IOU = {"body_only": (84.79, 4.55), "frank": (85.91, 4.57), "frank_icp": (87.68, 4.53), "adam_icp": (87.74, 4.18)}
 
 
 @dataclass
@@ -37,7 +44,7 @@ class BenchConfig:
     depth_scale: float = 1.0
     missing: float = 0.0              # fraction of keypoints dropped
     icp_cloud: str = "merged"         # merged: the whole cloud; person: only person-labelled points
-    rows: tuple[str, ...] = tuple(ROWS)
+    rows: tuple[str, ...] = FRANK_ROWS     # + ADAM_ROWS with an Adam model
     picture_frame: int = 0
     picture_cameras: int = 4
     sigma_m: dict[str, float] = field(default_factory=lambda: {"body": 0.01, "hands": 0.005, "face": 0.002})
@@ -80,8 +87,9 @@ def _cloud_for_icp(capture, which: str):
 
 
 def run_bench(config: BenchConfig, model=None, ctx=None,
-              log: Callable[[str], None] = lambda s: print(s, flush=True)) -> dict:
-    """Every frame, every row: fit, render, compare. Returns the report (also per frame and camera)."""
+              log: Callable[[str], None] = lambda s: print(s, flush=True), adam=None) -> dict:
+    """Every frame, every row: fit, render, compare. Returns the report (also per frame and camera).
+    `adam` (an AdamModel learned from `model`) fits the Adam rows."""
     from ..evaluation.silhouettes import OverlapStats, SilhouetteRenderer, overlaps
     from ..evaluation.surface_distance import MeshDistance, surface_distance
     from ..fitting import FitError, fit_frame
@@ -97,10 +105,14 @@ def run_bench(config: BenchConfig, model=None, ctx=None,
     unknown = [r for r in config.rows if r not in ROWS]
     if unknown:
         raise ValueError(f"rows: unknown {unknown}; known: {', '.join(ROWS)}")
+    if adam is None and any(r in ADAM_ROWS for r in config.rows):
+        raise ValueError(f"rows: {', '.join(r for r in config.rows if r in ADAM_ROWS)} need `adam`, the learned model")
+    if adam is not None:
+        from ..model.adam_model import check_adam_source
+        check_adam_source(adam.metadata["path"], model.metadata["path"])
     has_icp = icp_available()
-    rows = [r for r in config.rows if r != "frank_icp" or has_icp]
+    rows = [r for r in config.rows if r not in ICP_ROWS or has_icp]
     studio = Studio.default(n_colour=config.n_colour, n_depth=config.n_depth, depth_scale=config.depth_scale)
-    faces = model.faces
     per_row = {r: {"overlaps": [], "skin_mm": [], "clothed_mm": [], "fit_s": [], "failed": [], "warnings": {}}
                for r in rows}
     picture: dict = {}
@@ -123,10 +135,11 @@ def run_bench(config: BenchConfig, model=None, ctx=None,
         line = [f"frame {i + 1}/{config.frames} (seed {seed}, {', '.join(person.garments)}): studio {t_gt:.1f} s"]
         for r in rows:
             kp = {c: kp_all[c] for c in ROWS[r][1]}
-            extra = {"cloud": _cloud_for_icp(capture, config.icp_cloud)} if r == "frank_icp" else {}
+            extra = {"cloud": _cloud_for_icp(capture, config.icp_cloud)} if r in ICP_ROWS else {}
+            fitted_model = adam if r in ADAM_ROWS else model
             t0 = time.perf_counter()
             try:
-                fit = fit_frame(model, kp, None, **extra)
+                fit = fit_frame(fitted_model, kp, None, **extra)
             except FitError as e:
                 per_row[r]["failed"].append({"frame": i, "error": str(e)})
                 line.append(f"{r}: FAILED ({e})")
@@ -134,10 +147,10 @@ def run_bench(config: BenchConfig, model=None, ctx=None,
             per_row[r]["fit_s"].append(time.perf_counter() - t0)
             for w in getattr(fit, "warnings", None) or []:    # e.g. ICP's cloud subsampled
                 per_row[r]["warnings"][w] = per_row[r]["warnings"].get(w, 0) + 1
-            masks = renderer.render(fit.vertices, faces)
+            masks = renderer.render(fit.vertices, fitted_model.faces)
             ov = overlaps(capture.silhouettes, masks)
-            target = MeshDistance(fit.vertices, faces)
-            skin = surface_distance(person.skin, faces, None, None, dst=target)
+            target = MeshDistance(fit.vertices, fitted_model.faces)
+            skin = surface_distance(person.skin, model.faces, None, None, dst=target)
             clothed = surface_distance(visible.vertices, visible.faces, None, None, dst=target)
             per_row[r]["overlaps"].append(ov)
             per_row[r]["skin_mm"].append(skin.mean * 1e3)

@@ -11,8 +11,10 @@ faces, keypoint regressors and their info, joint limits, metadata["path"].
 """
 from __future__ import annotations
 
+import hashlib
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
@@ -212,5 +214,21 @@ def load_fit_model(path: str | os.PathLike):
                          "learned one (adam.tcm), not a part model")
 
 
-def is_adam(model) -> bool:
-    return isinstance(model, AdamModel)
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 22), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def check_adam_source(adam_path: os.PathLike, frank_path: os.PathLike) -> None:
+    """Refuse an Adam learned from another Frank (other assets, options or stitching), naming the file."""
+    manifest, _ = read_model_file(adam_path)
+    stored = (manifest.get("adam") or {}).get("frank_sha256")
+    current = file_sha256(Path(frank_path))
+    if stored != current:
+        raise ModelFileError(adam_path, "adam/frank_sha256",
+                             f"learned from another Frank ({str(stored)[:12]}) than {frank_path} ({current[:12]}): "
+                             "built from other assets or options; rebuild it with `totalcapture model build`")
