@@ -53,6 +53,7 @@ file(GLOB TC_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/io/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/costs/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/pointcloud/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/cpp/render/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/cpp/solver/*.cpp)
 add_library(tc_core STATIC ${TC_CORE_SOURCES})
 target_include_directories(tc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
@@ -78,7 +79,9 @@ if(TC_PYTHON_MODULE)
     cpp/bindings/adam_model_bindings.cpp
     cpp/bindings/option_class.cpp
     cpp/bindings/options_bindings.cpp
-    cpp/bindings/track_bindings.cpp)
+    cpp/bindings/track_bindings.cpp
+    cpp/bindings/camera_input.cpp
+    cpp/bindings/render_bindings.cpp)
   target_link_libraries(_core PRIVATE tc_core tc_compile_options)
   install(TARGETS _core LIBRARY DESTINATION totalcapture)
   # The schemas are the one source of truth for file formats; ship them in the package.

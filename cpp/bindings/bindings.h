@@ -11,5 +11,6 @@ void bind_options(pybind11::module_& m);
 void bind_frank_model(pybind11::module_& m);
 void bind_adam_model(pybind11::module_& m);
 void bind_track(pybind11::module_& m);
+void bind_render(pybind11::module_& m);
 
 }  // namespace tc::bindings

@@ -34,11 +34,7 @@ void check_track_options(const TrackOptions& o) {
   if (!(o.flow_downscale >= 1.0) || !std::isfinite(o.flow_downscale)) {
     throw std::invalid_argument("track.flow_downscale: must be finite and >= 1");
   }
-  at_least(o.visibility_downscale, 1, "visibility_downscale");
-  non_negative(o.visibility_rim_px, "visibility_rim_px");
-  if (!(o.visibility_min_facing >= -1.0 && o.visibility_min_facing <= 1.0)) {
-    throw std::invalid_argument("track.visibility_min_facing: must be in [-1, 1]");
-  }
+  check_visibility_options(o.visibility);
   non_negative(o.acceleration_pose_sigma, "acceleration_pose_sigma");
   non_negative(o.acceleration_translation_sigma, "acceleration_translation_sigma");
   non_negative(o.acceleration_expression_sigma, "acceleration_expression_sigma");
@@ -51,6 +47,7 @@ void check_track_options(const TrackOptions& o) {
   positive(o.refine_joint_jerk_sigma, "refine_joint_jerk_sigma");
   positive(o.refine_vertex_acceleration_sigma, "refine_vertex_acceleration_sigma");
   at_least(o.refine_vertices, 0, "refine_vertices");
+  positive(o.refine_vertex_points_per_frame, "refine_vertex_points_per_frame");
   at_least(o.refine_iterations, 1, "refine_iterations");
 }
 

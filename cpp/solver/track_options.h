@@ -6,6 +6,7 @@
 #include <string>
 
 #include "costs/robust_loss.h"
+#include "render/visibility.h"
 #include "util/option_list.h"
 
 namespace tc {
@@ -24,10 +25,8 @@ namespace tc {
   X(int, flow_levels, 3, "Pyramid levels of Lucas-Kanade.")                                                \
   X(double, flow_downscale, 1.0, "Images are scaled down by this before dense flow (>= 1).")
 
-#define TC_TRACK_VISIBILITY_OPTIONS(X)                                                                     \
-  X(int, visibility_downscale, 2, "The depth test rasterises the mesh at 1 / this of the image resolution.") \
-  X(double, visibility_rim_px, 4.0, "Vertices this close to the silhouette or an occlusion edge are not used, pixels.") \
-  X(double, visibility_min_facing, 0.2, "A vertex is used only when its normal faces the camera by more than this cosine.")
+#define TC_TRACK_VISIBILITY_OPTIONS(X) \
+  X(VisibilityOptions, visibility, {}, "Which vertices of the previous fit each camera sees (render/visibility.h).")
 
 #define TC_TRACK_TEMPORAL_OPTIONS(X)                                                                       \
   X(double, acceleration_pose_sigma, 60.0,                                                                 \
@@ -45,7 +44,9 @@ namespace tc {
   X(double, refine_joint_acceleration_sigma, 4.0, "Refinement: acceleration of a joint's position, m/s^2.") \
   X(double, refine_joint_jerk_sigma, 150.0, "Refinement: jerk of a joint's position, m/s^3.")              \
   X(double, refine_vertex_acceleration_sigma, 6.0, "Refinement: acceleration of a surface vertex, m/s^2.") \
-  X(int, refine_vertices, 200, "Surface vertices the refinement's acceleration term follows (an even spread).") \
+  X(int, refine_vertices, 50, "Surface vertices the refinement's acceleration term follows (an even spread).") \
+  X(double, refine_vertex_points_per_frame, 20.0,                                                          \
+    "The vertices' acceleration weighs like this many independent points, however many there are (they move together).") \
   X(int, refine_iterations, 20, "Levenberg-Marquardt iterations of each refinement window.")
 
 /// Every tracking option, grouped by concern (X-lists above).
