@@ -41,7 +41,7 @@ Float64Array adam_params(const AdamModel& model, py::handle params) {
 
 std::vector<KeypointSet> keypoint_sets(const AdamModel& model, const py::list& sets) {
   std::vector<KeypointSet> out;
-  for (auto item : sets) out.push_back(keypoint_set(item.cast<py::dict>(), model.num_points()));
+  for (auto item : sets) out.push_back(keypoint_set(item.cast<py::dict>(), model.num_mesh_vertices()));
   return out;
 }
 

@@ -31,7 +31,7 @@ Eigen::VectorXd zeros() { return Eigen::VectorXd::Zero(small_adam()->num_params(
 
 std::vector<std::int32_t> every_other_vertex() {
   std::vector<std::int32_t> ids;
-  for (int i = 0; i < small_adam()->num_points(); i += 7) ids.push_back(i);
+  for (int i = 0; i < small_adam()->num_mesh_vertices(); i += 7) ids.push_back(i);
   return ids;
 }
 
@@ -123,6 +123,43 @@ TC_TEST(asked_columns_are_the_lbs_models_jacobian_columns) {
   m.evaluate(x.data(), ids, pos2.data(), all.data());
   for (std::size_t i = 0; i < all.size(); ++i) worst = std::max(worst, std::abs(all[i] - full[i]));
   TC_CHECK_LE(worst, 1e-12);
+}
+
+TC_TEST(keypoint_points_are_their_regressors_over_the_skinned_mesh) {
+  // Each convention's keypoint k, skinned as one point, is its regressor row over the skinned
+  // vertices: the same position and the same Jacobian (every column), up to rounding.
+  const tc::AdamModel& m = *small_adam();
+  const Eigen::VectorXd x = person(5);
+  const int p = m.num_params();
+  std::vector<std::int32_t> all(m.num_mesh_vertices());
+  for (int i = 0; i < m.num_mesh_vertices(); ++i) all[i] = i;
+  std::vector<double> pos(3 * all.size()), jac(3 * all.size() * p);
+  m.evaluate(x.data(), all, pos.data(), jac.data());
+  double worst_pos = 0.0, worst_jac = 0.0;
+  int checked = 0;
+  for (const tc::FitModel::KeypointConvention& c : m.keypoint_conventions) {
+    for (int k = 0; k + 1 < static_cast<int>(c.indptr.size()); ++k) {
+      const int id = m.keypoint_point_id(c.name, k);
+      TC_REQUIRE(id >= m.num_mesh_vertices() && id < m.num_points());
+      std::vector<double> kp(3), kj(3 * p);
+      m.evaluate(x.data(), {id}, kp.data(), kj.data());
+      Eigen::VectorXd want_pos = Eigen::VectorXd::Zero(3), want_jac = Eigen::VectorXd::Zero(3 * p);
+      for (int e = c.indptr[k]; e < c.indptr[k + 1]; ++e) {
+        const int v = c.ids[e];
+        for (int r = 0; r < 3; ++r) want_pos[r] += c.weights[e] * pos[3 * v + r];
+        for (int q = 0; q < 3 * p; ++q) want_jac[q] += c.weights[e] * jac[3 * v * p + q];
+      }
+      for (int r = 0; r < 3; ++r) worst_pos = std::max(worst_pos, std::abs(kp[r] - want_pos[r]));
+      for (int q = 0; q < 3 * p; ++q) worst_jac = std::max(worst_jac, std::abs(kj[q] - want_jac[q]));
+      ++checked;
+    }
+    TC_CHECK(m.keypoint_point_id(c.name, static_cast<int>(c.indptr.size()) - 1) == -1);
+  }
+  TC_CHECK(m.keypoint_point_id("no_such_convention", 0) == -1);
+  std::printf("    %d keypoints: worst position %.2e m, worst Jacobian entry %.2e\n", checked, worst_pos, worst_jac);
+  TC_CHECK(checked > 0);
+  TC_CHECK_LE(worst_pos, 1e-12);
+  TC_CHECK_LE(worst_jac, 1e-10);
 }
 
 TC_TEST(blocks_that_do_not_move_a_point_have_zero_columns) {

@@ -214,7 +214,6 @@ def load_fit_model(path: str | os.PathLike):
                          "learned one (adam.tcm), not a part model")
 
 
-
 def file_sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
