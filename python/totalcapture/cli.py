@@ -134,9 +134,14 @@ def _fit_capture(args: argparse.Namespace) -> int:
     model, _ = _load_frank(args)
     if args.identity_frames < 0:
         raise ValueError(f"--identity-frames: must be >= 0, got {args.identity_frames}")
+    if args.workers < 1:
+        raise ValueError(f"--workers: must be >= 1, got {args.workers}")
+    if args.segment_frames < 0:
+        raise ValueError(f"--segment-frames: must be >= 0, got {args.segment_frames}")
     opts = CaptureFitOptions(fit=FitOptions(num_threads=args.threads), resume=not args.restart,
                              write_meshes=not args.no_meshes, progress=not args.quiet,
-                             identity_frames=args.identity_frames)
+                             identity_frames=args.identity_frames, workers=args.workers,
+                             segment_frames=args.segment_frames)
     s = run_capture(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
                     keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
                     options=opts, exclude_cameras=args.exclude_camera)
@@ -284,6 +289,11 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--exclude-camera", action="append", default=[], metavar="NAME", help="leave a camera out (repeatable)")
     fit.add_argument("--identity-frames", type=int, default=capture_defaults.identity_frames, metavar="N",
                      help="a capture: refine each person's shape over their first N fitted frames, then hold it (default %(default)s)")
+    fit.add_argument("--workers", type=int, default=1, metavar="N",
+                     help="a capture: fit N segments of the frames side by side, in N processes (default 1); "
+                          "each segment starts every person cold (same results as --workers 1 with the same segments)")
+    fit.add_argument("--segment-frames", type=int, default=0, metavar="K",
+                     help="a capture: fit segments of K frames independently (default: the frames / --workers)")
     fit.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
     fit.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
     fit.add_argument("--quiet", action="store_true", help="no progress lines")

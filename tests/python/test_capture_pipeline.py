@@ -117,6 +117,55 @@ def test_identity_is_refined_over_the_first_frames_then_held(frank, synthetic_ca
     assert cli_main(args + ["--out", str(tmp_path / "c"), "--identity-frames", "-1"]) == 1
 
 
+def test_workers_fit_segments_with_the_results_of_one_worker(frank, synthetic_capture, tmp_path):
+    """Two worker processes write the fits one process writes for the same segments, bit for bit;
+    every person starts cold at a segment's first frame and warm inside it."""
+    root, _, truth = synthetic_capture
+    args = ["fit", "--calibration", str(root / "calibration.json"), "--detections", str(root / "pose"),
+            "--layout", "body25b", "--model", str(frank.metadata["path"]), "--quiet", "--no-meshes"]
+
+    def fits(out):
+        return [json.loads((out / "fits" / f"{f:06d}_p0.json").read_text()) for f in range(4)]
+
+    assert cli_main(args + ["--out", str(tmp_path / "one"), "--segment-frames", "2"]) == 0
+    assert cli_main(args + ["--out", str(tmp_path / "two"), "--workers", "2"]) == 0
+    assert cli_main(args + ["--out", str(tmp_path / "seq")]) == 0
+    one, two, seq = fits(tmp_path / "one"), fits(tmp_path / "two"), fits(tmp_path / "seq")
+    for a, b in zip(one, two):
+        assert a["parameters"] == b["parameters"] and a["keypoints"] == b["keypoints"]
+    assert [f["capture"]["warm_start"] for f in two] == [False, True, False, True]
+    assert one[1]["parameters"] == seq[1]["parameters"]          # the first segment is the sequential run's start
+    for f in range(4):
+        fitted = np.asarray(two[f]["keypoints"]["body25b"]["fitted"])
+        assert np.linalg.norm(fitted - truth[f], axis=1).mean() < 0.006
+    run = json.loads((tmp_path / "two" / "run.json").read_text())
+    assert run["segments"] == [[0, 1], [2, 3]] and "segments" not in json.loads((tmp_path / "seq" / "run.json").read_text())
+    s = json.loads((tmp_path / "two" / "summary.json").read_text())
+    assert s["fits"] == 4 and s["workers"] == 2
+    # The same segments resume each other's folder; another layout is another run.
+    assert cli_main(args + ["--out", str(tmp_path / "two"), "--segment-frames", "2"]) == 0
+    assert json.loads((tmp_path / "two" / "summary.json").read_text())["frames_resumed"] == 4
+    assert cli_main(args + ["--out", str(tmp_path / "two")]) == 1
+    assert cli_main(args + ["--out", str(tmp_path / "bad"), "--workers", "0"]) == 1
+
+
+def test_a_failing_worker_is_named_by_its_frames(frank):
+    from totalcapture.pipeline.frame_segments import fit_segments, segment_bounds
+    from totalcapture.pipeline.people_frames import PeopleFrames
+    assert segment_bounds(list(range(5)), 2, 0) == [[0, 1, 2], [3, 4]]
+    assert segment_bounds(list(range(5)), 3, 2) == [[0, 1], [2, 3], [4]]
+    people = PeopleFrames({f: [] for f in range(6)})
+
+    def fit_segment(part, label):
+        if 4 in part.frames:
+            raise ValueError("frame 4: broken")
+        return 0, 0.0
+    with pytest.raises(RuntimeError, match=r"frames 4\.\.5 \(segment 3 of 3\): ValueError: frame 4: broken"):
+        fit_segments(people, 2, 2, fit_segment)
+    with pytest.raises(ValueError, match="workers"):
+        segment_bounds([0], 0, 0)
+
+
 def test_cli_says_flags_where_the_library_says_arguments_and_paths():
     from argparse import Namespace
     from totalcapture.cli import flag_names
