@@ -21,6 +21,7 @@ the fitted mesh; the fit time. Writes silhouettes.md, silhouettes.json and overl
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -39,12 +40,15 @@ def main(argv: Optional[list[str]] = None) -> None:
     ap.add_argument("--missing", type=float, default=0.0, help="fraction of keypoints dropped (0..1)")
     ap.add_argument("--icp-cloud", choices=("merged", "person"), default="merged",
                     help="what ICP gets: the whole merged cloud, or only its person points (oracle segmentation)")
+    ap.add_argument("--icp", action="append", default=[], metavar="NAME=VALUE",
+                    help="row (iii): an IcpOptions field changed from its default (repeatable; VALUE as JSON)")
     ap.add_argument("--rows", default=",".join(ROWS), help=f"comma-separated subset of {', '.join(ROWS)}")
     args = ap.parse_args(argv)
     if args.frames < 1:
         ap.error("--frames: at least 1")
     cfg = quick_config(args.frames, args.seed) if args.quick else BenchConfig(frames=args.frames, seed=args.seed)
     cfg.missing, cfg.icp_cloud, cfg.rows = args.missing, args.icp_cloud, tuple(args.rows.split(","))
+    cfg.icp_changes = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.icp)}
     if not icp_available() and "frank_icp" in cfg.rows:
         print("row (iii) Frank + ICP: not available yet (fit_frame takes no `cloud` argument)", flush=True)
     report = run_bench(cfg)

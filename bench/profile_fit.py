@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 import time
@@ -192,37 +193,58 @@ def _phases(r, total: float) -> dict:
     return ph
 
 
-# Phases of callgrind's inclusive counts: a label and the function name fragments that bound it.
+# Phases of callgrind's inclusive counts: a label and the functions (name prefixes) that bound it.
 PHASES = [
-    ("whole fit (C++)", ["tc::fit_frank_icp(", "tc::fit_frank("]),
-    ("problem setup (build_frank_problem)", ["tc::build_frank_problem("]),
-    ("Ceres Solve (all stages)", ["ceres::Solve("]),
-    ("Ceres residual + Jacobian evaluation", ["ceres::internal::ProgramEvaluator<"]),
-    ("Ceres linear solve", ["ceres::internal::SchurComplementSolver::SolveImpl", "ceres::internal::DenseNormalCholeskySolver::SolveImpl",
-                            "ceres::internal::DenseQRSolver::SolveImpl", "ceres::internal::SparseNormalCholeskySolver::SolveImpl"]),
-    ("skinned points + Jacobians (FrankModel::evaluate)", ["tc::FrankModel::evaluate("]),
-    ("identity blend (rest shape)", ["tc::FrankModel::rest_points(", "tc::FrankModel::identity_rest("]),
-    ("ICP: kd-tree build", ["tc::KdTree::KdTree("]),
-    ("ICP: kd-tree queries", ["tc::KdTree::knn("]),
-    ("ICP: cloud normals", ["tc::CloudNormals::compute("]),
-    ("ICP: cloud preparation", ["tc::prepare_cloud("]),
+    ("part (one fit and the Python around it)", ["PROGRAM TOTALS"]),
+    ("bindings call (argument conversion + C++ fit)", ["tc::bindings::bind_frank_model(pybind11::module_&)::{lambda(std::shared_ptr<tc::FrankModel>, pybind11::list"]),
+    ("C++ fit", ["tc::fit_frank_icp(", "tc::fit_frank("]),
+    ("  FrameSolver::solve (every stage)", ["tc::FrameSolver::solve("]),
+    ("    ceres::Solve", ["ceres::Solve("]),
+    ("      residuals + Jacobians (Ceres evaluator)", ["ceres::internal::ProgramEvaluator<ceres::internal::BlockEvaluatePreparer",
+                                                   "ceres::internal::ProgramEvaluator<ceres::internal::ScratchEvaluatePreparer"]),
+    ("        skinning + its Jacobian (evaluate_columns)", ["tc::FrankModel::evaluate_columns("]),
+    ("      linear solves", ["ceres::internal::SchurComplementSolver::SolveImpl(", "ceres::internal::SparseNormalCholeskySolver::SolveImpl(",
+                             "ceres::internal::DenseNormalCholeskySolver::SolveImpl(", "ceres::internal::DenseQRSolver::SolveImpl("]),
+    ("    problem pieces (make_pieces, column masks)", ["tc::make_pieces("]),
+    ("zero fills (memset, anywhere)", ["./string/../sysdeps/x86_64/multiarch/memset"]),
+    ("ICP: cloud from Python (bindings)", ["tc::bindings::point_cloud("]),
+    ("ICP: cloud checks", ["tc::PointCloud::check("]),
+    ("ICP: cloud preparation (crop, floor, subsample)", ["tc::prepare_cloud("]),
+    ("ICP: kd-tree builds (cloud once, model per search)", ["tc::KdTree::KdTree("]),
+    ("ICP: kd-tree queries (all)", ["tc::KdTree::knn("]),
+    ("ICP: reverse pairs (model tree, pool queries)", ["tc::(anonymous namespace)::add_reverse_pairs("]),
+    ("ICP: cloud normals", ["tc::CloudNormals::compute(", "tc::CloudNormals::prepare("]),
+    ("whole mesh (FrankModel::evaluate, all vertices)", ["tc::FrankModel::evaluate("]),
 ]
 
 
+def _inclusive(path: str) -> dict[str, int]:
+    out = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", path],
+                         capture_output=True, text=True, check=True).stdout
+    counts: dict[str, int] = {}
+    for line in out.splitlines():
+        m = re.match(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.*)$", line)
+        if m is None:
+            continue
+        name = m.group(2).split(" [")[0]
+        name = name.split(":", 1)[1] if name.startswith("???:") else name
+        counts[name] = max(counts.get(name, 0), int(m.group(1).replace(",", "")))
+    return counts
+
+
 def report(files: list[str]) -> None:
-    for f in files:
-        out = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", f],
-                             capture_output=True, text=True, check=True).stdout
-        rows = []
-        for line in out.splitlines():
-            parts = line.strip().split(None, 1)
-            if len(parts) == 2 and parts[0].replace(",", "").isdigit():
-                rows.append((int(parts[0].replace(",", "")), parts[1]))
-        print(f"== {f}")
-        for label, keys in PHASES:
-            n = sum(max([c for c, name in rows if k in name.split(" [")[0]], default=0) for k in keys)
-            if n:
-                print(f"  {label:52s} {n / 1e6:10.1f} M instructions")
+    """Millions of instructions per phase, the median over the given parts (one fit each)."""
+    per_file = [_inclusive(f) for f in files]
+    print(f"median over {len(files)} parts: " + " ".join(files))
+    for label, keys in PHASES:
+        values = []
+        for counts in per_file:
+            # Per prefix its largest entry (a function's other entries are nested calls or recursion).
+            hits = [max([c for name, c in counts.items() if name.startswith(k)], default=0) for k in keys]
+            values.append(max(hits) if label == "C++ fit" else sum(hits))
+        v = float(np.median(values))
+        if v:
+            print(f"  {label:52s} {v / 1e6:9.1f} M")
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ class BenchConfig:
     picture_frame: int = 0
     picture_cameras: int = 4
     sigma_m: dict[str, float] = field(default_factory=lambda: {"body": 0.01, "hands": 0.005, "face": 0.002})
+    icp_changes: dict = field(default_factory=dict)   # IcpOptions fields changed for row (iii), e.g. {"searches": 2}
 
 
 def quick_config(frames: int = 2, seed: int = 0) -> BenchConfig:
@@ -126,7 +127,11 @@ def run_bench(config: BenchConfig, model=None, ctx=None,
             extra = {"cloud": _cloud_for_icp(capture, config.icp_cloud)} if r == "frank_icp" else {}
             t0 = time.perf_counter()
             try:
-                fit = fit_frame(model, kp, None, **extra)
+                opts = None
+                if r == "frank_icp" and config.icp_changes:
+                    from ..fitting import FitOptions, IcpOptions
+                    opts = FitOptions(icp=IcpOptions(**config.icp_changes))
+                fit = fit_frame(model, kp, opts, **extra)
             except FitError as e:
                 per_row[r]["failed"].append({"frame": i, "error": str(e)})
                 line.append(f"{r}: FAILED ({e})")
