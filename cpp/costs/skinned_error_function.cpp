@@ -1,4 +1,5 @@
 #include "costs/skinned_error_function.h"
+#include "util/scratch_buffer.h"
 
 #include <algorithm>
 #include <cmath>
@@ -158,9 +159,9 @@ bool SkinnedErrorFunction::evaluate_ranges(double const* const* parameters, doub
     const bool with_jacobian = !columns.empty();
     const int num_compact = static_cast<int>(columns.size());
     const std::size_t n = points_.size();
-    s.positions.resize(3 * n);
+    scratch_data(s.positions, 3 * n);  // evaluate_columns writes every position and Jacobian entry
     if (with_jacobian) {
-      s.model_jacobian.resize(3 * n * static_cast<std::size_t>(num_compact));
+      scratch_data(s.model_jacobian, 3 * n * static_cast<std::size_t>(num_compact));
       s.values.resize(pattern_.columns.size());
     }
     model_->evaluate_columns(s.params.data(), points_, columns, s.positions.data(),

@@ -8,6 +8,7 @@
 
 #include "model/forward_kinematics.h"
 #include "model/skinning.h"
+#include "util/scratch_buffer.h"
 
 namespace tc {
 namespace {
@@ -363,7 +364,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
   const KinematicState& body_state = kinematics(kBody, pp[kBody], want_jac);
   const std::size_t ns = slot_part.size();
   std::vector<double>& src_pos = scratch.src_pos;
-  src_pos.resize(3 * ns);
+  scratch_data(src_pos, 3 * ns);  // every row written below
   std::vector<double>& src_jac = scratch.src_jac;
   if (want_jac) src_jac.assign(3 * ns * nc, 0.0);  // accumulated below
   for (int p = 0; p < kNumParts; ++p) {
@@ -374,7 +375,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     const KinematicState& state = p == kBody ? body_state : kinematics(p, pp[p], want_jac);
     std::vector<double>& pos = scratch.pos;
     std::vector<double>& jac = scratch.jac;
-    pos.resize(3 * n);
+    scratch_data(pos, 3 * n);  // the skinning writes every position
     // Attachment frame of a part (the identity transform for the body).
     Eigen::Matrix3d ra = Eigen::Matrix3d::Identity(), rg = Eigen::Matrix3d::Identity(), gamma = Eigen::Matrix3d::Identity();
     Eigen::Vector3d ca = Eigen::Vector3d::Zero(), root = Eigen::Vector3d::Zero(), delta = Eigen::Vector3d::Zero();

@@ -1,6 +1,7 @@
 #include "solver/sub_block_cost.h"
 
 #include "costs/skinned_error_function.h"
+#include "util/scratch_buffer.h"
 
 #include <algorithm>
 #include <atomic>
@@ -166,7 +167,7 @@ void SubBlockCost::point_jacobians(bool any_jacobian, Scratch* s) const {
   const std::size_t rows = static_cast<std::size_t>(cost_->num_residuals());
   s->jacobians.assign(pieces_.size(), nullptr);
   if (!any_jacobian) return;
-  s->jacobian.resize(rows * packed_size_);
+  scratch_data(s->jacobian, rows * packed_size_);  // only the wanted ranges are written, and read back
   for (std::size_t i = 0; i < pieces_.size(); ++i) {
     if (!s->ranges[i].empty()) s->jacobians[i] = s->jacobian.data() + rows * block_start_[i];
   }
