@@ -81,7 +81,7 @@ PreparedCloud prepare_cloud(const PointCloud& cloud, const RowMatrixX3d& keypoin
   if (keypoints.rows() == 0) throw std::invalid_argument("keypoints: none to place the cloud against");
   const Eigen::RowVector3d lo = keypoints.colwise().minCoeff(), hi = keypoints.colwise().maxCoeff();
   const double body = (hi - lo).norm();
-  const int step = std::max(1, cloud.size() / 200000);
+  const int step = std::max(1, cloud.size() / 20000);  // 20k samples place a 2 % quantile well enough for a unit check
   double spread2 = 0.0;
   for (int c = 0; c < 3; ++c) {
     const double d = quantile(cloud.points, c, 0.98, step) - quantile(cloud.points, c, 0.02, step);

@@ -26,12 +26,36 @@ bool CloudNormals::on_boundary(int i) {
   return boundary_[i] != 0;
 }
 
+void CloudNormals::prepare(const std::vector<int>& ids, int threads) {
+  if (cloud_.has_normals()) return;
+  std::vector<int> todo;
+  for (int i : ids) {
+    if (i >= 0 && i < cloud_.size() && !done_[i]) {
+      done_[i] = 2;  // queued: a repeated id is searched once
+      todo.push_back(i);
+    }
+  }
+  if (todo.empty()) return;
+  const int k = options_.neighbours + 1;  // the point itself comes back first
+  RowMatrixX3d queries(todo.size(), 3);
+  for (std::size_t q = 0; q < todo.size(); ++q) queries.row(q) = cloud_.points.row(todo[q]);
+  std::vector<int> idx;
+  std::vector<double> d2;
+  tree_.knn(queries.data(), static_cast<int>(todo.size()), k, &idx, &d2, threads);
+  for (std::size_t q = 0; q < todo.size(); ++q) compute_from(todo[q], idx.data() + q * k, d2.data() + q * k, k);
+}
+
 void CloudNormals::compute(int i) {
   const int k = options_.neighbours + 1;  // the point itself comes back first
   std::vector<int> idx;
   std::vector<double> d2;
   const Eigen::Vector3d p = cloud_.points.row(i).transpose();
   tree_.knn(p.data(), 1, k, &idx, &d2);
+  compute_from(i, idx.data(), d2.data(), k);
+}
+
+void CloudNormals::compute_from(int i, const int* idx, const double* d2, int k) {
+  const Eigen::Vector3d p = cloud_.points.row(i).transpose();
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   int m = 0;
   double spread = 0.0;

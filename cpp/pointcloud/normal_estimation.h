@@ -32,10 +32,15 @@ class CloudNormals {
   /// else of arbitrary sign; the cloud's own normals when it has them).
   Eigen::Vector3d normal(int i);
   bool on_boundary(int i);
+  /// Computes the normals of `ids` not yet known in one batched neighbour search (the same
+  /// neighbours, so the same normals, as one search per point); `threads` for the search.
+  void prepare(const std::vector<int>& ids, int threads = 1);
   int computed() const { return computed_; }
 
  private:
   void compute(int i);
+  // Normal and boundary flag of point i from its k nearest neighbours (indices, squared distances).
+  void compute_from(int i, const int* idx, const double* d2, int k);
   const PointCloud& cloud_;
   const KdTree& tree_;
   NormalOptions options_;

@@ -203,6 +203,11 @@ void add_forward_pairs(IcpScene& scene, const PosedMesh& mesh, const std::vector
   std::vector<int> nn;
   std::vector<double> d2;
   scene.tree.knn(queries.data(), static_cast<int>(candidates.size()), 1, &nn, &d2, scene.threads);
+  std::vector<int> near;
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    if (nn[k] >= 0 && d2[k] <= threshold * threshold) near.push_back(nn[k]);
+  }
+  scene.normals.prepare(near, scene.threads);
   for (std::size_t k = 0; k < candidates.size(); ++k) {
     const int y = nn[k];
     if (y < 0 || d2[k] > threshold * threshold) continue;
@@ -225,16 +230,29 @@ void add_reverse_pairs(IcpScene& scene, const PosedMesh& mesh, double threshold,
   for (std::size_t k = 0; k < allowed.size(); ++k) model_points.row(k) = mesh.vertices.row(allowed[k]);
   const KdTree model_tree(model_points);
   if (scene.reverse_pool.empty()) scene.reverse_pool = voxel_representatives(scene.cloud.points, scene.icp.reverse_voxel_m);
-  const int m = static_cast<int>(scene.reverse_pool.size());
+  // Only pool points within the threshold of the mesh's box can pair (1 mm more for rounding).
+  const Eigen::RowVector3d lo = model_points.colwise().minCoeff().array() - (threshold + 1e-3);
+  const Eigen::RowVector3d hi = model_points.colwise().maxCoeff().array() + (threshold + 1e-3);
+  std::vector<int> pool;
+  for (int y : scene.reverse_pool) {
+    const Eigen::RowVector3d p = scene.cloud.points.row(y);
+    if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all()) pool.push_back(y);
+  }
+  const int m = static_cast<int>(pool.size());
   RowMatrixX3d picks(m, 3);
-  for (int k = 0; k < m; ++k) picks.row(k) = scene.cloud.points.row(scene.reverse_pool[k]);
+  for (int k = 0; k < m; ++k) picks.row(k) = scene.cloud.points.row(pool[k]);
   std::vector<int> vn;
   std::vector<double> vd2;
   model_tree.knn(picks.data(), m, 1, &vn, &vd2, scene.threads);
+  std::vector<int> near;
+  for (int k = 0; k < m; ++k) {
+    if (vn[k] >= 0 && vd2[k] <= threshold * threshold) near.push_back(pool[k]);
+  }
+  scene.normals.prepare(near, scene.threads);
   std::vector<std::pair<int, int>> passed;  // (cloud point, skin vertex)
   for (int k = 0; k < m; ++k) {
     if (vn[k] < 0 || vd2[k] > threshold * threshold) continue;
-    const int y = scene.reverse_pool[k];
+    const int y = pool[k];
     const int v = allowed[vn[k]];
     if (!acceptable(scene, y, mesh.normals.row(v).transpose())) continue;
     if (const Eigen::Vector3d* centre = scene.cloud.centre_of(y)) {

@@ -76,3 +76,35 @@ TC_TEST(normals_face_the_sensor_and_boundaries_are_flagged) {
   tc::CloudNormals below(cloud, tree, tc::NormalOptions{});
   TC_CHECK_NEAR(below.normal(centre).dot(expected), -1.0, 1e-9);
 }
+
+TC_TEST(batched_normals_equal_one_search_per_point) {
+  // A noisy bumpy sheet: prepare() must give each point exactly the normal and boundary flag
+  // that asking for it alone gives, compute a repeated id once, and skip ids outside the cloud.
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.002);
+  tc::PointCloud cloud;
+  cloud.points.resize(30 * 30, 3);
+  for (int i = 0; i < 30; ++i) {
+    for (int j = 0; j < 30; ++j) {
+      const double x = 0.01 * i, y = 0.01 * j;
+      cloud.points.row(30 * i + j) << x, y, 0.02 * std::sin(20 * x) * std::cos(15 * y) + noise(rng);
+    }
+  }
+  cloud.sensor_centres.push_back(Eigen::Vector3d(0.1, 0.1, 1.5));
+  const tc::KdTree tree(cloud.points);
+  tc::CloudNormals batched(cloud, tree, tc::NormalOptions{});
+  tc::CloudNormals single(cloud, tree, tc::NormalOptions{});
+  std::vector<int> ids;
+  for (int i = 0; i < cloud.size(); i += 7) ids.push_back(i);
+  ids.push_back(ids.front());
+  ids.push_back(-1);
+  ids.push_back(cloud.size());
+  batched.prepare(ids, 2);
+  TC_CHECK(batched.computed() == static_cast<int>(ids.size()) - 3);
+  for (std::size_t k = 0; k + 3 < ids.size(); ++k) {
+    const int i = ids[k];
+    TC_CHECK(batched.normal(i) == single.normal(i));
+    TC_CHECK(batched.on_boundary(i) == single.on_boundary(i));
+  }
+  TC_CHECK(batched.computed() == static_cast<int>(ids.size()) - 3);  // nothing computed twice
+}
