@@ -6,12 +6,14 @@ pose2sim_balancing (100 frames, 2 people) is read and triangulated once; then th
 frame (`fit_capture`, files written, no meshes) runs alternately with 1 worker and with N
 workers over the same N segments, so both write the same fits (checked here, bit for bit), and
 once without segments (the sequential run, to say how much a segment's cold start changes).
-Prints the wall seconds of each and the same-run ratio.
+Prints the wall and CPU seconds of each and the same-run ratio: on a shared machine two workers
+only run side by side when two cores are free (the load average is printed too).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -36,14 +38,18 @@ def main() -> None:
                            layout="body25b", progress=False)
     segment = -(-len(capture.people) // args.workers)
     times: dict[str, list[float]] = {"one": [], "many": [], "sequential": []}
+    cpu: dict[str, list[dict]] = {"one": [], "many": [], "sequential": []}   # CPU seconds
     with tempfile.TemporaryDirectory() as tmp:
         def run(name: str, workers: int, segment_frames: int) -> Path:
             out = Path(tmp) / name
             opts = CaptureFitOptions(fit=FitOptions(num_threads=1), write_meshes=False, progress=False, resume=False,
                                      workers=workers, segment_frames=segment_frames)
-            t = time.perf_counter()
+            t, c = time.perf_counter(), os.times()
             fit_capture(model, capture.people, out, opts)
             times[name].append(time.perf_counter() - t)
+            e = os.times()
+            cpu[name].append({"this_process": round(e.user + e.system - c.user - c.system, 2),
+                              "workers": round(e.children_user + e.children_system - c.children_user - c.children_system, 2)})
             return out
         for _ in range(args.repeats):
             one = run("one", 1, segment)
@@ -57,7 +63,13 @@ def main() -> None:
     print(json.dumps({
         "frames": len(capture.people), "fits": len(fits), "workers": args.workers, "segment_frames": segment,
         "one_worker_s": times["one"], "workers_s": times["many"], "sequential_s": times["sequential"],
+        "cpu_s": cpu,
+        "load_average_1min": os.getloadavg()[0],
         "speedup_same_segments": med["one"] / med["many"],
+        # With N free cores: the parent's own CPU, then the workers' CPU shared out N ways.
+        "speedup_with_free_cores": float(np.median([
+            (o["this_process"] + o["workers"]) / (m["this_process"] + m["workers"] / args.workers)
+            for o, m in zip(cpu["one"], cpu["many"])])),
         "identical_to_one_worker": same,
         "fits_differing_from_unsegmented": len(cut),
         "largest_vertex_move_vs_unsegmented_mm": float(max(moved) * 1e3) if moved else 0.0,
