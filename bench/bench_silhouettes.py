@@ -25,6 +25,7 @@ the fitted mesh; the fit time. Writes silhouettes.md, silhouettes.json and overl
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -46,12 +47,15 @@ def main(argv: Optional[list[str]] = None) -> None:
     ap.add_argument("--rows", help=f"comma-separated subset of {', '.join(ROWS)} (default: Frank's rows, "
                                    "and Adam's with --adam)")
     ap.add_argument("--adam", metavar="PATH|build", help="adam.tcm to fit in rows (iv) and (v), or `build`")
+    ap.add_argument("--icp", action="append", default=[], metavar="NAME=VALUE",
+                    help="row (iii): an IcpOptions field changed from its default (repeatable; VALUE as JSON)")
     args = ap.parse_args(argv)
     if args.frames < 1:
         ap.error("--frames: at least 1")
     cfg = quick_config(args.frames, args.seed) if args.quick else BenchConfig(frames=args.frames, seed=args.seed)
     rows = args.rows.split(",") if args.rows else list(FRANK_ROWS) + (list(ADAM_ROWS) if args.adam else [])
     cfg.missing, cfg.icp_cloud, cfg.rows = args.missing, args.icp_cloud, tuple(rows)
+    cfg.icp_changes = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.icp)}
     if not icp_available() and "frank_icp" in cfg.rows:
         print("row (iii) Frank + ICP: not available yet (fit_frame takes no `cloud` argument)", flush=True)
     from totalcapture.model.builder.build import build_models

@@ -162,9 +162,14 @@ def _fit_capture(args: argparse.Namespace) -> int:
     model, _ = _load_fit_model(args)
     if args.identity_frames < 0:
         raise ValueError(f"--identity-frames: must be >= 0, got {args.identity_frames}")
+    if args.workers < 1:
+        raise ValueError(f"--workers: must be >= 1, got {args.workers}")
+    if args.segment_frames < 0:
+        raise ValueError(f"--segment-frames: must be >= 0, got {args.segment_frames}")
     opts = CaptureFitOptions(fit=FitOptions(num_threads=args.threads), resume=not args.restart,
                              write_meshes=not args.no_meshes, progress=not args.quiet,
-                             identity_frames=args.identity_frames)
+                             identity_frames=args.identity_frames, workers=args.workers,
+                             segment_frames=args.segment_frames)
     s = run_capture(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
                     keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
                     options=opts, exclude_cameras=args.exclude_camera)
@@ -364,6 +369,11 @@ def build_parser() -> argparse.ArgumentParser:
     _capture_args(fit, videos="videos of the cameras (named like them): draw overlays")
     fit.add_argument("--identity-frames", type=int, default=capture_defaults.identity_frames, metavar="N",
                      help="a capture: refine each person's shape over their first N fitted frames, then hold it (default %(default)s)")
+    fit.add_argument("--workers", type=int, default=1, metavar="N",
+                     help="a capture: fit N segments of the frames side by side, in N processes (default 1); "
+                          "each segment starts every person cold (same results as --workers 1 with the same segments)")
+    fit.add_argument("--segment-frames", type=int, default=0, metavar="K",
+                     help="a capture: fit segments of K frames independently (default: the frames / --workers)")
     fit.add_argument("--out", type=Path, metavar="PATH", help="--frame: result file (default F.fit.json); a capture: output folder (required)")
     fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="--frame: also write the fitted mesh (.obj, .ply or .glb)")
     fit.set_defaults(func=_fit)
