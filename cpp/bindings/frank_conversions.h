@@ -1,4 +1,4 @@
-// Python <-> C++ conversions shared by the bindings that fit Frank (fit, track): keypoint sets,
+// Python <-> C++ conversions shared by the bindings that fit Frank or Adam (fit, track): keypoint sets,
 // clouds, parameter vectors and results. Errors are ValueErrors naming the argument.
 #pragma once
 
@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "bindings/numpy_input.h"
-#include "model/frank_model.h"
+#include "model/fit_model.h"
 #include "pointcloud/point_cloud.h"
 #include "solver/frame_solver.h"
 #include "solver/frank_fit.h"
@@ -17,15 +17,17 @@
 namespace tc::bindings {
 
 /// A full parameter vector of `model`, checked (size, finite); errors name `name`.
-Float64Array param_vector(const FrankModel& model, py::handle params, const std::string& name = "params");
+Float64Array param_vector(const FitModel& model, py::handle params, const std::string& name = "params");
 /// {name, group?, indptr, ids, weights, targets (K, 3), confidences (K,), torso?}, every field
 /// checked against the model: a convention it knows must have its keypoint count and group (the
 /// solver reads the convention's tables by keypoint index); targets finite or NaN within 1e6 m,
-/// confidences in [0, 1] or NaN, torso indices in range, no other key. `at` names the set.
-FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, const std::string& at);
-/// A list of such sets, no convention twice; `where` names the argument.
-std::vector<FrankKeypointSet> keypoint_sets(const FrankModel& model, py::handle sets,
-                                            const std::string& where = "keypoint_sets");
+/// confidences in [0, 1] or NaN, torso indices in range, regressor ids below `num_points`, no
+/// other key. `at` names the set.
+KeypointSet keypoint_set(const FitModel& model, py::handle item, const std::string& at, int num_points);
+/// A list of such sets, no convention twice; `where` names the argument. `num_points` -1: the
+/// model's num_points() (Adam's regressors take mesh vertices only: num_mesh_vertices()).
+std::vector<KeypointSet> keypoint_sets(const FitModel& model, py::handle sets,
+                                       const std::string& where = "keypoint_sets", int num_points = -1);
 /// {points (N, 3), normals?, sensor_centres?, sensor_index?}, no other key.
 PointCloud point_cloud(py::handle d);
 py::dict icp_report_dict(const IcpReport& r);

@@ -47,7 +47,7 @@ const std::vector<std::string> kCloudKeys = {"points", "normals", "sensor_centre
 
 }  // namespace
 
-Float64Array param_vector(const FrankModel& model, py::handle params, const std::string& name) {
+Float64Array param_vector(const FitModel& model, py::handle params, const std::string& name) {
   Float64Array p = to_float64(params, name);
   require_shape(p, {model.num_params()}, name);
   require_finite(p, name);
@@ -57,10 +57,10 @@ Float64Array param_vector(const FrankModel& model, py::handle params, const std:
 /// keypoint_sets[i] as the core's set, every field checked against the model: a convention the
 /// model knows must have its number of keypoints and its group (the solver reads the convention's
 /// joint table by keypoint index).
-FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, const std::string& at) {
+KeypointSet keypoint_set(const FitModel& model, py::handle item, const std::string& at, int num_points) {
   const py::dict d = to_dict(item, at);
   refuse_unknown_keys(d, kSetKeys, at);
-  FrankKeypointSet s;
+  KeypointSet s;
   s.name = to_string(required_key(d, "name", at), at + ".name");
   s.group = d.contains("group") ? to_string(d["group"], at + ".group") : "body";
   if (s.group != "body" && s.group != "hands" && s.group != "face") {
@@ -77,7 +77,7 @@ FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, const st
   require_shape(w, {ids.size()}, where + ".weights");
   if (indptr.size() < 1) throw py::value_error(where + ".indptr: expected K + 1 >= 1 entries, got none");
   const py::ssize_t k = indptr.size() - 1;
-  if (const FrankModel::KeypointConvention* conv = model.convention(s.name)) {
+  if (const FitModel::KeypointConvention* conv = model.convention(s.name)) {
     const py::ssize_t expected = static_cast<py::ssize_t>(conv->indptr.size()) - 1;
     if (k != expected) {
       throw py::value_error(where + ": the model's " + s.name + " has " + std::to_string(expected) + " keypoints, got " +
@@ -96,7 +96,7 @@ FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, const st
   s.regressor.point_ids.assign(ids.data(), ids.data() + ids.size());
   s.regressor.weights.assign(w.data(), w.data() + w.size());
   try {
-    s.regressor.validate(model.num_points());
+    s.regressor.validate(num_points);
   } catch (const std::invalid_argument& e) {
     throw py::value_error(where + ".regressor: " + e.what());
   }
@@ -112,12 +112,14 @@ FrankKeypointSet keypoint_set(const FrankModel& model, py::handle item, const st
 }
 
 /// The keypoint sets of a frame, each checked, no convention twice.
-std::vector<FrankKeypointSet> keypoint_sets(const FrankModel& model, py::handle sets, const std::string& where) {
-  std::vector<FrankKeypointSet> out;
+std::vector<KeypointSet> keypoint_sets(const FitModel& model, py::handle sets, const std::string& where,
+                                       int num_points) {
+  std::vector<KeypointSet> out;
+  if (num_points < 0) num_points = model.num_points();
   const py::sequence list = to_sequence(sets, where);
   for (std::size_t i = 0; i < list.size(); ++i) {
     const std::string at = where + "[" + std::to_string(i) + "]";
-    out.push_back(keypoint_set(model, list[i], at));
+    out.push_back(keypoint_set(model, list[i], at, num_points));
     for (std::size_t j = 0; j + 1 < out.size(); ++j) {
       if (out[j].name == out.back().name) {
         throw py::value_error(at + ".name: \"" + out.back().name + "\" is given twice (also " + where + "[" +

@@ -9,6 +9,7 @@
 #include "model/forward_kinematics.h"
 #include "model/keypoint_bones.h"
 #include "model/skinning.h"
+#include "util/scratch_buffer.h"
 
 namespace tc {
 namespace {
@@ -203,25 +204,15 @@ std::vector<std::pair<std::int32_t, std::int32_t>> FrankModel::seam_point_pairs(
   return out;
 }
 
-const FrankModel::KeypointConvention* FrankModel::convention(const std::string& name) const {
-  for (const KeypointConvention& c : keypoint_conventions) {
-    if (c.name == name) return &c;
+std::vector<std::string> FrankModel::pose_block_joints(const std::string& name) const {
+  std::vector<std::string> out;
+  const ParameterBlock& b = block(name);
+  for (const ParameterMap& m : maps) {
+    if (m.target != PartTarget::kPose || m.block_offset != b.offset || m.count != b.size) continue;
+    for (int j = m.part_offset / 3; j < (m.part_offset + m.count) / 3; ++j) out.push_back(joint_names[m.part][j]);
+    return out;
   }
-  return nullptr;
-}
-
-const FrankModel::BlockLimits* FrankModel::limits_of(const std::string& block) const {
-  for (const BlockLimits& bl : limits) {
-    if (bl.block == block) return &bl;
-  }
-  return nullptr;
-}
-
-const ParameterBlock& FrankModel::block(const std::string& name) const {
-  for (const ParameterBlock& b : parameter_blocks) {
-    if (b.name == name) return b;
-  }
-  throw std::invalid_argument("no parameter block \"" + name + "\"");
+  return out;
 }
 
 namespace {
@@ -394,7 +385,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
   const KinematicState& body_state = kinematics(kBody, pp[kBody], want_jac);
   const std::size_t ns = slot_part.size();
   std::vector<double>& src_pos = scratch.src_pos;
-  src_pos.resize(3 * ns);
+  scratch_data(src_pos, 3 * ns);  // every row written below
   std::vector<double>& src_jac = scratch.src_jac;
   if (want_jac) src_jac.assign(3 * ns * nc, 0.0);  // accumulated below
   for (int p = 0; p < kNumParts; ++p) {
@@ -405,7 +396,7 @@ void FrankModel::evaluate_columns(const double* params, const std::vector<std::i
     const KinematicState& state = p == kBody ? body_state : kinematics(p, pp[p], want_jac);
     std::vector<double>& pos = scratch.pos;
     std::vector<double>& jac = scratch.jac;
-    pos.resize(3 * n);
+    scratch_data(pos, 3 * n);  // the skinning writes every position
     // Attachment frame of a part (the identity transform for the body).
     Eigen::Matrix3d ra = Eigen::Matrix3d::Identity(), rg = Eigen::Matrix3d::Identity(), gamma = Eigen::Matrix3d::Identity();
     Eigen::Vector3d ca = Eigen::Vector3d::Zero(), root = Eigen::Vector3d::Zero(), delta = Eigen::Vector3d::Zero();

@@ -22,16 +22,27 @@ std::vector<std::pair<std::string, std::string>> rig_parents(const FrankModel& m
     const auto at = std::find(model.part_names.begin(), model.part_names.end(), part);
     if (at == model.part_names.end()) continue;
     const int p = static_cast<int>(at - model.part_names.begin());
-    const std::vector<std::string>& names = model.joint_names[p];
-    const auto& parents = model.parts[p].parents;
-    for (int j = 0; j < static_cast<int>(names.size()) && j < parents.size(); ++j) {
-      if (parents[j] >= 0 && parents[j] < static_cast<int>(names.size())) out.emplace_back(names[j], names[parents[j]]);
-    }
+    const auto pairs = tree_parents(model.joint_names[p], model.parts[p].parents);
+    out.insert(out.end(), pairs.begin(), pairs.end());
   }
   return out;
 }
 
+/// The identity blocks: Frank's per part ("*_identity"), Adam's one ("identity").
+bool shapes_identity(const std::string& name) {
+  return name == "identity" || (name.size() > 9 && name.compare(name.size() - 9, 9, "_identity") == 0);
+}
+
 }  // namespace
+
+std::vector<std::pair<std::string, std::string>> tree_parents(const std::vector<std::string>& names,
+                                                              const Eigen::VectorXi& parents) {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (int j = 0; j < static_cast<int>(names.size()) && j < static_cast<int>(parents.size()); ++j) {
+    if (parents[j] >= 0 && parents[j] < static_cast<int>(names.size())) out.emplace_back(names[j], names[parents[j]]);
+  }
+  return out;
+}
 
 std::vector<std::pair<int, int>> bone_pairs(const std::vector<std::string>& keypoint_joints, const std::string& side,
                                             const std::vector<std::pair<std::string, std::string>>& parents) {
@@ -57,16 +68,17 @@ std::vector<std::pair<int, int>> bone_pairs(const std::vector<std::string>& keyp
   return out;
 }
 
-void measure_convention_bones(FrankModel* model) {
-  const auto parents = rig_parents(*model);
+void measure_convention_bones(FrankModel* model) { measure_convention_bones(model, rig_parents(*model)); }
+
+void measure_convention_bones(FitModel* model, const std::vector<std::pair<std::string, std::string>>& parents) {
   std::vector<int> identity;  // parameter columns of the identity blocks
   for (const ParameterBlock& b : model->blocks()) {
-    if (b.name.size() > 9 && b.name.compare(b.name.size() - 9, 9, "_identity") == 0) {
+    if (shapes_identity(b.name)) {
       for (int i = 0; i < b.size; ++i) identity.push_back(b.offset + i);
     }
   }
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model->num_params());
-  for (FrankModel::KeypointConvention& c : model->keypoint_conventions) {
+  for (FitModel::KeypointConvention& c : model->keypoint_conventions) {
     const int k = static_cast<int>(c.indptr.size()) - 1;
     c.bones.clear();
     c.bone_length.clear();

@@ -10,8 +10,11 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Core>
+
 namespace tc {
 
+class FitModel;
 class FrankModel;
 
 /// Keypoint index pairs of a convention from its per-keypoint joints ("" none, "tip:<finger>")
@@ -20,8 +23,15 @@ class FrankModel;
 std::vector<std::pair<int, int>> bone_pairs(const std::vector<std::string>& keypoint_joints, const std::string& side,
                                             const std::vector<std::pair<std::string, std::string>>& parents);
 
-/// Fills every convention's bones, bone lengths and spreads and rest keypoints (FrankModel
-/// calls it at the end of finalize()).
+/// Joint -> parent pairs of a joint tree (`parents[j]` < 0 for a root).
+std::vector<std::pair<std::string, std::string>> tree_parents(const std::vector<std::string>& names,
+                                                              const Eigen::VectorXi& parents);
+
+/// Fills every convention's bones, bone lengths and spreads and rest keypoints over the rig
+/// `parents` (joint -> parent names); the models call it at the end of finalize().
+void measure_convention_bones(FitModel* model, const std::vector<std::pair<std::string, std::string>>& parents);
+
+/// Frank's: the rig is the body's and both hands' joint trees.
 void measure_convention_bones(FrankModel* model);
 
 }  // namespace tc

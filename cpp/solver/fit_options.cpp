@@ -81,6 +81,9 @@ void check_stages(const FrankFitOptions& o) {
   if (o.face_identity_components < -1) {
     refuse("face_identity_components", "an integer >= -1 (-1: all)", std::to_string(o.face_identity_components));
   }
+  if (o.adam_identity_components < -1) {
+    refuse("adam_identity_components", "an integer >= -1 (-1: all)", std::to_string(o.adam_identity_components));
+  }
 }
 
 void check_warm_start(const FrankFitOptions& o) {

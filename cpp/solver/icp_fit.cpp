@@ -97,30 +97,14 @@ RowMatrixX3d usable_keypoints(const std::vector<FrankKeypointSet>& sets) {
   return Eigen::Map<const RowMatrixX3d>(kp.data(), static_cast<Eigen::Index>(kp.size() / 3), 3);
 }
 
-/// ICP's problem: the keypoint fit's cold final stage (every block the keypoints free, the
+/// Frank's ICP problem: the keypoint fit's cold final stage (every block the keypoints free, the
 /// identities too: the surface tells girth), less what ICP holds, run for lm_iterations.
 FrankProblem icp_problem(const std::shared_ptr<const FrankModel>& model, const std::vector<FrankKeypointSet>& sets,
                          const Eigen::VectorXd& initial, const FrankFitOptions& options) {
   FrankFitOptions cold = options;
   cold.warm_start = false;
   FrankProblem problem = build_frank_problem(model, sets, cold);
-  SolverStage stage = problem.solver.stages.back();
-  const IcpOptions& icp = options.icp;
-  if (icp.body_only) {
-    stage.free = {BlockRange{"translation"}, BlockRange{"body_pose"}, BlockRange{"body_identity"}};
-    stage.all_free = false;
-  } else if (icp.hold_hands) {
-    std::vector<BlockRange> kept;
-    for (const BlockRange& r : stage.free) {
-      if (r.block != "left_hand_pose" && r.block != "right_hand_pose" && r.block != "hand_identity") kept.push_back(r);
-    }
-    stage.free = kept;
-  }
-  stage.name = "icp";
-  stage.max_iterations = icp.lm_iterations;  // keeps the cold final stage's linear solver
-  stage.cold_start_only = false;
-  problem.solver.stages = {stage};
-  problem.solver.rigid_init.enabled = false;
+  as_icp_problem(options.icp, BodyBlocks{{"translation", "body_pose", "body_identity"}}, &problem);
   // Tracking with a cloud: the ICP stage keeps the warm start's pull to the previous frame.
   if (options.warm_start) add_temporal_priors(*model, initial, options, &problem.terms);
   return problem;
@@ -128,7 +112,7 @@ FrankProblem icp_problem(const std::shared_ptr<const FrankModel>& model, const s
 
 /// What the searches share: the cloud, its tree and normals, and per skin vertex its part and signature.
 struct IcpScene {
-  const FrankModel& model;
+  const FitModel& model;
   const IcpOptions& icp;
   const PointCloud& cloud;
   const KdTree& tree;
@@ -149,11 +133,11 @@ struct PosedMesh {
 
 PosedMesh pose_mesh(const IcpScene& scene, const Eigen::VectorXd& params) {
   PosedMesh m;
-  m.vertices.resize(scene.model.num_unified(), 3);
-  std::vector<std::int32_t> all_ids(scene.model.num_unified());
-  for (int i = 0; i < scene.model.num_unified(); ++i) all_ids[i] = i;
+  m.vertices.resize(scene.model.num_mesh_vertices(), 3);
+  std::vector<std::int32_t> all_ids(scene.model.num_mesh_vertices());
+  for (int i = 0; i < scene.model.num_mesh_vertices(); ++i) all_ids[i] = i;
   scene.model.evaluate(params.data(), all_ids, m.vertices.data(), nullptr);
-  m.normals = vertex_normals(m.vertices, scene.model.faces, scene.skin);
+  m.normals = vertex_normals(m.vertices, scene.model.mesh_faces(), scene.skin);
   return m;
 }
 
@@ -206,6 +190,11 @@ void add_forward_pairs(IcpScene& scene, const PosedMesh& mesh, const std::vector
   std::vector<int> nn;
   std::vector<double> d2;
   scene.tree.knn(queries.data(), static_cast<int>(candidates.size()), 1, &nn, &d2, scene.threads);
+  std::vector<int> near;
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    if (nn[k] >= 0 && d2[k] <= threshold * threshold) near.push_back(nn[k]);
+  }
+  scene.normals.prepare(near, scene.threads);
   for (std::size_t k = 0; k < candidates.size(); ++k) {
     const int y = nn[k];
     if (y < 0 || d2[k] > threshold * threshold) continue;
@@ -228,16 +217,29 @@ void add_reverse_pairs(IcpScene& scene, const PosedMesh& mesh, double threshold,
   for (std::size_t k = 0; k < allowed.size(); ++k) model_points.row(k) = mesh.vertices.row(allowed[k]);
   const KdTree model_tree(model_points);
   if (scene.reverse_pool.empty()) scene.reverse_pool = voxel_representatives(scene.cloud.points, scene.icp.reverse_voxel_m);
-  const int m = static_cast<int>(scene.reverse_pool.size());
+  // Only pool points within the threshold of the mesh's box can pair (1 mm more for rounding).
+  const Eigen::RowVector3d lo = model_points.colwise().minCoeff().array() - (threshold + 1e-3);
+  const Eigen::RowVector3d hi = model_points.colwise().maxCoeff().array() + (threshold + 1e-3);
+  std::vector<int> pool;
+  for (int y : scene.reverse_pool) {
+    const Eigen::RowVector3d p = scene.cloud.points.row(y);
+    if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all()) pool.push_back(y);
+  }
+  const int m = static_cast<int>(pool.size());
   RowMatrixX3d picks(m, 3);
-  for (int k = 0; k < m; ++k) picks.row(k) = scene.cloud.points.row(scene.reverse_pool[k]);
+  for (int k = 0; k < m; ++k) picks.row(k) = scene.cloud.points.row(pool[k]);
   std::vector<int> vn;
   std::vector<double> vd2;
   model_tree.knn(picks.data(), m, 1, &vn, &vd2, scene.threads);
+  std::vector<int> near;
+  for (int k = 0; k < m; ++k) {
+    if (vn[k] >= 0 && vd2[k] <= threshold * threshold) near.push_back(pool[k]);
+  }
+  scene.normals.prepare(near, scene.threads);
   std::vector<std::pair<int, int>> passed;  // (cloud point, skin vertex)
   for (int k = 0; k < m; ++k) {
     if (vn[k] < 0 || vd2[k] > threshold * threshold) continue;
-    const int y = scene.reverse_pool[k];
+    const int y = pool[k];
     const int v = allowed[vn[k]];
     if (!acceptable(scene, y, mesh.normals.row(v).transpose())) continue;
     if (const Eigen::Vector3d* centre = scene.cloud.centre_of(y)) {
@@ -257,7 +259,7 @@ void add_reverse_pairs(IcpScene& scene, const PosedMesh& mesh, double threshold,
 }
 
 /// One robust point-to-plane term per vertex signature.
-std::vector<std::shared_ptr<PointToPlaneErrorFunction>> plane_terms(const std::shared_ptr<const FrankModel>& model,
+std::vector<std::shared_ptr<PointToPlaneErrorFunction>> plane_terms(const std::shared_ptr<const SkinnedPoints>& model,
                                                                     const IcpOptions& icp, SearchPairs* pairs,
                                                                     FrameTerms* terms) {
   std::vector<std::shared_ptr<PointToPlaneErrorFunction>> costs;
@@ -282,24 +284,31 @@ FrameResult keypoint_fit(const std::shared_ptr<const FrankModel>& model, std::ve
 
 }  // namespace
 
-FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
-                          const Eigen::VectorXd& given_initial, const FrankFitOptions& given_options,
-                          const PointCloud& input_cloud, IcpReport* report, const FrameTerms& extra) {
-  const IcpOptions& icp = given_options.icp;
-  check_icp_options(icp);
-  input_cloud.check();
-  IcpReport local_report;
-  IcpReport& rep = report != nullptr ? *report : local_report;
-  rep = IcpReport{};
-  std::vector<FrankKeypointSet> sets = given;
-  const FitStart start = checked_start(*model, given, given_initial, given_options);
-  const Eigen::VectorXd& initial = start.initial;
-  FrankFitOptions options = start.options;
-  std::vector<std::string> warnings = start.warnings;
-  for (const std::string& w : check_keypoint_sets(*model, &sets)) warnings.push_back(w);
-  HandSideChanges changes;
-  FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes, extra);
-  result.warnings.insert(result.warnings.begin(), warnings.begin(), warnings.end());
+void as_icp_problem(const IcpOptions& icp, const BodyBlocks& body, FitProblem* problem) {
+  SolverStage stage = problem->solver.stages.back();
+  if (icp.body_only) {
+    stage.free.clear();
+    for (const std::string& b : body.names) stage.free.push_back(BlockRange{b});
+    stage.all_free = false;
+  } else if (icp.hold_hands) {
+    std::vector<BlockRange> kept;
+    for (const BlockRange& r : stage.free) {
+      if (r.block != "left_hand_pose" && r.block != "right_hand_pose" && r.block != "hand_identity") kept.push_back(r);
+    }
+    stage.free = kept;
+  }
+  stage.name = "icp";
+  stage.max_iterations = icp.lm_iterations;  // keeps the cold final stage's linear solver
+  stage.cold_start_only = false;
+  problem->solver.stages = {stage};
+  problem->solver.rigid_init.enabled = false;
+}
+
+FrameResult refine_with_icp(const IcpModel& m, const FitProblem& problem, const std::vector<KeypointSet>& sets,
+                            const FrankFitOptions& options, const PointCloud& input_cloud, FrameResult result,
+                            IcpReport* report) {
+  const IcpOptions& icp = options.icp;
+  IcpReport& rep = *report;
   const PreparedCloud prepared = prepare_cloud(input_cloud, usable_keypoints(sets), icp.preparation());
   rep.warnings = prepared.warnings;
   rep.points_in = prepared.points_in;
@@ -307,20 +316,16 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
   const PointCloud& cloud = prepared.cloud;
   if (cloud.size() == 0) {
     rep.skipped_reason = prepared.warnings.empty() ? "empty cloud" : prepared.warnings.back();
-    report_as_given(changes, &result);
     return result;
   }
   const Clock::time_point t_tree = Clock::now();
   const KdTree tree(cloud.points);
   rep.kd_tree_seconds = since(t_tree);
   CloudNormals cloud_normals(cloud, tree, icp.normals());
-  const int skin = model->parts[FrankModel::kBody].num_vertices();  // skin vertices only
-  IcpScene scene{*model, icp, cloud, tree, cloud_normals, cloud.has_normals() || !cloud.sensor_centres.empty(),
-                 skin, options.num_threads, std::cos(icp.max_normal_angle_deg * M_PI / 180.0),
-                 dominant_part(*model), vertex_signatures(*model, skin), {}};
-  FrankProblem problem = icp_problem(model, sets, initial, options);
-  append_terms(extra, &problem.terms);
-  FrameSolver solver(model);
+  IcpScene scene{*m.model, icp, cloud, tree, cloud_normals, cloud.has_normals() || !cloud.sensor_centres.empty(),
+                 m.skin, options.num_threads, std::cos(icp.max_normal_angle_deg * M_PI / 180.0),
+                 m.part, m.signature, {}};
+  FrameSolver solver(m.model);
   Eigen::VectorXd params = result.params;
   std::vector<StageReport> stages = result.stages;
   for (int s = 0; s < icp.searches; ++s) {
@@ -336,7 +341,7 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     if (icp.reverse_points > 0) add_reverse_pairs(scene, mesh, sr.threshold_m, &pairs);
     sr.reverse_pairs = pairs.reverse;
     FrameTerms terms = problem.terms;
-    const auto costs = plane_terms(model, icp, &pairs, &terms);
+    const auto costs = plane_terms(m.model, icp, &pairs, &terms);
     rep.query_seconds += since(t_q);
     sr.pairs = pairs.kept;
     if (pairs.kept == 0) {
@@ -369,6 +374,30 @@ FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::ve
     rep.skipped_reason = "no model vertex found a cloud point within the distance thresholds";
   }
   result.stages = stages;
+  return result;
+}
+
+FrameResult fit_frank_icp(std::shared_ptr<const FrankModel> model, const std::vector<FrankKeypointSet>& given,
+                          const Eigen::VectorXd& given_initial, const FrankFitOptions& given_options,
+                          const PointCloud& input_cloud, IcpReport* report, const FrameTerms& extra) {
+  check_icp_options(given_options.icp);
+  input_cloud.check();
+  IcpReport local_report;
+  IcpReport& rep = report != nullptr ? *report : local_report;
+  rep = IcpReport{};
+  std::vector<FrankKeypointSet> sets = given;
+  const FitStart start = checked_start(*model, given, given_initial, given_options);
+  const Eigen::VectorXd& initial = start.initial;
+  FrankFitOptions options = start.options;
+  std::vector<std::string> warnings = start.warnings;
+  for (const std::string& w : check_keypoint_sets(*model, &sets)) warnings.push_back(w);
+  HandSideChanges changes;
+  FrameResult result = keypoint_fit(model, &sets, initial, &options, &changes, extra);
+  const int skin = model->parts[FrankModel::kBody].num_vertices();  // skin vertices only
+  const IcpModel view{model, skin, dominant_part(*model), vertex_signatures(*model, skin)};
+  FrankProblem problem = icp_problem(model, sets, initial, options);
+  append_terms(extra, &problem.terms);
+  result = refine_with_icp(view, problem, sets, options, input_cloud, std::move(result), &rep);
   result.warnings = warnings;
   result.checks.clear();
   check_result(*model, sets, options, &result);

@@ -9,7 +9,7 @@
 namespace tc {
 namespace {
 
-bool seen(const FrankKeypointSet& s, int k) {
+bool seen(const KeypointSet& s, int k) {
   return k < s.confidences.size() && s.confidences[k] > 0 && s.targets.row(k).allFinite();
 }
 
@@ -71,7 +71,7 @@ std::string factor_text(double v) {
   return v >= 100 ? std::to_string(static_cast<long>(std::lround(v))) : s.str();
 }
 
-void judge_bones(const FrankModel::KeypointConvention& c, const FrankKeypointSet& s, SetPlausibility* out) {
+void judge_bones(const FitModel::KeypointConvention& c, const KeypointSet& s, SetPlausibility* out) {
   std::vector<double> logr, long_logr;
   std::vector<int> which;
   for (std::size_t b = 0; b < c.bones.size(); ++b) {
@@ -103,7 +103,7 @@ void judge_bones(const FrankModel::KeypointConvention& c, const FrankKeypointSet
 
 /// The dispersion of convention c's bones over the set's points, read in reverse order when
 /// `reversed` (NaN: fewer than kMinLayoutBones seen bones).
-double bone_dispersion(const FrankModel::KeypointConvention& c, const FrankKeypointSet& s, bool reversed) {
+double bone_dispersion(const FitModel::KeypointConvention& c, const KeypointSet& s, bool reversed) {
   const int k = static_cast<int>(s.targets.rows());
   std::vector<double> logr;
   for (std::size_t b = 0; b < c.bones.size(); ++b) {
@@ -120,7 +120,7 @@ double bone_dispersion(const FrankModel::KeypointConvention& c, const FrankKeypo
 
 /// Another reading of the set's points whose bones agree far better than its own: another
 /// convention of its group with as many points, or its own in reverse order.
-void judge_layouts(const FrankModel& model, const FrankModel::KeypointConvention& c, const FrankKeypointSet& s,
+void judge_layouts(const FitModel& model, const FitModel::KeypointConvention& c, const KeypointSet& s,
                    SetPlausibility* out) {
   const double given = bone_dispersion(c, s, false);
   if (!std::isfinite(given)) return;
@@ -132,7 +132,7 @@ void judge_layouts(const FrankModel& model, const FrankModel::KeypointConvention
       out->given_dispersion = given;
     }
   };
-  for (const FrankModel::KeypointConvention& other : model.keypoint_conventions) {
+  for (const FitModel::KeypointConvention& other : model.keypoint_conventions) {
     if (other.name != c.name && other.group == c.group && other.indptr.size() == c.indptr.size()) {
       consider(other.name, bone_dispersion(other, s, false));
     }
@@ -140,7 +140,7 @@ void judge_layouts(const FrankModel& model, const FrankModel::KeypointConvention
   consider("reversed", bone_dispersion(c, s, true));
 }
 
-void judge_spread(const FrankModel::KeypointConvention& c, const FrankKeypointSet& s, SetPlausibility* out) {
+void judge_spread(const FitModel::KeypointConvention& c, const KeypointSet& s, SetPlausibility* out) {
   std::vector<Eigen::Vector3d> own, rest;
   for (int k = 0; k < s.targets.rows(); ++k) {
     if (!seen(s, k) || k >= static_cast<int>(c.rest.size())) continue;
@@ -152,7 +152,7 @@ void judge_spread(const FrankModel::KeypointConvention& c, const FrankKeypointSe
   if (model > 0) out->spread_scale = median_radius(own) / model;
 }
 
-void find_strays(const FrankModel::KeypointConvention& c, const FrankKeypointSet& s, SetPlausibility* out) {
+void find_strays(const FitModel::KeypointConvention& c, const KeypointSet& s, SetPlausibility* out) {
   std::vector<Eigen::Vector3d> p;
   std::vector<int> at;
   for (int k = 0; k < s.targets.rows(); ++k) {
@@ -173,7 +173,7 @@ void find_strays(const FrankModel::KeypointConvention& c, const FrankKeypointSet
 }
 
 /// How many seen points of `a` are exactly a seen point of `b`.
-int same_points(const FrankKeypointSet& a, const FrankKeypointSet& b) {
+int same_points(const KeypointSet& a, const KeypointSet& b) {
   int n = 0;
   for (int i = 0; i < a.targets.rows(); ++i) {
     if (!seen(a, i)) continue;
@@ -187,7 +187,7 @@ int same_points(const FrankKeypointSet& a, const FrankKeypointSet& b) {
   return n;
 }
 
-int seen_count(const FrankKeypointSet& s) {
+int seen_count(const KeypointSet& s) {
   int n = 0;
   for (int k = 0; k < s.targets.rows(); ++k) n += seen(s, k) ? 1 : 0;
   return n;
@@ -264,9 +264,9 @@ std::string set_problem(const std::string& name, const std::string& group, const
   return "";
 }
 
-SetPlausibility judge_set(const FrankModel& model, const FrankKeypointSet& set) {
+SetPlausibility judge_set(const FitModel& model, const KeypointSet& set) {
   SetPlausibility out;
-  const FrankModel::KeypointConvention* c = model.convention(set.name);
+  const FitModel::KeypointConvention* c = model.convention(set.name);
   if (c == nullptr || static_cast<int>(c->indptr.size()) - 1 != set.targets.rows()) return out;
   judge_bones(*c, set, &out);
   judge_layouts(model, *c, set, &out);
@@ -275,9 +275,9 @@ SetPlausibility judge_set(const FrankModel& model, const FrankKeypointSet& set) 
   return out;
 }
 
-std::vector<std::string> check_keypoint_sets(const FrankModel& model, std::vector<FrankKeypointSet>* sets) {
+std::vector<std::string> check_keypoint_sets(const FitModel& model, std::vector<KeypointSet>* sets) {
   std::vector<std::string> warnings;
-  for (FrankKeypointSet& s : *sets) {
+  for (KeypointSet& s : *sets) {
     const SetPlausibility p = judge_set(model, s);
     const std::string problem = set_problem(s.name, s.group, p);
     if (!problem.empty()) throw FitError(problem);
@@ -293,7 +293,7 @@ std::vector<std::string> check_keypoint_sets(const FrankModel& model, std::vecto
   }
   for (std::size_t i = 0; i < sets->size(); ++i) {
     for (std::size_t j = i + 1; j < sets->size(); ++j) {
-      const FrankKeypointSet &a = (*sets)[i], &b = (*sets)[j];
+      const KeypointSet &a = (*sets)[i], &b = (*sets)[j];
       if (a.group == "hands" && b.group == "hands") continue;  // fix_hand_sides settles a hand given twice
       const int n = same_points(a, b);
       if (n >= 4 && 2 * n >= std::min(seen_count(a), seen_count(b))) {

@@ -25,8 +25,8 @@
 #include <string>
 #include <vector>
 
-#include "model/frank_model.h"
-#include "solver/frank_fit.h"
+#include "model/fit_model.h"
+#include "solver/keypoint_set.h"
 
 namespace tc {
 
@@ -56,7 +56,7 @@ struct SetPlausibility {
   double better_dispersion = std::numeric_limits<double>::quiet_NaN();
   double given_dispersion = std::numeric_limits<double>::quiet_NaN();
 };
-SetPlausibility judge_set(const FrankModel& model, const FrankKeypointSet& set);
+SetPlausibility judge_set(const FitModel& model, const KeypointSet& set);
 
 /// Why a set (of `group`) is not a person in metres: a wrong unit, named (empty: plausible, or
 /// not judged).
@@ -72,6 +72,6 @@ std::string layout_problem(const std::string& name, const SetPlausibility& p);
 /// FitError naming a wrong unit, or one set of points under two names; stray points are left
 /// out (confidence 0) and named in the returned warnings, as is a far better reading. Sets of conventions the model
 /// does not know are not judged.
-std::vector<std::string> check_keypoint_sets(const FrankModel& model, std::vector<FrankKeypointSet>* sets);
+std::vector<std::string> check_keypoint_sets(const FitModel& model, std::vector<KeypointSet>* sets);
 
 }  // namespace tc

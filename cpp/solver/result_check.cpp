@@ -5,6 +5,7 @@
 #include <limits>
 #include <sstream>
 
+#include "solver/frank_priors.h"
 #include "solver/keypoint_plausibility.h"
 
 namespace tc {
@@ -26,9 +27,9 @@ std::string fixed(double v, int digits) {
   return s.str();
 }
 
-void check_residuals(const FrankModel& model, const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& o,
+void check_residuals(const FitModel& model, const std::vector<KeypointSet>& sets, const FrankFitOptions& o,
                      FrameResult* r) {
-  for (const FrankKeypointSet& s : sets) {
+  for (const KeypointSet& s : sets) {
     const SetPlausibility p = judge_set(model, s);
     if (std::isfinite(p.dispersion)) r->checks["dispersion." + s.name] = p.dispersion;
     const auto it = r->keypoint_distances.find(s.name);
@@ -56,11 +57,11 @@ void check_residuals(const FrankModel& model, const std::vector<FrankKeypointSet
   }
 }
 
-void check_identities(const FrankModel& model, FrameResult* r) {
+void check_identities(const FitModel& model, FrameResult* r) {
   double worst = 0.0;
   std::string at;
   for (const ParameterBlock& b : model.blocks()) {
-    if (b.name.size() < 9 || b.name.compare(b.name.size() - 9, 9, "_identity") != 0) continue;
+    if (!is_identity_block(b.name)) continue;
     for (int i = 0; i < b.size; ++i) {
       const double v = std::abs(r->params[b.offset + i]);
       if (v > worst) {
@@ -76,10 +77,10 @@ void check_identities(const FrankModel& model, FrameResult* r) {
   }
 }
 
-void check_limits(const FrankModel& model, FrameResult* r) {
+void check_limits(const FitModel& model, FrameResult* r) {
   double worst = -std::numeric_limits<double>::infinity();
   std::string at;
-  for (const FrankModel::BlockLimits& l : model.limits) {
+  for (const FitModel::BlockLimits& l : model.limits) {
     const ParameterBlock& b = model.block(l.block);
     for (int j = 0; 3 * j + 2 < b.size && 3 * static_cast<std::size_t>(j) + 2 < l.lower.size(); ++j) {
       const Eigen::Vector3d theta = r->params.segment<3>(b.offset + 3 * j);
@@ -102,7 +103,7 @@ void check_limits(const FrankModel& model, FrameResult* r) {
 
 }  // namespace
 
-void check_result(const FrankModel& model, const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options,
+void check_result(const FitModel& model, const std::vector<KeypointSet>& sets, const FrankFitOptions& options,
                   FrameResult* result) {
   check_residuals(model, sets, options, result);
   check_identities(model, result);

@@ -13,10 +13,10 @@
 #include <string>
 #include <vector>
 
-#include "model/frank_model.h"
+#include "model/fit_model.h"
 #include "solver/fit_options.h"
 #include "solver/frame_solver.h"
-#include "solver/frank_fit.h"
+#include "solver/keypoint_set.h"
 
 namespace tc {
 
@@ -32,7 +32,7 @@ constexpr double kMaxLimitExcessRad = 1.0;    // real captures reach 0.48
 /// Fills result->checks ("residual_sigmas.<set>", "dispersion.<set>", "max_identity",
 /// "limit_excess_rad"; fit_frank adds "check_seconds", the thread CPU time of its checks) and
 /// appends a warning to result->warnings for each measure beyond its threshold.
-void check_result(const FrankModel& model, const std::vector<FrankKeypointSet>& sets, const FrankFitOptions& options,
+void check_result(const FitModel& model, const std::vector<KeypointSet>& sets, const FrankFitOptions& options,
                   FrameResult* result);
 
 }  // namespace tc

@@ -17,10 +17,10 @@ std::string number(double v) {
 }
 
 /// The mean of the seen keypoints, or false when none is seen.
-bool seen_centroid(const std::vector<FrankKeypointSet>& sets, Eigen::Vector3d* centroid) {
+bool seen_centroid(const std::vector<KeypointSet>& sets, Eigen::Vector3d* centroid) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int n = 0;
-  for (const FrankKeypointSet& s : sets) {
+  for (const KeypointSet& s : sets) {
     for (Eigen::Index k = 0; k < s.targets.rows(); ++k) {
       if (k < s.confidences.size() && s.confidences[k] > 0 && s.targets.row(k).allFinite()) {
         sum += s.targets.row(k).transpose();
@@ -59,7 +59,7 @@ std::string block_problem(const ParameterBlock& b, const Eigen::VectorXd& x) {
 
 }  // namespace
 
-std::string start_problem(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+std::string start_problem(const FitModel& model, const std::vector<KeypointSet>& sets,
                           const Eigen::VectorXd& params, bool warm) {
   if (params.size() != model.num_params()) {
     return "expected " + std::to_string(model.num_params()) + " parameters, got " + std::to_string(params.size());
@@ -71,14 +71,14 @@ std::string start_problem(const FrankModel& model, const std::vector<FrankKeypoi
   Eigen::Vector3d centroid;
   if (warm && seen_centroid(sets, &centroid)) {
     const ParameterBlock& t = model.block("translation");
-    const Eigen::Vector3d root = model.parts[FrankModel::kBody].joints.row(0).transpose() + params.segment<3>(t.offset);
+    const Eigen::Vector3d root = model.skeleton().joints.row(0).transpose() + params.segment<3>(t.offset);
     const double d = (root - centroid).norm();
     if (d > kMaxStartOffsetM) return "the body's root lies " + number(d) + " m from the keypoints";
   }
   return "";
 }
 
-FitStart checked_start(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+FitStart checked_start(const FitModel& model, const std::vector<KeypointSet>& sets,
                        const Eigen::VectorXd& initial, const FrankFitOptions& options) {
   FitStart start{initial, options, {}};
   const std::string problem = start_problem(model, sets, initial, options.warm_start);

@@ -8,9 +8,9 @@
 
 #include <Eigen/Core>
 
-#include "model/frank_model.h"
+#include "model/fit_model.h"
 #include "solver/fit_options.h"
-#include "solver/frank_fit.h"
+#include "solver/keypoint_set.h"
 
 namespace tc {
 
@@ -19,7 +19,7 @@ namespace tc {
 /// kMaxStartIdentity standard deviations, an expression far outside [0, 1], or a root further
 /// than kMaxStartOffsetM from the seen keypoints (a warm start's only: a cold start places the
 /// body from the keypoints).
-std::string start_problem(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+std::string start_problem(const FitModel& model, const std::vector<KeypointSet>& sets,
                           const Eigen::VectorXd& params, bool warm);
 
 constexpr double kMaxStartIdentity = 10.0;
@@ -32,7 +32,7 @@ struct FitStart {
   FrankFitOptions options;
   std::vector<std::string> warnings;
 };
-FitStart checked_start(const FrankModel& model, const std::vector<FrankKeypointSet>& sets,
+FitStart checked_start(const FitModel& model, const std::vector<KeypointSet>& sets,
                        const Eigen::VectorXd& initial, const FrankFitOptions& options);
 
 }  // namespace tc

@@ -53,6 +53,13 @@ def _add_build_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=d.samples, metavar="S", help=f"phenotype samples the PCA learns from (default {d.samples})")
     p.add_argument("--seed", type=int, default=d.seed, help=f"random seed for the phenotype samples (default {d.seed})")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache has these models")
+    p.add_argument("--adam", choices=("full", "quick", "none"), default="none",
+                   help="also learn Adam from Frank's fits (docs/adam.md): full (70 people x 5 frames, K=40, "
+                        "cached), quick (12 x 2, K=8: tests and CI) or none (default none until the full build's "
+                        "time is measured)")
+    p.add_argument("--real-data", metavar="DIR", type=Path,
+                   help="the real captures Adam's keypoint regressors learn from (default $TOTALCAPTURE_REAL_DATA "
+                        "or ../shared/data/real when there; none found: the studio's detections teach them all)")
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -61,9 +68,20 @@ def _build(args: argparse.Namespace) -> int:
     opts = BuildOptions(identity_body=args.identity_body, identity_face=args.identity_face,
                         identity_hand=args.identity_hand, samples=args.samples, seed=args.seed)
     paths = build_models(opts, assets=args.assets, out_dir=args.out, force=args.force, progress=True)
+    if args.adam != "none":
+        paths["adam"] = _build_adam(args, paths["frank"])
     for name, path in paths.items():
         print(f"{name}: {path}")
     return 0
+
+
+def _build_adam(args: argparse.Namespace, frank_path: Path) -> Path:
+    from .adam.build import build_adam
+    from .adam.options import AdamOptions
+    from .adam.real_captures import default_real_data
+    options = AdamOptions.quick() if args.adam == "quick" else AdamOptions()
+    real = args.real_data if args.real_data is not None else default_real_data()
+    return build_adam(frank_path, options, real_data=real, assets=args.assets, force=args.force, progress=True)
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -71,6 +89,14 @@ def _info(args: argparse.Namespace) -> int:
     for path in args.paths:
         print(describe_model_file(path))
     return 0
+
+
+def _load_fit_model(args: argparse.Namespace):
+    """--model, Frank or Adam (by the file's kind), else the built Frank."""
+    if args.model is None:
+        return _load_frank(args)
+    from .model.adam_model import load_fit_model
+    return load_fit_model(args.model), args.model
 
 
 def _load_frank(args: argparse.Namespace):
@@ -91,7 +117,7 @@ def _fit(args: argparse.Namespace) -> int:
     out = check_output_file(args.out or args.frame.with_suffix(".fit.json"))   # before any work
     if args.mesh:
         check_output_file(args.mesh, (".obj", ".ply", ".glb"))
-    model, model_path = _load_frank(args)
+    model, model_path = _load_fit_model(args)
     keypoints = read_frame(args.frame)
     cloud = None
     if args.cloud is not None:
@@ -136,12 +162,17 @@ def _fit_capture(args: argparse.Namespace) -> int:
         raise ValueError("--cloud is for --frame (one frame and its cloud)")
     if args.detections is not None and args.calibration is None:
         raise ValueError("--detections needs --calibration (the cameras the detections come from)")
-    model, _ = _load_frank(args)
+    model, _ = _load_fit_model(args)
     if args.identity_frames < 0:
         raise ValueError(f"--identity-frames: must be >= 0, got {args.identity_frames}")
+    if args.workers < 1:
+        raise ValueError(f"--workers: must be >= 1, got {args.workers}")
+    if args.segment_frames < 0:
+        raise ValueError(f"--segment-frames: must be >= 0, got {args.segment_frames}")
     opts = CaptureFitOptions(fit=FitOptions(num_threads=args.threads), resume=not args.restart,
                              write_meshes=not args.no_meshes, progress=not args.quiet,
-                             identity_frames=args.identity_frames)
+                             identity_frames=args.identity_frames, workers=args.workers,
+                             segment_frames=args.segment_frames)
     s = run_capture(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
                     keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
                     options=opts, exclude_cameras=args.exclude_camera)
@@ -180,14 +211,18 @@ def _track(args: argparse.Namespace) -> int:
     from .pipeline.track_capture import TrackCaptureOptions
     if args.detections is not None and args.calibration is None:
         raise ValueError("--detections needs --calibration (the cameras the detections come from)")
-    model, _ = _load_frank(args)
+    model, model_path = _load_fit_model(args)
+    from .model.adam_model import AdamModel
+    if isinstance(model, AdamModel):
+        raise ValueError(f"--model {model_path}: tracking takes Frank (frank.tcm) for now; `totalcapture fit` takes Adam")
     opts = TrackCaptureOptions(fit=FitOptions(num_threads=args.threads), track=TrackOptions(flow=not args.no_flow),
                                resume=not args.restart, write_meshes=not args.no_meshes, progress=not args.quiet)
     s = run_track(model, args.out, calibration=args.calibration, detections=args.detections, layout=args.layout,
                   keypoints3d=args.keypoints3d, frames=args.frames, videos=args.videos, overlays=args.overlays,
                   options=opts, exclude_cameras=args.exclude_camera, fps=args.fps, refine=args.refine)
-    for cam, why in sorted(s.get("views", {}).get("left_out", {}).items()):
-        print(f"warning: {cam}: no optical flow: {why}", file=sys.stderr)
+    for view in s.get("views", {}).get("views", []):
+        for problem in view["problems"]:
+            print(f"warning: {problem['message']}", file=sys.stderr)
     rep = s.get("reprojection_median_px")
     print(f"tracked: {s['fits']} fits ({s['failed']} failed) over {s['frames']} frames at {s['fps']:g} fps"
           + (f"; median reprojection of the fitted keypoints {rep:.1f} px" if rep is not None else ""))
@@ -291,7 +326,8 @@ def _capture_args(p: argparse.ArgumentParser, videos: str) -> None:
     p.add_argument("--restart", action="store_true", help="redo frames an earlier run in --out finished")
     p.add_argument("--no-meshes", action="store_true", help="do not write a mesh per fit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--model", type=Path, metavar="M.tcm", help="stitched model (default: build or reuse frank.tcm)")
+    p.add_argument("--model", type=Path, metavar="M.tcm",
+                   help="the model: Frank (frank.tcm, stitched) or Adam (adam.tcm, learned) (default: build or reuse frank.tcm)")
     p.add_argument("--threads", type=int, default=FitOptions().num_threads,
                    help="solver threads (default %(default)s; results depend on it)")
     p.add_argument("--assets", metavar="PATH", help="anny-0.6.2 wheel or unpacked folder (to build the model)")
@@ -345,6 +381,11 @@ def build_parser() -> argparse.ArgumentParser:
     _capture_args(fit, videos="videos of the cameras (named like them): draw overlays")
     fit.add_argument("--identity-frames", type=int, default=capture_defaults.identity_frames, metavar="N",
                      help="a capture: refine each person's shape over their first N fitted frames, then hold it (default %(default)s)")
+    fit.add_argument("--workers", type=int, default=1, metavar="N",
+                     help="a capture: fit N segments of the frames side by side, in N processes (default 1); "
+                          "each segment starts every person cold (same results as --workers 1 with the same segments)")
+    fit.add_argument("--segment-frames", type=int, default=0, metavar="K",
+                     help="a capture: fit segments of K frames independently (default: the frames / --workers)")
     fit.add_argument("--out", type=Path, metavar="PATH", help="--frame: result file (default F.fit.json); a capture: output folder (required)")
     fit.add_argument("--mesh", type=Path, metavar="OUT.obj", help="--frame: also write the fitted mesh (.obj, .ply or .glb)")
     fit.set_defaults(func=_fit)

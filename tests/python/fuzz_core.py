@@ -351,7 +351,8 @@ def _one_set(ctx: Context, name: str) -> dict:
     rows = np.repeat(np.arange(k), np.diff(indptr))
     targets = np.zeros((k, 3))
     np.add.at(targets, rows, w[:, None] * rest[ids])
-    targets = targets * float(ctx.rng.choice([1.0, 1.0, 1.0, 10.0, 0.01, 3.28])) + ctx.rng.normal(scale=0.01, size=(k, 3))
+    unit = float(ctx.rng.choice([10.0, 0.01, 3.28])) if ctx.dirty(0.5) else 1.0   # a clean set is in metres
+    targets = targets * unit + ctx.rng.normal(scale=0.01, size=(k, 3))
     conf = np.where(ctx.rng.random(k) < 0.1, 0.0, 1.0)
     s = {"name": name, "group": base["group"], "indptr": indptr.copy(), "ids": ids.copy(), "weights": w.copy(),
          "targets": targets, "confidences": conf, "torso": list(base["torso"])}
