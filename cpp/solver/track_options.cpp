@@ -1,23 +1,34 @@
 #include "solver/track_options.h"
 
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
+#include <string>
 
 namespace tc {
 namespace {
 
+std::string text(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+[[noreturn]] void refuse(const char* name, const std::string& range, const std::string& value) {
+  throw std::invalid_argument(std::string("TrackOptions.") + name + ": expected " + range + ", got " + value);
+}
+
 void positive(double v, const char* name) {
-  if (!(v > 0) || !std::isfinite(v)) throw std::invalid_argument(std::string("track.") + name + ": must be finite and > 0");
+  if (!(v > 0) || !std::isfinite(v)) refuse(name, "a finite number > 0", text(v));
 }
 
 void non_negative(double v, const char* name) {
-  if (!(v >= 0) || !std::isfinite(v)) throw std::invalid_argument(std::string("track.") + name + ": must be finite and >= 0");
+  if (!(v >= 0) || !std::isfinite(v)) refuse(name, "a finite number >= 0", text(v));
 }
 
 void at_least(int v, int least, const char* name) {
-  if (v < least) throw std::invalid_argument(std::string("track.") + name + ": must be >= " + std::to_string(least));
+  if (v < least) refuse(name, "an integer >= " + std::to_string(least), std::to_string(v));
 }
-
 
 void odd_window(int v, const char* name) {
   if (v < 3 || v % 2 == 0) throw std::invalid_argument(std::string("OpticalFlowOptions.") + name + ": expected an odd size >= 3");
@@ -59,6 +70,7 @@ void check_track_options(const TrackOptions& o) {
   check_optical_flow_options(o.optical_flow);
   check_image_input_options(o.image_input);
   positive(o.flow_sigma_px, "flow_sigma_px");
+  non_negative(o.flow_sigma_mm, "flow_sigma_mm");
   positive(o.flow_points_per_view, "flow_points_per_view");
   positive(o.flow_loss_scale_sigmas, "flow_loss_scale_sigmas");
   positive(o.flow_cell_px, "flow_cell_px");
@@ -70,7 +82,10 @@ void check_track_options(const TrackOptions& o) {
   at_least(o.max_gap_frames, 1, "max_gap_frames");
   at_least(o.refine_window, 3, "refine_window");
   at_least(o.refine_overlap, 0, "refine_overlap");
-  if (o.refine_overlap >= o.refine_window) throw std::invalid_argument("track.refine_overlap: must be < refine_window");
+  if (o.refine_overlap >= o.refine_window) {
+    refuse("refine_overlap", "an integer < refine_window (" + std::to_string(o.refine_window) + ")",
+           std::to_string(o.refine_overlap));
+  }
   positive(o.refine_joint_acceleration_sigma, "refine_joint_acceleration_sigma");
   positive(o.refine_joint_jerk_sigma, "refine_joint_jerk_sigma");
   positive(o.refine_vertex_acceleration_sigma, "refine_vertex_acceleration_sigma");

@@ -176,7 +176,7 @@ TC_TEST(bad_input_is_refused_by_name) {
   track = tc::TrackOptions();
   track.flow_sigma_px = 0.0;
   TC_CHECK_THROWS(tc::track_frame(small_frank(), sets, in, fit, track, nullptr, nullptr, nullptr), std::invalid_argument,
-                  "track.flow_sigma_px");
+                  "TrackOptions.flow_sigma_px");
 }
 
 TC_TEST(refinement_smooths_a_noisy_track_towards_the_truth) {
