@@ -51,7 +51,7 @@ struct ImageInputOptions {
 #define TC_TRACK_FLOW_OPTIONS(X)                                                                           \
   X(bool, flow, true, "Use the image motion between frames (needs the capture's videos or images).")      \
   X(double, flow_sigma_px, 2.0, "Expected error of a flow target from the flow itself, pixels.")           \
-  X(double, flow_sigma_mm, 10.0,                                                                           \
+  X(double, flow_sigma_mm, 30.0,                                                                           \
     "Expected error of a flow target from the fitted surface lying off the person's (shape, clothes): mm at the view's median depth, added to flow_sigma_px in quadrature per view (0: off).") \
   X(double, flow_points_per_view, 100.0,                                                                   \
     "A view's flow term weighs like this many independent targets, however many it has (N targets: each weighted this / N).") \
