@@ -81,11 +81,14 @@ def track_capture(model: FrankModel, people: PeopleFrames, out_dir: str | Path, 
                              hold_identity=tracks.hold_identity(prev), flow=flow, options=fopts, track=opts.track)
         return result, True, {"flow": flow_entry(seen, flow, result.flow), "flow_seconds": flow_seconds}
 
+    cpu0 = time.process_time()
     skipped, seconds = fit_frames(model, people, out, tracks, fit_person, write_meshes=opts.write_meshes,
                                   mesh_format=opts.mesh_format, resume=opts.resume, progress=opts.progress,
                                   label="track", before_frame=images.advance_to if use_flow else None)
     summary = summarize_track(model, out, people.frame_ids(), fps)
     summary["seconds_this_run"] = seconds
+    tracked_now = len(people.frame_ids()) - skipped
+    summary["cpu_seconds_per_frame"] = (time.process_time() - cpu0) / tracked_now if tracked_now else None
     summary["frames_resumed"] = skipped
     if images is not None:
         summary["views"] = images.report()
