@@ -43,8 +43,7 @@ def summarize_track(model: FrankModel, out: Path, frame_ids: list[int], fps: flo
             x = params_from_fit(model, data) if data is not None else None
             if x is None:
                 continue
-            person["keypoints"][frame] = np.concatenate([np.asarray(k["fitted"], dtype=np.float64)
-                                                         for _, k in sorted(data["keypoints"].items())])
+            person["keypoints"][frame] = {c: np.asarray(k["fitted"], dtype=np.float64) for c, k in data["keypoints"].items()}
             person["vertices"][frame] = posed_vertices(model, x)[::VERTEX_STRIDE]
     base["fps"] = fps
     base["people"] = [person_summary(pid, p, frame_ids) for pid, p in sorted(people.items())]
@@ -52,6 +51,20 @@ def summarize_track(model: FrankModel, out: Path, frame_ids: list[int], fps: flo
     base["keypoint_acceleration_mm"] = float(np.mean(kp)) if kp else None
     base["format_version"] = RUN_VERSION
     return base
+
+
+def keypoint_layout(per_frame: dict[int, dict[str, np.ndarray]]) -> dict[int, np.ndarray]:
+    """Each frame's fitted keypoints over every convention any frame has (NaN rows where a frame's
+    fit had no targets of one, e.g. hands out of view), so frames line up point by point."""
+    sizes: dict[str, int] = {}
+    for conv in per_frame.values():
+        for c, a in conv.items():
+            sizes.setdefault(c, len(a))
+    out = {}
+    for f, conv in per_frame.items():
+        out[f] = np.concatenate([conv[c] if c in conv and len(conv[c]) == n else np.full((n, 3), np.nan)
+                                 for c, n in sorted(sizes.items())]) if sizes else np.zeros((0, 3))
+    return out
 
 
 def person_summary(pid: int, p: dict, frame_ids: list[int]) -> dict:
@@ -67,7 +80,7 @@ def person_summary(pid: int, p: dict, frame_ids: list[int]) -> dict:
         flow[cam] = {"frames": len(entries), "targets_mean": float(np.mean(kept)),
                      "final_px_median": float(np.median(final)) if final else None}
     return {"person": pid, "frames": p["frames"], "tracked": p["tracked"], "failed": p["failed"],
-            "keypoint_acceleration_mm": accel(p["keypoints"]), "vertex_acceleration_mm": accel(p["vertices"]),
+            "keypoint_acceleration_mm": accel(keypoint_layout(p["keypoints"])), "vertex_acceleration_mm": accel(p["vertices"]),
             "seconds_per_frame_median": float(np.median(p["seconds"])) if p["seconds"] else None,
             "flow_seconds_median": float(np.median(p["flow_seconds"])) if p["flow_seconds"] else None,
             "flow": flow}
