@@ -26,6 +26,7 @@ from ..model.frank_model import FrankModel
 from ..model.keypoint_regressors import keypoint_regressors, regress
 from ..progress import ProgressBar
 from .people_frames import PeopleFrames
+from .reprojection import reprojection_errors, summarize_errors
 from .run_folder import frame_name, load_done, params_from_fit, read_fit, write_json
 from .track_capture import TrackCaptureOptions, read_flow
 from .track_summary import summarize_track
@@ -125,7 +126,8 @@ def refine_track(model: FrankModel, out: Path, people: PeopleFrames, fps: float,
                     blended[key] = blended.get(key, 0.0) + w * np.asarray(x)
                 bar.advance(note=f"person {pid}, frames {run[a]}-{run[b - 1]}")
     for (pid, f), x in sorted(blended.items()):
-        write_refined(model, out, tracked, people, f, pid, x, regs, opts)
+        per_cam, median = write_refined(model, out, tracked, people, f, pid, x, regs, opts)
+        update_frame_reprojection(out, f, pid, per_cam, median)
     summary = summarize_track(model, out, people.frame_ids(), fps)
     summary["refined"] = {"windows": reports, "seconds": time.perf_counter() - t0, "window": track.refine_window,
                           "overlap": track.refine_overlap}
@@ -152,8 +154,9 @@ def refine_frame(model: FrankModel, people: PeopleFrames, out: Path, frame: int,
 
 
 def write_refined(model: FrankModel, out: Path, tracked: Path, people: PeopleFrames, frame: int, pid: int,
-                  x: np.ndarray, regs: dict, opts: TrackCaptureOptions) -> None:
-    """The refined fit over the tracked one: parameters, fitted keypoints and their residuals."""
+                  x: np.ndarray, regs: dict, opts: TrackCaptureOptions) -> tuple[dict, Optional[float]]:
+    """The refined fit over the tracked one: parameters, fitted keypoints, their residuals and
+    reprojection; returns the reprojection per camera and its median over every point."""
     name = f"{frame_name(frame)}_p{pid}"
     data = read_fit(tracked / f"{name}.json")
     vertices = posed_vertices(model, x)
@@ -166,7 +169,26 @@ def write_refined(model: FrankModel, out: Path, tracked: Path, people: PeopleFra
         resid = np.linalg.norm(fitted - target[:, :3], axis=1)
         k["fitted"] = fitted.tolist()
         k["residual_m"] = [float(r) if s else None for r, s in zip(resid, seen)]
-    data.setdefault("capture", {})["refined"] = True
+    errs = reprojection_errors(people.cameras or [], {c: np.asarray(k["fitted"]) for c, k in data["keypoints"].items()},
+                               pf.detections) if pf.detections else {}
+    per_cam = summarize_errors(errs)
+    capture = data.setdefault("capture", {})
+    capture["refined"] = True
+    capture["reprojection"] = per_cam
     write_fit_result(out / "fits" / f"{name}.json", data)
     if opts.write_meshes:
         write_mesh(out / "meshes" / f"{name}.{opts.mesh_format}", vertices, model.faces)
+    every = np.concatenate(list(errs.values())) if errs else np.zeros(0)
+    return per_cam, float(np.median(every)) if every.size else None
+
+
+def update_frame_reprojection(out: Path, frame: int, pid: int, per_cam: dict, median: Optional[float]) -> None:
+    """The frame summary's entry of a refined person gets the refined fit's reprojection."""
+    path = out / "frames" / f"{frame_name(frame)}.json"
+    record = load_done(path)
+    if record is None:
+        return
+    for p in record["people"]:
+        if p["person"] == pid and p["status"] == "fitted":
+            p["reprojection"], p["reprojection_median_px"] = per_cam, median
+    write_json(path, record, "capture_frame")
