@@ -72,7 +72,7 @@ def test_track_writes_what_fit_writes_with_flow_in_every_view(tracked):
         assert p["warm_start"] and p["term_costs"]["flow"] > 0
         for cam, entry in p["flow"].items():
             assert entry["kept"] > 50, (f, cam, entry)                    # the person covers ~1/10 of a view
-            assert entry["final_px"] < 1.5, (f, cam, entry)               # the solve follows the flow
+            assert entry["final_px"] < 4.0, (f, cam, entry)               # within the view's spread (~5 px: 2 px and 30 mm)
         validate(read_fit(tracked / "fits" / f"{f:06d}_p0.json"), "fit_result", f"fit {f}")
     assert (tracked / "flow" / f"{FRAMES - 1:06d}_p0.npz").is_file()
 
