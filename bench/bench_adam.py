@@ -15,8 +15,8 @@ Sections (comma-separated, default all):
                 keypoint residual (fitted keypoint to triangulated detection) over the held-out
                 frames (pose2sim 70-99, caliscope 187-266), and its reduction
   synthetic     --frames noiseless synthetic frames drawn from Adam itself (all keypoints): MPJPE
-  speed         cold keypoint fits of Adam and Frank on the same noisy frames, interleaved: medians
-                and their ratio (run it on a quiet machine)
+  speed         cold keypoint fits of Adam and Frank on the same noisy frames, interleaved: wall and
+                CPU-time medians and their ratios (the CPU ratio holds on a busy machine)
   build         the build's wall time from its report
 """
 from __future__ import annotations
@@ -153,20 +153,25 @@ def synthetic(adam, frames: int) -> dict:
 
 
 def speed(frank, adam, frames: int) -> dict:
+    """Wall and CPU medians (the fits run on one thread: its CPU time holds on a busy machine)."""
     from totalcapture.fitting import fit_frame
     from totalcapture.synthetic.frames import make_frame
     sets = [make_frame(frank, seed, ALL) for seed in range(frames)]
-    times = {"frank": [], "adam": []}
+    wall = {"frank": [], "adam": []}
+    cpu = {"frank": [], "adam": []}
     for _ in range(2):                       # interleaved, twice: caches warm for both
         for f in sets:
             kp = {c: f.keypoints[c] for c in ALL}
             for name, model in (("frank", frank), ("adam", adam)):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 fit_frame(model, kp)
-                times[name].append(time.perf_counter() - t0)
-    med = {k: float(np.median(v[len(sets):]) * 1e3) for k, v in times.items()}
+                wall[name].append(time.perf_counter() - t0)
+                cpu[name].append(time.thread_time() - c0)
+    med = {k: float(np.median(v[len(sets):]) * 1e3) for k, v in wall.items()}
+    med_cpu = {k: float(np.median(v[len(sets):]) * 1e3) for k, v in cpu.items()}
     return {"frames": frames, "frank_median_ms": med["frank"], "adam_median_ms": med["adam"],
-            "ratio": med["adam"] / med["frank"]}
+            "ratio": med["adam"] / med["frank"], "frank_cpu_median_ms": med_cpu["frank"],
+            "adam_cpu_median_ms": med_cpu["adam"], "cpu_ratio": med_cpu["adam"] / med_cpu["frank"]}
 
 
 def build(adam_path: Path) -> dict:

@@ -54,9 +54,9 @@ def _add_build_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=d.seed, help=f"random seed for the phenotype samples (default {d.seed})")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache has these models")
     p.add_argument("--adam", choices=("full", "quick", "none"), default="none",
-                   help="also learn Adam from Frank's fits (docs/adam.md): full (70 people x 5 frames, K=40, "
-                        "cached), quick (12 x 2, K=8: tests and CI) or none (default none until the full build's "
-                        "time is measured)")
+                   help="also learn Adam from Frank's fits (docs/adam.md): full (70 people x 5 frames, K=40; "
+                        "about 1600 s of CPU, some 14 minutes on 2 idle cores; cached), quick (12 x 2, K=8: "
+                        "about 2.5 min of CPU) or none (default: setup.sh and CI do not learn Adam)")
     p.add_argument("--real-data", metavar="DIR", type=Path,
                    help="the real captures Adam's keypoint regressors learn from (default $TOTALCAPTURE_REAL_DATA "
                         "or ../shared/data/real when there; none found: the studio's detections teach them all)")
