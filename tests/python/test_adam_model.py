@@ -134,3 +134,48 @@ def test_an_adam_of_another_frank_is_refused(small_adam, frank_path, tmp_path):
         fh.write(b"\0" * 8)
     with pytest.raises(ModelFileError, match=r"adam\.tcm: adam/frank_sha256: learned from another Frank"):
         check_adam_source(path, other)
+
+
+def _adam_frame(adam, tmp_path):
+    from totalcapture.io.frame_file import write_frame
+    from totalcapture.model.keypoint_regressors import regress
+    from totalcapture.synthetic.pose_sampler import SamplerOptions, sample_params
+    x = sample_params(adam, np.random.default_rng([9, 3]), SamplerOptions(identity_sd=1.0))
+    v = adam.forward(x)
+    kp = {c: np.concatenate([regress(adam.keypoint_regressors[c], v),
+                             np.ones((len(adam.keypoint_regressors[c][0]) - 1, 1))], axis=1)
+          for c in ("body25", "hand21_left", "hand21_right", "face70")}
+    path = tmp_path / "frame.json"
+    write_frame(path, kp, frame=9)
+    return path
+
+
+def test_cli_and_cpp_binary_fit_adam_alike(small_adam, tmp_path):
+    import json
+    import subprocess
+    from pathlib import Path
+    from totalcapture.cli import main
+    _, adam, path = small_adam
+    frame = _adam_frame(adam, tmp_path)
+    py_out, cpp_out = tmp_path / "py.json", tmp_path / "cpp.json"
+    assert main(["fit", "--frame", str(frame), "--out", str(py_out), "--model", str(path)]) == 0
+    binary = shutil.which("fit_frame") or next(iter(Path(__file__).resolve().parents[2].glob("build/*/fit_frame")), None)
+    if binary is None:
+        pytest.skip("the C++ fit_frame binary is not built (cmake --build build)")
+    subprocess.run([str(binary), "--model", str(path), "--frame", str(frame), "--out", str(cpp_out)],
+                   check=True, capture_output=True)
+    a, b = json.loads(py_out.read_text()), json.loads(cpp_out.read_text())
+    assert set(a["parameters"]) == {"body_pose", "face_pose", "left_hand_pose", "right_hand_pose", "identity",
+                                    "expression", "translation"}
+    for block in a["parameters"]:
+        np.testing.assert_allclose(a["parameters"][block], b["parameters"][block], atol=1e-9)
+
+
+def test_cli_fit_refuses_a_part_model_naming_the_flag_and_file(small_adam, frank_path, tmp_path, capsys):
+    from totalcapture.cli import main
+    _, adam, _ = small_adam
+    frame = _adam_frame(adam, tmp_path)
+    body = frank_path.parent / "body.tcm"
+    assert main(["fit", "--frame", str(frame), "--out", str(tmp_path / "out.json"), "--model", str(body)]) == 1
+    assert f"--model {body}: kind: is 'part'" in capsys.readouterr().err
+    assert not (tmp_path / "out.json").exists()
