@@ -4,7 +4,7 @@
 #   scripts/setup.sh test   install what is missing, then run ctest and pytest
 # Installs: Debian packages (compiler, CMake, Ceres, Eigen, FLANN, nlohmann-json, Python venv),
 # a virtual environment in .venv with totalcapture and its Python dependencies.
-# Caches: pip's cache and ~/.cache/totalcapture (the MakeHuman wheel and built models).
+# Caches: pip's cache and ~/.cache/totalcapture (the MakeHuman wheel, built models and Adam).
 set -euo pipefail
 mode="${1:-}"
 case "$mode" in demo|test) ;; *) echo "usage: $0 demo|test" >&2; exit 2;; esac
@@ -45,7 +45,7 @@ if [ "$mode" = demo ]; then
 fi
 
 mkdir -p build
-echo "== building the part models (cached after the first run)"
+echo "== building the part models, Frank and Adam (cached after the first run; Adam's learning about 11 min on 2 cores)"
 .venv/bin/totalcapture model build > build/models.txt
 cat build/models.txt
 
@@ -54,7 +54,7 @@ cmake -S . -B build/ctest -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE="$PWD/$
 cmake --build build/ctest -j"$(nproc)" >> build/ctest.log 2>&1 || { tail -50 build/ctest.log; exit 1; }
 # The real-model checks (rest pose, Jacobian vs central differences) run once per part.
 while read -r name path; do
-  case "${name%:}" in body|frank) continue;; esac
+  case "${name%:}" in body|frank|adam) continue;; esac   # body below; Frank and Adam are not part models
   echo "-- real-model checks on ${name%:}"
   TC_TEST_MODEL="$path" ctest --test-dir build/ctest -R real_model --output-on-failure
 done < build/models.txt

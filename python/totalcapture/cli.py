@@ -21,7 +21,8 @@ $TOTALCAPTURE_ASSETS. Units are metres, +Z up, the person faces -Y.
 
 EPILOG = """\
 examples:
-  totalcapture model build                 build (or reuse) body, face and both hands
+  totalcapture model build                 build (or reuse) body, face, both hands, Frank and Adam
+  totalcapture model build --adam none     the same without learning Adam
   totalcapture model build --identity-body 30 --out models/
   totalcapture model info ~/.cache/totalcapture/models/<key>/body.tcm
   totalcapture fit --frame frame.json --mesh fit.obj
@@ -53,10 +54,10 @@ def _add_build_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=d.samples, metavar="S", help=f"phenotype samples the PCA learns from (default {d.samples})")
     p.add_argument("--seed", type=int, default=d.seed, help=f"random seed for the phenotype samples (default {d.seed})")
     p.add_argument("--force", action="store_true", help="rebuild even if the cache has these models")
-    p.add_argument("--adam", choices=("full", "quick", "none"), default="none",
-                   help="also learn Adam from Frank's fits (docs/adam.md): full (70 people x 5 frames, K=40; "
-                        "about 1600 s of CPU, some 14 minutes on 2 idle cores; cached), quick (12 x 2, K=8: "
-                        "about 2.5 min of CPU) or none (default: setup.sh and CI do not learn Adam)")
+    p.add_argument("--adam", choices=("full", "quick", "none"), default="full",
+                   help="also learn Adam from Frank's fits (docs/adam.md): full (default: 70 people x 5 frames, "
+                        "K=40; about 1300 s of CPU, some 11 minutes on 2 idle cores the first time, then cached), "
+                        "quick (12 x 2, K=8: about 2.5 min of CPU) or none")
     p.add_argument("--real-data", metavar="DIR", type=Path,
                    help="the real captures Adam's keypoint regressors learn from (default $TOTALCAPTURE_REAL_DATA "
                         "or ../shared/data/real when there; none found: the studio's detections teach them all)")
