@@ -1,39 +1,24 @@
 #include "solver/fit_options.h"
 
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
+
+#include "util/option_check.h"
 
 namespace tc {
 namespace {
 
-std::string text(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
-[[noreturn]] void refuse(const char* name, const std::string& range, const std::string& value) {
-  throw std::invalid_argument(std::string("FitOptions.") + name + ": expected " + range + ", got " + value);
-}
-
-void positive(double v, const char* name) {
-  if (!(v > 0) || !std::isfinite(v)) refuse(name, "a finite number > 0", text(v));
-}
-
-void non_negative(double v, const char* name) {
-  if (!(v >= 0) || !std::isfinite(v)) refuse(name, "a finite number >= 0", text(v));
-}
+const OptionCheck checks("FitOptions");
 
 void fraction(double v, const char* name) {
-  if (!(v >= 0.0 && v <= 1.0)) refuse(name, "a number in [0, 1]", text(v));
+  if (!(v >= 0.0 && v <= 1.0)) checks.refuse(name, "a number in [0, 1]", OptionCheck::text(v));
 }
 
 // Iteration counts beyond this would run for hours and are a typo.
 constexpr int kMaxIterations = 100000;
 
 void iterations(int v, const char* name) {
-  if (v < 0 || v > kMaxIterations) refuse(name, "an integer in [0, " + std::to_string(kMaxIterations) + "]", std::to_string(v));
+  if (v < 0 || v > kMaxIterations) checks.refuse(name, "an integer in [0, " + std::to_string(kMaxIterations) + "]", std::to_string(v));
 }
 
 constexpr std::pair<const char*, ceres::LinearSolverType> kLinearSolvers[] = {
@@ -45,27 +30,27 @@ constexpr std::pair<const char*, ceres::LinearSolverType> kLinearSolvers[] = {
 constexpr int kMaxThreads = 256;
 
 void check_noise(const FrankFitOptions& o) {
-  positive(o.body_sigma_m, "body_sigma_m");
-  positive(o.hand_sigma_m, "hand_sigma_m");
-  positive(o.face_sigma_m, "face_sigma_m");
-  positive(o.loss_scale_sigmas, "loss_scale_sigmas");
-  positive(o.seam_sigma_m, "seam_sigma_m");
-  if (o.seam_pair_step < 1) refuse("seam_pair_step", "an integer >= 1", std::to_string(o.seam_pair_step));
+  checks.positive(o.body_sigma_m, "body_sigma_m");
+  checks.positive(o.hand_sigma_m, "hand_sigma_m");
+  checks.positive(o.face_sigma_m, "face_sigma_m");
+  checks.positive(o.loss_scale_sigmas, "loss_scale_sigmas");
+  checks.positive(o.seam_sigma_m, "seam_sigma_m");
+  if (o.seam_pair_step < 1) checks.refuse("seam_pair_step", "an integer >= 1", std::to_string(o.seam_pair_step));
 }
 
 void check_priors(const FrankFitOptions& o) {
-  positive(o.body_pose_sigma_rad, "body_pose_sigma_rad");
-  non_negative(o.body_pose_range_fraction, "body_pose_range_fraction");
-  positive(o.hand_pose_sigma_rad, "hand_pose_sigma_rad");
+  checks.positive(o.body_pose_sigma_rad, "body_pose_sigma_rad");
+  checks.non_negative(o.body_pose_range_fraction, "body_pose_range_fraction");
+  checks.positive(o.hand_pose_sigma_rad, "hand_pose_sigma_rad");
   fraction(o.hand_rest_curl, "hand_rest_curl");
-  non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
-  positive(o.face_pose_sigma_rad, "face_pose_sigma_rad");
-  positive(o.limit_sigma_rad, "limit_sigma_rad");
-  non_negative(o.finger_coupling_sigma_rad, "finger_coupling_sigma_rad");
-  if (!std::isfinite(o.finger_coupling_ratio)) refuse("finger_coupling_ratio", "a finite number", text(o.finger_coupling_ratio));
-  positive(o.identity_sigma, "identity_sigma");
-  positive(o.expression_sigma, "expression_sigma");
-  non_negative(o.expression_bound_weight, "expression_bound_weight");
+  checks.non_negative(o.hand_hinge_range_fraction, "hand_hinge_range_fraction");
+  checks.positive(o.face_pose_sigma_rad, "face_pose_sigma_rad");
+  checks.positive(o.limit_sigma_rad, "limit_sigma_rad");
+  checks.non_negative(o.finger_coupling_sigma_rad, "finger_coupling_sigma_rad");
+  if (!std::isfinite(o.finger_coupling_ratio)) checks.refuse("finger_coupling_ratio", "a finite number", OptionCheck::text(o.finger_coupling_ratio));
+  checks.positive(o.identity_sigma, "identity_sigma");
+  checks.positive(o.expression_sigma, "expression_sigma");
+  checks.non_negative(o.expression_bound_weight, "expression_bound_weight");
 }
 
 void check_stages(const FrankFitOptions& o) {
@@ -74,26 +59,26 @@ void check_stages(const FrankFitOptions& o) {
   iterations(o.parts_iterations, "parts_iterations");
   iterations(o.pose_iterations, "pose_iterations");
   iterations(o.all_iterations, "all_iterations");
-  non_negative(o.function_tolerance, "function_tolerance");
-  non_negative(o.body_function_tolerance, "body_function_tolerance");
-  non_negative(o.min_cost_change, "min_cost_change");
-  positive(o.trust_region_radius, "trust_region_radius");
+  checks.non_negative(o.function_tolerance, "function_tolerance");
+  checks.non_negative(o.body_function_tolerance, "body_function_tolerance");
+  checks.non_negative(o.min_cost_change, "min_cost_change");
+  checks.positive(o.trust_region_radius, "trust_region_radius");
   if (o.face_identity_components < -1) {
-    refuse("face_identity_components", "an integer >= -1 (-1: all)", std::to_string(o.face_identity_components));
+    checks.refuse("face_identity_components", "an integer >= -1 (-1: all)", std::to_string(o.face_identity_components));
   }
   if (o.adam_identity_components < -1) {
-    refuse("adam_identity_components", "an integer >= -1 (-1: all)", std::to_string(o.adam_identity_components));
+    checks.refuse("adam_identity_components", "an integer >= -1 (-1: all)", std::to_string(o.adam_identity_components));
   }
 }
 
 void check_warm_start(const FrankFitOptions& o) {
-  positive(o.warm_trust_region_radius, "warm_trust_region_radius");
-  non_negative(o.warm_function_tolerance, "warm_function_tolerance");
-  non_negative(o.warm_loss_widen_to_median, "warm_loss_widen_to_median");
+  checks.positive(o.warm_trust_region_radius, "warm_trust_region_radius");
+  checks.non_negative(o.warm_function_tolerance, "warm_function_tolerance");
+  checks.non_negative(o.warm_loss_widen_to_median, "warm_loss_widen_to_median");
   iterations(o.warm_widened_iterations, "warm_widened_iterations");
-  non_negative(o.warm_finish_tolerance, "warm_finish_tolerance");
-  non_negative(o.temporal_pose_sigma_rad, "temporal_pose_sigma_rad");
-  non_negative(o.temporal_expression_sigma, "temporal_expression_sigma");
+  checks.non_negative(o.warm_finish_tolerance, "warm_finish_tolerance");
+  checks.non_negative(o.temporal_pose_sigma_rad, "temporal_pose_sigma_rad");
+  checks.non_negative(o.temporal_expression_sigma, "temporal_expression_sigma");
 }
 
 }  // namespace
@@ -104,7 +89,7 @@ void check_fit_options(const FrankFitOptions& o) {
   check_stages(o);
   check_warm_start(o);
   if (o.num_threads < 1 || o.num_threads > kMaxThreads) {
-    refuse("num_threads", "an integer in [1, " + std::to_string(kMaxThreads) + "]", std::to_string(o.num_threads));
+    checks.refuse("num_threads", "an integer in [1, " + std::to_string(kMaxThreads) + "]", std::to_string(o.num_threads));
   }
   check_icp_options(o.icp);
 }

@@ -1,33 +1,18 @@
 #include "solver/track_options.h"
 
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "util/option_check.h"
 
 namespace tc {
 namespace {
 
-std::string text(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
-[[noreturn]] void refuse(const char* name, const std::string& range, const std::string& value) {
-  throw std::invalid_argument(std::string("TrackOptions.") + name + ": expected " + range + ", got " + value);
-}
-
-void positive(double v, const char* name) {
-  if (!(v > 0) || !std::isfinite(v)) refuse(name, "a finite number > 0", text(v));
-}
-
-void non_negative(double v, const char* name) {
-  if (!(v >= 0) || !std::isfinite(v)) refuse(name, "a finite number >= 0", text(v));
-}
+const OptionCheck checks("TrackOptions");
 
 void at_least(int v, int least, const char* name) {
-  if (v < least) refuse(name, "an integer >= " + std::to_string(least), std::to_string(v));
+  if (v < least) checks.refuse(name, "an integer >= " + std::to_string(least), std::to_string(v));
 }
 
 void odd_window(int v, const char* name) {
@@ -69,28 +54,28 @@ void check_image_input_options(const ImageInputOptions& o) {
 void check_track_options(const TrackOptions& o) {
   check_optical_flow_options(o.optical_flow);
   check_image_input_options(o.image_input);
-  positive(o.flow_sigma_px, "flow_sigma_px");
-  non_negative(o.flow_sigma_mm, "flow_sigma_mm");
-  positive(o.flow_points_per_view, "flow_points_per_view");
-  positive(o.flow_loss_scale_sigmas, "flow_loss_scale_sigmas");
-  positive(o.flow_cell_px, "flow_cell_px");
+  checks.positive(o.flow_sigma_px, "flow_sigma_px");
+  checks.non_negative(o.flow_sigma_mm, "flow_sigma_mm");
+  checks.positive(o.flow_points_per_view, "flow_points_per_view");
+  checks.positive(o.flow_loss_scale_sigmas, "flow_loss_scale_sigmas");
+  checks.positive(o.flow_cell_px, "flow_cell_px");
   check_visibility_options(o.visibility);
-  non_negative(o.acceleration_pose_sigma, "acceleration_pose_sigma");
-  non_negative(o.acceleration_translation_sigma, "acceleration_translation_sigma");
-  non_negative(o.acceleration_expression_sigma, "acceleration_expression_sigma");
+  checks.non_negative(o.acceleration_pose_sigma, "acceleration_pose_sigma");
+  checks.non_negative(o.acceleration_translation_sigma, "acceleration_translation_sigma");
+  checks.non_negative(o.acceleration_expression_sigma, "acceleration_expression_sigma");
   at_least(o.identity_frames, 0, "identity_frames");
   at_least(o.max_gap_frames, 1, "max_gap_frames");
   at_least(o.refine_window, 3, "refine_window");
   at_least(o.refine_overlap, 0, "refine_overlap");
   if (o.refine_overlap >= o.refine_window) {
-    refuse("refine_overlap", "an integer < refine_window (" + std::to_string(o.refine_window) + ")",
+    checks.refuse("refine_overlap", "an integer < refine_window (" + std::to_string(o.refine_window) + ")",
            std::to_string(o.refine_overlap));
   }
-  positive(o.refine_joint_acceleration_sigma, "refine_joint_acceleration_sigma");
-  positive(o.refine_joint_jerk_sigma, "refine_joint_jerk_sigma");
-  positive(o.refine_vertex_acceleration_sigma, "refine_vertex_acceleration_sigma");
+  checks.positive(o.refine_joint_acceleration_sigma, "refine_joint_acceleration_sigma");
+  checks.positive(o.refine_joint_jerk_sigma, "refine_joint_jerk_sigma");
+  checks.positive(o.refine_vertex_acceleration_sigma, "refine_vertex_acceleration_sigma");
   at_least(o.refine_vertices, 0, "refine_vertices");
-  positive(o.refine_vertex_points_per_frame, "refine_vertex_points_per_frame");
+  checks.positive(o.refine_vertex_points_per_frame, "refine_vertex_points_per_frame");
   at_least(o.refine_iterations, 1, "refine_iterations");
 }
 
